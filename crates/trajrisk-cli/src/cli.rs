@@ -1,0 +1,110 @@
+//! Command-line types (clap), kept apart from the command logic in [`crate::commands`].
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Trajectory prediction and predictive collision risk for highway driving.
+#[derive(Debug, Parser)]
+#[command(name = "trajrisk", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Read highD or NGSIM recordings and write the sample cache.
+    Prepare(PrepareArgs),
+    /// Score constant-velocity or constant-acceleration predictions on a sample cache.
+    Baseline(BaselineArgs),
+    /// Assess the collision risk of every ego candidate in a scene file.
+    Risk(RiskArgs),
+    /// Prepare the embedded sample recording and score the baselines on it (no downloads).
+    Demo(DemoArgs),
+}
+
+/// Dataset format of the input files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DatasetFormat {
+    /// highD: `NN_recordingMeta.csv`, `NN_tracksMeta.csv`, `NN_tracks.csv` (25 Hz, metres).
+    Highd,
+    /// NGSIM US-101 / I-80 trajectories (10 Hz, feet), raw 18-column or CSV export.
+    Ngsim,
+}
+
+#[derive(Debug, Args)]
+pub struct PrepareArgs {
+    /// Dataset format of the inputs.
+    #[arg(long, value_enum)]
+    pub format: DatasetFormat,
+    /// Recording files or directories (every recording in a directory is read).
+    #[arg(long, required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// Output directory of the sample cache (must not exist or be a previous cache).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// TOML file overriding the data configuration (see `configs/`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Physical baseline predictor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BaselineModel {
+    /// Constant velocity from the state at t0.
+    Cv,
+    /// Constant acceleration from the state at t0.
+    Ca,
+}
+
+/// Which split of the sample cache to score.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SplitArg {
+    Train,
+    Val,
+    Test,
+    All,
+}
+
+#[derive(Debug, Args)]
+pub struct BaselineArgs {
+    /// Sample cache directory written by `trajrisk prepare`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Baseline model.
+    #[arg(long, value_enum)]
+    pub model: BaselineModel,
+    /// Split to score.
+    #[arg(long, value_enum, default_value = "all")]
+    pub split: SplitArg,
+    /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RiskArgs {
+    /// Scene file (JSON; schema in the README).
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// TOML file overriding the risk configuration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Directory for the risk-map figures (PNG, SVG) and the JSON result.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output directory of the demo.
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+}

@@ -1,0 +1,16 @@
+//! Shared vocabulary of trajrisk.
+//!
+//! Every crate downstream of the readers sees SI units in one road frame (see [`frame`]):
+//! positions in metres, velocities in m/s, accelerations in m/s², times in seconds.
+//! This crate holds the types that cross crate borders (vehicle states, per-step Gaussian
+//! predictions) and the metrics every evaluator must share, so that a baseline and a network
+//! are scored by the same code.
+
+pub mod frame;
+pub mod metrics;
+pub mod prediction;
+pub mod state;
+
+pub use metrics::{HorizonMetrics, MetricsAccumulator};
+pub use prediction::{Gaussian2, Prediction};
+pub use state::{VehicleSize, VehicleState};

@@ -1,0 +1,286 @@
+//! The metrics every evaluator shares: RMSE per horizon, ADE, FDE and NLL per horizon.
+//!
+//! RMSE at horizon `h` is `sqrt(mean over samples of (dx² + dy²))` at the step `h / step_s`,
+//! in metres, as in the CS-LSTM literature. ADE is the mean Euclidean error over all future steps
+//! and samples, FDE the mean Euclidean error at the last step.
+
+use serde::{Deserialize, Serialize};
+
+use crate::prediction::Gaussian2;
+
+/// Errors from feeding the accumulator inconsistent samples.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MetricsError {
+    /// A sample does not have the number of steps the accumulator was built for.
+    #[error("sample has {got} future steps, expected {expected}")]
+    StepCount { expected: usize, got: usize },
+    /// A horizon is not a whole number of steps within the predicted future.
+    #[error("horizon {horizon_s} s is not a whole number of {step_s} s steps within {n_steps} steps")]
+    Horizon {
+        horizon_s: f64,
+        step_s: f64,
+        n_steps: usize,
+    },
+}
+
+/// Final metrics of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HorizonMetrics {
+    /// Number of samples scored.
+    pub samples: usize,
+    /// The horizons the per-horizon figures refer to, s.
+    pub horizons_s: Vec<f64>,
+    /// RMSE at each horizon, m.
+    pub rmse_m: Vec<f64>,
+    /// Mean NLL at each horizon (only when Gaussians were scored).
+    pub nll: Option<Vec<f64>>,
+    /// Average displacement error over all steps, m.
+    pub ade_m: f64,
+    /// Final displacement error (last step), m.
+    pub fde_m: f64,
+}
+
+/// Accumulates squared errors per future step; mergeable, so that shards can be scored in
+/// parallel and combined.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MetricsAccumulator {
+    horizons_s: Vec<f64>,
+    horizon_steps: Vec<usize>,
+    n_steps: usize,
+    samples: usize,
+    sum_sq_m2: Vec<f64>,
+    sum_dist_m: f64,
+    sum_final_m: f64,
+    nll_sum: Vec<f64>,
+    nll_samples: usize,
+}
+
+impl MetricsAccumulator {
+    /// An accumulator for futures of `n_steps` steps of `step_s` seconds, reporting at
+    /// `horizons_s` (each a whole number of steps).
+    pub fn new(step_s: f64, n_steps: usize, horizons_s: &[f64]) -> Result<Self, MetricsError> {
+        let mut horizon_steps = Vec::with_capacity(horizons_s.len());
+        for &h in horizons_s {
+            let k = (h / step_s).round();
+            if k < 1.0 || k as usize > n_steps || (k * step_s - h).abs() > 1e-6 {
+                return Err(MetricsError::Horizon {
+                    horizon_s: h,
+                    step_s,
+                    n_steps,
+                });
+            }
+            horizon_steps.push(k as usize - 1);
+        }
+        Ok(Self {
+            horizons_s: horizons_s.to_vec(),
+            horizon_steps,
+            n_steps,
+            samples: 0,
+            sum_sq_m2: vec![0.0; n_steps],
+            sum_dist_m: 0.0,
+            sum_final_m: 0.0,
+            nll_sum: vec![0.0; n_steps],
+            nll_samples: 0,
+        })
+    }
+
+    /// The paper's protocol: 25 steps of 0.2 s, reported at 1, 2, 3, 4 and 5 s.
+    pub fn paper() -> Self {
+        Self {
+            horizons_s: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            horizon_steps: vec![4, 9, 14, 19, 24],
+            n_steps: 25,
+            samples: 0,
+            sum_sq_m2: vec![0.0; 25],
+            sum_dist_m: 0.0,
+            sum_final_m: 0.0,
+            nll_sum: vec![0.0; 25],
+            nll_samples: 0,
+        }
+    }
+
+    /// Adds one sample: predicted and true positions per future step, m.
+    pub fn add(&mut self, pred_m: &[[f64; 2]], truth_m: &[[f64; 2]]) -> Result<(), MetricsError> {
+        self.check_len(pred_m.len())?;
+        self.check_len(truth_m.len())?;
+        self.add_errors(pred_m.iter().zip(truth_m).map(|(p, t)| (p[0] - t[0], p[1] - t[1])));
+        Ok(())
+    }
+
+    /// Adds one sample scored by its Gaussians: the means give the position errors, the
+    /// densities the NLL.
+    pub fn add_gaussian(
+        &mut self,
+        pred: &[Gaussian2],
+        truth_m: &[[f64; 2]],
+    ) -> Result<(), MetricsError> {
+        self.check_len(pred.len())?;
+        self.check_len(truth_m.len())?;
+        self.add_errors(
+            pred.iter()
+                .zip(truth_m)
+                .map(|(g, t)| (g.mu_x_m - t[0], g.mu_y_m - t[1])),
+        );
+        for (k, (g, t)) in pred.iter().zip(truth_m).enumerate() {
+            self.nll_sum[k] += g.nll(t[0], t[1]);
+        }
+        self.nll_samples += 1;
+        Ok(())
+    }
+
+    /// Combines the sums of another accumulator built with the same protocol.
+    pub fn merge(&mut self, other: &Self) {
+        debug_assert_eq!(self.horizon_steps, other.horizon_steps);
+        debug_assert_eq!(self.n_steps, other.n_steps);
+        self.samples += other.samples;
+        for (a, b) in self.sum_sq_m2.iter_mut().zip(&other.sum_sq_m2) {
+            *a += b;
+        }
+        self.sum_dist_m += other.sum_dist_m;
+        self.sum_final_m += other.sum_final_m;
+        for (a, b) in self.nll_sum.iter_mut().zip(&other.nll_sum) {
+            *a += b;
+        }
+        self.nll_samples += other.nll_samples;
+    }
+
+    /// Number of samples added so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The metrics over everything added so far (zeros when nothing was added).
+    pub fn finish(&self) -> HorizonMetrics {
+        let n = self.samples.max(1) as f64;
+        let rmse_m = self
+            .horizon_steps
+            .iter()
+            .map(|&k| (self.sum_sq_m2[k] / n).sqrt())
+            .collect();
+        let nll = (self.nll_samples > 0 && self.nll_samples == self.samples).then(|| {
+            self.horizon_steps
+                .iter()
+                .map(|&k| self.nll_sum[k] / self.nll_samples as f64)
+                .collect()
+        });
+        HorizonMetrics {
+            samples: self.samples,
+            horizons_s: self.horizons_s.clone(),
+            rmse_m,
+            nll,
+            ade_m: self.sum_dist_m / (n * self.n_steps as f64),
+            fde_m: self.sum_final_m / n,
+        }
+    }
+
+    fn check_len(&self, got: usize) -> Result<(), MetricsError> {
+        if got == self.n_steps {
+            Ok(())
+        } else {
+            Err(MetricsError::StepCount {
+                expected: self.n_steps,
+                got,
+            })
+        }
+    }
+
+    fn add_errors(&mut self, errors_m: impl Iterator<Item = (f64, f64)>) {
+        let mut last = 0.0;
+        for (k, (dx, dy)) in errors_m.enumerate() {
+            let sq = dx * dx + dy * dy;
+            self.sum_sq_m2[k] += sq;
+            last = sq.sqrt();
+            self.sum_dist_m += last;
+        }
+        self.sum_final_m += last;
+        self.samples += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(offset_m: f64) -> Vec<[f64; 2]> {
+        (0..25).map(|k| [k as f64 + offset_m, 0.0]).collect()
+    }
+
+    #[test]
+    fn perfect_prediction_scores_zero() {
+        let mut acc = MetricsAccumulator::paper();
+        acc.add(&line(0.0), &line(0.0)).unwrap();
+        let m = acc.finish();
+        assert_eq!(m.samples, 1);
+        assert!(m.rmse_m.iter().all(|&r| r == 0.0));
+        assert_eq!(m.ade_m, 0.0);
+        assert_eq!(m.fde_m, 0.0);
+        assert!(m.nll.is_none());
+    }
+
+    #[test]
+    fn rmse_is_root_mean_of_squared_distances() {
+        let mut acc = MetricsAccumulator::paper();
+        acc.add(&line(3.0), &line(0.0)).unwrap();
+        acc.add(&line(4.0), &line(0.0)).unwrap();
+        let m = acc.finish();
+        let expected = ((9.0 + 16.0) / 2.0f64).sqrt();
+        for r in &m.rmse_m {
+            assert!((r - expected).abs() < 1e-12);
+        }
+        assert!((m.ade_m - 3.5).abs() < 1e-12);
+        assert!((m.fde_m - 3.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn merge_equals_sequential() {
+        let mut a = MetricsAccumulator::paper();
+        let mut b = MetricsAccumulator::paper();
+        let mut all = MetricsAccumulator::paper();
+        a.add(&line(1.0), &line(0.0)).unwrap();
+        b.add(&line(-2.0), &line(0.5)).unwrap();
+        all.add(&line(1.0), &line(0.0)).unwrap();
+        all.add(&line(-2.0), &line(0.5)).unwrap();
+        a.merge(&b);
+        assert_eq!(a.finish(), all.finish());
+    }
+
+    #[test]
+    fn wrong_step_count_is_an_error() {
+        let mut acc = MetricsAccumulator::paper();
+        let short = vec![[0.0, 0.0]; 24];
+        assert_eq!(
+            acc.add(&short, &line(0.0)),
+            Err(MetricsError::StepCount {
+                expected: 25,
+                got: 24
+            })
+        );
+    }
+
+    #[test]
+    fn custom_horizons_map_to_steps() {
+        let acc = MetricsAccumulator::new(0.2, 25, &[1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+        assert_eq!(acc, MetricsAccumulator::paper());
+        assert!(MetricsAccumulator::new(0.2, 25, &[5.2]).is_err());
+        assert!(MetricsAccumulator::new(0.2, 25, &[0.5]).is_err());
+    }
+
+    #[test]
+    fn nll_reported_when_every_sample_has_gaussians() {
+        let mut acc = MetricsAccumulator::paper();
+        let pred: Vec<Gaussian2> = line(0.0)
+            .iter()
+            .map(|p| Gaussian2 {
+                mu_x_m: p[0],
+                mu_y_m: p[1],
+                sigma_x_m: 1.0,
+                sigma_y_m: 1.0,
+                rho: 0.0,
+            })
+            .collect();
+        acc.add_gaussian(&pred, &line(0.0)).unwrap();
+        let nll = acc.finish().nll.unwrap();
+        let expected = (2.0 * std::f64::consts::PI).ln();
+        assert!(nll.iter().all(|v| (v - expected).abs() < 1e-12));
+    }
+}

@@ -1,0 +1,1 @@
+//! highD and NGSIM readers, smoothing, windows, neighbour slots, features, splits, cache.
