@@ -1,0 +1,22 @@
+//! The CSP-GAN-LSTM trajectory predictor (paper section IV) on a hand-fused CPU engine.
+//!
+//! Layers are separate modules, each with its forward, backward and a finite-difference
+//! gradient check: [`linear`], [`lstm`], [`conv`], [`attention`], [`head`]; [`loss`] holds the
+//! RMSE and NLL losses, [`optim`] Adam and gradient clipping. Parameters of a model live in one
+//! flat buffer ([`params`]) whose tensors are named like a PyTorch `state_dict`.
+//!
+//! Layers take plain slices and shapes and never allocate; a GPU backend would implement the
+//! same forward/backward signatures over device buffers (none is built).
+
+pub mod activation;
+pub mod attention;
+pub mod conv;
+pub mod gemm;
+#[cfg(test)]
+mod gradcheck;
+pub mod head;
+pub mod linear;
+pub mod loss;
+pub mod lstm;
+pub mod optim;
+pub mod params;
