@@ -7,10 +7,13 @@
 //! are scored by the same code.
 
 pub mod frame;
+pub mod kinematics;
 pub mod metrics;
 pub mod prediction;
 pub mod state;
+pub mod track;
 
 pub use metrics::{HorizonMetrics, MetricsAccumulator};
 pub use prediction::{Gaussian2, Prediction};
 pub use state::{VehicleSize, VehicleState};
+pub use track::{Carriageway, Recording, Track};

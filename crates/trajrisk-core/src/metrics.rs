@@ -15,7 +15,9 @@ pub enum MetricsError {
     #[error("sample has {got} future steps, expected {expected}")]
     StepCount { expected: usize, got: usize },
     /// A horizon is not a whole number of steps within the predicted future.
-    #[error("horizon {horizon_s} s is not a whole number of {step_s} s steps within {n_steps} steps")]
+    #[error(
+        "horizon {horizon_s} s is not a whole number of {step_s} s steps within {n_steps} steps"
+    )]
     Horizon {
         horizon_s: f64,
         step_s: f64,
@@ -103,7 +105,12 @@ impl MetricsAccumulator {
     pub fn add(&mut self, pred_m: &[[f64; 2]], truth_m: &[[f64; 2]]) -> Result<(), MetricsError> {
         self.check_len(pred_m.len())?;
         self.check_len(truth_m.len())?;
-        self.add_errors(pred_m.iter().zip(truth_m).map(|(p, t)| (p[0] - t[0], p[1] - t[1])));
+        self.add_errors(
+            pred_m
+                .iter()
+                .zip(truth_m)
+                .map(|(p, t)| (p[0] - t[0], p[1] - t[1])),
+        );
         Ok(())
     }
 

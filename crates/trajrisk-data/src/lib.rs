@@ -1,1 +1,25 @@
-//! highD and NGSIM readers, smoothing, windows, neighbour slots, features, splits, cache.
+//! highD and NGSIM readers, smoothing, windows, neighbour slots, features, splits and the
+//! on-disk sample cache.
+//!
+//! Readers convert every dataset quirk once (units, frame rates, box corners, image axes,
+//! driving directions) into [`trajrisk_core::Recording`]s in the road frame; everything after
+//! them is dataset-agnostic.
+
+mod assemble;
+pub mod baseline;
+pub mod cache;
+pub mod config;
+pub mod error;
+pub mod filter;
+pub mod highd;
+pub mod io;
+pub mod neighbours;
+pub mod ngsim;
+pub mod prepare;
+pub mod samples;
+pub mod split;
+mod table;
+
+pub use config::{DataConfig, SplitKind};
+pub use error::{DataError, Result};
+pub use split::Split;

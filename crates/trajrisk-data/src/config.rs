@@ -1,0 +1,251 @@
+//! Configuration of the data pipeline. `Default` holds the paper's protocol.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DataError, Result};
+
+/// How samples are assigned to train / val / test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SplitKind {
+    /// Leak-free: each recording cut into contiguous time blocks, blocks shuffled with the seed;
+    /// windows crossing a block border are dropped, so no test window shares a frame with a
+    /// training window.
+    TimeBlocks,
+    /// As the CS-LSTM reference: by vehicle id within each recording (the first 70 % of the id
+    /// range train, the next 10 % val, the rest test). Windows of different splits overlap in
+    /// time; use only to compare with published numbers.
+    Legacy,
+}
+
+/// Split configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SplitConfig {
+    /// Split scheme.
+    pub kind: SplitKind,
+    /// Length of a time block (time-block split), s.
+    pub block_s: f64,
+    /// Fraction of blocks (or of the vehicle-id range) for training.
+    pub train_fraction: f64,
+    /// Fraction for validation; the rest is test.
+    pub val_fraction: f64,
+    /// Seed of the block shuffle.
+    pub seed: u64,
+}
+
+impl Default for SplitConfig {
+    fn default() -> Self {
+        Self {
+            kind: SplitKind::TimeBlocks,
+            block_s: 60.0,
+            train_fraction: 0.7,
+            val_fraction: 0.1,
+            seed: 42,
+        }
+    }
+}
+
+/// Zero-phase low-pass smoothing of positions (velocities and accelerations are then derived
+/// from the smoothed positions).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothingConfig {
+    /// Smooth NGSIM positions (its recorded velocities and accelerations are noisy).
+    pub ngsim: bool,
+    /// Smooth highD positions (off: highD is already RTS-smoothed).
+    pub highd: bool,
+    /// Cut-off frequency of the first-order Butterworth filter, Hz.
+    pub cutoff_hz: f64,
+}
+
+impl Default for SmoothingConfig {
+    fn default() -> Self {
+        Self {
+            ngsim: true,
+            highd: false,
+            cutoff_hz: 1.0,
+        }
+    }
+}
+
+/// The data pipeline's configuration (the `[data]` table of a run configuration).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DataConfig {
+    /// Sampling interval of histories and futures, s.
+    pub step_s: f64,
+    /// History length before t0, s (16 points including t0 by default).
+    pub history_s: f64,
+    /// Prediction horizon after t0, s (25 points by default).
+    pub future_s: f64,
+    /// Distance between consecutive t0 along a track, s.
+    pub stride_s: f64,
+    /// Train / val / test split.
+    pub split: SplitConfig,
+    /// Position smoothing per dataset.
+    pub smoothing: SmoothingConfig,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        Self {
+            step_s: 0.2,
+            history_s: 3.0,
+            future_s: 5.0,
+            stride_s: 1.0,
+            split: SplitConfig::default(),
+            smoothing: SmoothingConfig::default(),
+        }
+    }
+}
+
+/// The configuration converted to whole native frames of one recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameProtocol {
+    /// Native frames per sample step.
+    pub step_frames: i64,
+    /// History steps before t0 (the history holds `history_steps + 1` points).
+    pub history_steps: usize,
+    /// Future steps after t0.
+    pub future_steps: usize,
+    /// Native frames between consecutive t0.
+    pub stride_frames: i64,
+    /// Native frames per time block of the split (0 for the legacy split).
+    pub block_frames: i64,
+}
+
+impl FrameProtocol {
+    /// Number of history points including t0.
+    pub fn history_len(&self) -> usize {
+        self.history_steps + 1
+    }
+}
+
+impl DataConfig {
+    /// Number of history points including t0.
+    pub fn history_len(&self) -> usize {
+        (self.history_s / self.step_s).round() as usize + 1
+    }
+
+    /// Number of future points.
+    pub fn future_len(&self) -> usize {
+        (self.future_s / self.step_s).round() as usize
+    }
+
+    /// Checks the values and converts them to native frames at `frame_rate_hz`.
+    pub fn protocol(&self, frame_rate_hz: f64) -> Result<FrameProtocol> {
+        self.validate()?;
+        let frames = |field: &str, seconds: f64| -> Result<i64> {
+            let f = seconds * frame_rate_hz;
+            if (f - f.round()).abs() > 1e-6 || f.round() < 1.0 {
+                return Err(DataError::Config {
+                    field: field.to_owned(),
+                    message: format!(
+                        "{seconds} s is not a whole number of frames at {frame_rate_hz} Hz"
+                    ),
+                });
+            }
+            Ok(f.round() as i64)
+        };
+        let step_frames = frames("step_s", self.step_s)?;
+        let steps = |field: &str, seconds: f64| -> Result<usize> {
+            let n = seconds / self.step_s;
+            if (n - n.round()).abs() > 1e-6 || n.round() < 1.0 {
+                return Err(DataError::Config {
+                    field: field.to_owned(),
+                    message: format!(
+                        "{seconds} s is not a whole number of {} s steps",
+                        self.step_s
+                    ),
+                });
+            }
+            Ok(n.round() as usize)
+        };
+        Ok(FrameProtocol {
+            step_frames,
+            history_steps: steps("history_s", self.history_s)?,
+            future_steps: steps("future_s", self.future_s)?,
+            stride_frames: frames("stride_s", self.stride_s)?,
+            block_frames: match self.split.kind {
+                SplitKind::TimeBlocks => frames("split.block_s", self.split.block_s)?,
+                SplitKind::Legacy => 0,
+            },
+        })
+    }
+
+    /// Checks ranges that do not depend on the frame rate.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("step_s", self.step_s),
+            ("history_s", self.history_s),
+            ("future_s", self.future_s),
+            ("stride_s", self.stride_s),
+            ("split.block_s", self.split.block_s),
+            ("smoothing.cutoff_hz", self.smoothing.cutoff_hz),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(DataError::Config {
+                    field: field.to_owned(),
+                    message: format!("must be a positive number, got {v}"),
+                });
+            }
+        }
+        let s = &self.split;
+        let fractions_ok = (0.0..=1.0).contains(&s.train_fraction)
+            && (0.0..=1.0).contains(&s.val_fraction)
+            && s.train_fraction + s.val_fraction <= 1.0 + 1e-9;
+        if !fractions_ok {
+            return Err(DataError::Config {
+                field: "split.train_fraction".to_owned(),
+                message: format!(
+                    "train {} and val {} must be in [0, 1] and sum to at most 1",
+                    s.train_fraction, s.val_fraction
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_protocol_in_frames() {
+        let c = DataConfig::default();
+        assert_eq!(c.history_len(), 16);
+        assert_eq!(c.future_len(), 25);
+        let p = c.protocol(25.0).unwrap();
+        assert_eq!(
+            p,
+            FrameProtocol {
+                step_frames: 5,
+                history_steps: 15,
+                future_steps: 25,
+                stride_frames: 25,
+                block_frames: 1500
+            }
+        );
+        let p = c.protocol(10.0).unwrap();
+        assert_eq!((p.step_frames, p.stride_frames), (2, 10));
+    }
+
+    #[test]
+    fn step_that_is_not_whole_frames_is_rejected() {
+        let c = DataConfig {
+            step_s: 0.15,
+            ..DataConfig::default()
+        };
+        let err = c.protocol(25.0).unwrap_err();
+        assert!(err.to_string().contains("step_s"), "{err}");
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected() {
+        let err = toml::from_str::<DataConfig>("step = 0.2").unwrap_err();
+        assert!(err.to_string().contains("step"), "{err}");
+    }
+}

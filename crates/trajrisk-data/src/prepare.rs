@@ -1,0 +1,413 @@
+//! `prepare`: read recordings, cut samples, assign splits and publish the cache atomically.
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use trajrisk_core::Recording;
+
+use crate::cache::{self, InputFile, Manifest};
+use crate::config::{DataConfig, SplitKind};
+use crate::error::{DataError, Result};
+use crate::highd::{self, ReadStats};
+use crate::ngsim;
+use crate::samples::{self, DropCounts, OV_FEATURES, SV_FEATURES, SampleBuffers};
+use crate::split::{BlockSplit, legacy_split};
+
+/// Dataset format of the inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    Highd,
+    Ngsim,
+}
+
+/// Receives progress of a long job (the CLI draws a bar; tests ignore it).
+pub trait Progress: Sync {
+    /// A new stage with `total` units of work.
+    fn stage(&self, name: &str, total: u64);
+    /// `n` more units of the current stage are done.
+    fn advance(&self, n: u64);
+}
+
+/// Progress that goes nowhere.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn stage(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+}
+
+/// Windows per split.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SplitCounts {
+    pub train: u64,
+    pub val: u64,
+    pub test: u64,
+}
+
+impl SplitCounts {
+    fn from_array(c: [u64; 3]) -> Self {
+        Self {
+            train: c[0],
+            val: c[1],
+            test: c[2],
+        }
+    }
+
+    fn add(&mut self, o: &SplitCounts) {
+        self.train += o.train;
+        self.val += o.val;
+        self.test += o.test;
+    }
+
+    /// All windows.
+    pub fn total(&self) -> u64 {
+        self.train + self.val + self.test
+    }
+}
+
+/// Tracks skipped or split while reading.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SkippedTracks {
+    /// Track pieces too short for a single window.
+    pub too_short: u64,
+    /// Vehicles whose frames have gaps (split into pieces at the gaps).
+    pub with_gaps: u64,
+}
+
+/// What `prepare` did for one recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingSummary {
+    pub recording_id: i64,
+    pub files: Vec<PathBuf>,
+    pub rows: u64,
+    pub vehicles: u64,
+    pub windows: SplitCounts,
+    pub dropped: DropCounts,
+    pub skipped_tracks: SkippedTracks,
+}
+
+/// What `prepare` did, for the summary table and `--json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub dataset: Format,
+    pub out: PathBuf,
+    pub recordings: Vec<RecordingSummary>,
+    pub rows: u64,
+    pub vehicles: u64,
+    pub windows: SplitCounts,
+    pub dropped: DropCounts,
+    pub skipped_tracks: SkippedTracks,
+}
+
+struct ReadUnit {
+    recording: Recording,
+    stats: ReadStats,
+    files: Vec<PathBuf>,
+}
+
+/// Resolves the input paths into read jobs: one per highD recording or NGSIM file.
+fn resolve(format: Format, inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
+    let mut jobs: Vec<Vec<PathBuf>> = Vec::new();
+    for input in inputs {
+        if !input.exists() {
+            return Err(DataError::io(
+                input,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "input not found"),
+            ));
+        }
+        match format {
+            Format::Highd => {
+                for f in highd::discover(input)? {
+                    jobs.push(f.all().iter().map(|p| p.to_path_buf()).collect());
+                }
+            }
+            Format::Ngsim => jobs.extend(ngsim::discover(input)?.into_iter().map(|p| vec![p])),
+        }
+    }
+    jobs.sort();
+    jobs.dedup();
+    Ok(jobs)
+}
+
+fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Vec<ReadUnit>> {
+    let cutoff = config.smoothing.cutoff_hz;
+    match format {
+        Format::Highd => {
+            let hf = highd::HighdFiles {
+                recording_meta: files[0].clone(),
+                tracks_meta: files[1].clone(),
+                tracks: files[2].clone(),
+            };
+            let (recording, stats) =
+                highd::read_recording(&hf, config.smoothing.highd.then_some(cutoff))?;
+            Ok(vec![ReadUnit {
+                recording,
+                stats,
+                files: files.to_vec(),
+            }])
+        }
+        Format::Ngsim => {
+            let recs = ngsim::read_file(&files[0], 0, config.smoothing.ngsim.then_some(cutoff))?;
+            Ok(recs
+                .into_iter()
+                .map(|(recording, stats)| ReadUnit {
+                    recording,
+                    stats,
+                    files: files.to_vec(),
+                })
+                .collect())
+        }
+    }
+}
+
+/// Reads `inputs`, cuts the samples and writes the cache to `out` (atomically: into a
+/// temporary directory beside it, renamed at the end).
+pub fn prepare(
+    format: Format,
+    inputs: &[PathBuf],
+    out: &Path,
+    config: &DataConfig,
+    progress: &dyn Progress,
+) -> Result<Summary> {
+    config.validate()?;
+    check_output(out)?;
+    let jobs = resolve(format, inputs)?;
+    progress.stage("reading", jobs.len() as u64);
+    let read: Vec<(Vec<ReadUnit>, Vec<InputFile>)> = jobs
+        .par_iter()
+        .map(|files| {
+            let units = read_job(format, files, config)?;
+            let hashes = files
+                .iter()
+                .map(|f| InputFile::hash(f))
+                .collect::<Result<Vec<_>>>()?;
+            progress.advance(1);
+            Ok((units, hashes))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut units = Vec::new();
+    let mut input_files = Vec::new();
+    for (u, h) in read {
+        units.extend(u);
+        input_files.extend(h);
+    }
+    if format == Format::Ngsim {
+        // NGSIM has no recording ids: number recordings in input order.
+        for (k, u) in units.iter_mut().enumerate() {
+            u.recording.recording_id = k as i64 + 1;
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for u in &units {
+        if !seen.insert(u.recording.recording_id) {
+            return Err(DataError::InvalidValue {
+                path: u.files[0].clone(),
+                line: 2,
+                field: "id".to_owned(),
+                message: format!(
+                    "recording id {} appears twice among the inputs",
+                    u.recording.recording_id
+                ),
+            });
+        }
+    }
+
+    // Protocol and split blocks per recording.
+    let mut protos = Vec::with_capacity(units.len());
+    let mut block_counts = Vec::with_capacity(units.len());
+    for u in &units {
+        let p = config.protocol(u.recording.frame_rate_hz)?;
+        let (first, last) = frame_range(&u.recording);
+        if p.block_frames > 0 {
+            block_counts.push((
+                u.recording.recording_id,
+                (last - first) / p.block_frames + 1,
+            ));
+        }
+        protos.push((p, first));
+    }
+    let blocks = BlockSplit::new(&block_counts, &config.split);
+
+    progress.stage("cutting windows", units.len() as u64);
+    let built: Vec<(RecordingSummary, SampleBuffers)> = units
+        .into_par_iter()
+        .zip(protos)
+        .map(|(u, (proto, rec_first))| {
+            let rec_id = u.recording.recording_id;
+            let max_id = u
+                .recording
+                .tracks
+                .iter()
+                .map(|t| t.track_id)
+                .max()
+                .unwrap_or(0);
+            let kind = config.split.kind;
+            let assign = |first: i64, _t0: i64, last: i64, vehicle_id: i64| match kind {
+                SplitKind::TimeBlocks => {
+                    let b0 = (first - rec_first) / proto.block_frames;
+                    let b1 = (last - rec_first) / proto.block_frames;
+                    if b0 == b1 {
+                        blocks.get(rec_id, b0)
+                    } else {
+                        None
+                    }
+                }
+                SplitKind::Legacy => Some(legacy_split(vehicle_id, max_id, &config.split)),
+            };
+            let s = samples::build_samples(&u.recording, &proto, &assign);
+            progress.advance(1);
+            let summary = RecordingSummary {
+                recording_id: rec_id,
+                files: u.files,
+                rows: u.stats.rows,
+                vehicles: u.stats.vehicles,
+                windows: SplitCounts::from_array(s.samples.split_counts()),
+                dropped: s.dropped,
+                skipped_tracks: SkippedTracks {
+                    too_short: s.tracks_without_windows,
+                    with_gaps: u.stats.vehicles_with_gaps,
+                },
+            };
+            (summary, s.samples)
+        })
+        .collect();
+
+    let mut summary = Summary {
+        dataset: format,
+        out: out.to_owned(),
+        recordings: Vec::new(),
+        rows: 0,
+        vehicles: 0,
+        windows: SplitCounts::default(),
+        dropped: DropCounts::default(),
+        skipped_tracks: SkippedTracks::default(),
+    };
+    for (r, _) in &built {
+        summary.rows += r.rows;
+        summary.vehicles += r.vehicles;
+        summary.windows.add(&r.windows);
+        summary.dropped.add(&r.dropped);
+        summary.skipped_tracks.too_short += r.skipped_tracks.too_short;
+        summary.skipped_tracks.with_gaps += r.skipped_tracks.with_gaps;
+    }
+    summary.recordings = built.iter().map(|(r, _)| r.clone()).collect();
+
+    progress.stage("writing cache", 1);
+    let parts: Vec<&SampleBuffers> = built.iter().map(|(_, b)| b).collect();
+    let manifest = Manifest {
+        format: cache::FORMAT.to_owned(),
+        version: cache::FORMAT_VERSION,
+        created_by: format!("trajrisk {}", env!("CARGO_PKG_VERSION")),
+        dataset: match format {
+            Format::Highd => "highd",
+            Format::Ngsim => "ngsim",
+        }
+        .to_owned(),
+        config: config.clone(),
+        samples: summary.windows.total() as usize,
+        history_len: config.history_len(),
+        future_len: config.future_len(),
+        slots: crate::neighbours::SLOTS
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect(),
+        ov_features: OV_FEATURES.iter().map(|s| (*s).to_owned()).collect(),
+        sv_features: SV_FEATURES.iter().map(|s| (*s).to_owned()).collect(),
+        summary: serde_json::to_value(&summary).unwrap_or_default(),
+        inputs: input_files,
+    };
+    publish(out, |tmp| {
+        cache::write_samples(&tmp.join(cache::SAMPLES_FILE), &parts)?;
+        let text = serde_json::to_string_pretty(&manifest).map_err(|e| DataError::Cache {
+            path: tmp.join(cache::MANIFEST_FILE),
+            message: e.to_string(),
+        })?;
+        write_synced(&tmp.join(cache::MANIFEST_FILE), text.as_bytes())
+    })?;
+    progress.advance(1);
+    Ok(summary)
+}
+
+fn frame_range(rec: &Recording) -> (i64, i64) {
+    let first = rec.tracks.iter().map(|t| t.first_frame).min().unwrap_or(0);
+    let last = rec.tracks.iter().map(|t| t.last_frame()).max().unwrap_or(0);
+    (first, last)
+}
+
+/// Refuses to replace anything that is not an earlier cache (or an empty directory).
+fn check_output(out: &Path) -> Result<()> {
+    if !out.exists() {
+        return Ok(());
+    }
+    let refuse = |message: &str| DataError::Cache {
+        path: out.to_owned(),
+        message: message.to_owned(),
+    };
+    if !out.is_dir() {
+        return Err(refuse(
+            "exists and is not a directory; refusing to overwrite it",
+        ));
+    }
+    let is_cache = out.join(cache::MANIFEST_FILE).is_file();
+    let is_empty = std::fs::read_dir(out)
+        .map_err(|e| DataError::io(out, e))?
+        .next()
+        .is_none();
+    if is_cache || is_empty {
+        Ok(())
+    } else {
+        Err(refuse(
+            "exists and is not a trajrisk sample cache; refusing to overwrite it (choose another --out)",
+        ))
+    }
+}
+
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let mut f = std::fs::File::create(path).map_err(|e| DataError::io(path, e))?;
+    f.write_all(bytes).map_err(|e| DataError::io(path, e))?;
+    f.sync_all().map_err(|e| DataError::io(path, e))
+}
+
+/// Writes a directory through `fill` into a temporary sibling of `out`, then swaps it into
+/// place, so an interrupted run never leaves a directory that looks complete.
+fn publish(out: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| DataError::io(&parent, e))?;
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "cache".to_owned());
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| DataError::io(&tmp, e))?;
+    }
+    std::fs::create_dir(&tmp).map_err(|e| DataError::io(&tmp, e))?;
+    if let Err(e) = fill(&tmp) {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    if let Ok(f) = std::fs::File::open(cache_samples(&tmp)) {
+        let _ = f.sync_all();
+    }
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    let had_old = out.exists();
+    if had_old {
+        std::fs::rename(out, &old).map_err(|e| DataError::io(out, e))?;
+    }
+    std::fs::rename(&tmp, out).map_err(|e| DataError::io(out, e))?;
+    if had_old {
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    Ok(())
+}
+
+fn cache_samples(dir: &Path) -> PathBuf {
+    dir.join(cache::SAMPLES_FILE)
+}
