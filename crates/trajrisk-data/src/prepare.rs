@@ -11,7 +11,7 @@ use crate::config::{DataConfig, SplitKind};
 use crate::error::{DataError, Result};
 use crate::highd::{self, ReadStats};
 use crate::ngsim;
-use crate::samples::{self, DropCounts, OV_FEATURES, SV_FEATURES, SampleBuffers};
+use crate::samples::{self, DropCounts, OV_FEATURES, RecordingSamples, SV_FEATURES, SampleBuffers};
 use crate::split::{BlockSplit, legacy_split};
 
 /// Dataset format of the inputs.
@@ -215,52 +215,15 @@ pub fn prepare(
         }
     }
 
-    // Protocol and split blocks per recording.
-    let mut protos = Vec::with_capacity(units.len());
-    let mut block_counts = Vec::with_capacity(units.len());
-    for u in &units {
-        let p = config.protocol(u.recording.frame_rate_hz)?;
-        let (first, last) = frame_range(&u.recording);
-        if p.block_frames > 0 {
-            block_counts.push((
-                u.recording.recording_id,
-                (last - first) / p.block_frames + 1,
-            ));
-        }
-        protos.push((p, first));
-    }
-    let blocks = BlockSplit::new(&block_counts, &config.split);
-
+    let recordings: Vec<&Recording> = units.iter().map(|u| &u.recording).collect();
     progress.stage("cutting windows", units.len() as u64);
+    let cut = cut_samples(&recordings, config, progress)?;
     let built: Vec<(RecordingSummary, SampleBuffers)> = units
-        .into_par_iter()
-        .zip(protos)
-        .map(|(u, (proto, rec_first))| {
-            let rec_id = u.recording.recording_id;
-            let max_id = u
-                .recording
-                .tracks
-                .iter()
-                .map(|t| t.track_id)
-                .max()
-                .unwrap_or(0);
-            let kind = config.split.kind;
-            let assign = |first: i64, _t0: i64, last: i64, vehicle_id: i64| match kind {
-                SplitKind::TimeBlocks => {
-                    let b0 = (first - rec_first) / proto.block_frames;
-                    let b1 = (last - rec_first) / proto.block_frames;
-                    if b0 == b1 {
-                        blocks.get(rec_id, b0)
-                    } else {
-                        None
-                    }
-                }
-                SplitKind::Legacy => Some(legacy_split(vehicle_id, max_id, &config.split)),
-            };
-            let s = samples::build_samples(&u.recording, &proto, &assign);
-            progress.advance(1);
+        .into_iter()
+        .zip(cut)
+        .map(|(u, s)| {
             let summary = RecordingSummary {
-                recording_id: rec_id,
+                recording_id: u.recording.recording_id,
                 files: u.files,
                 rows: u.stats.rows,
                 vehicles: u.stats.vehicles,
@@ -329,6 +292,49 @@ pub fn prepare(
     })?;
     progress.advance(1);
     Ok(summary)
+}
+
+/// Cuts the samples of several recordings and assigns their splits (the time-block split is
+/// shuffled over the blocks of all of them together).
+pub fn cut_samples(
+    recordings: &[&Recording],
+    config: &DataConfig,
+    progress: &dyn Progress,
+) -> Result<Vec<RecordingSamples>> {
+    let mut protos = Vec::with_capacity(recordings.len());
+    let mut block_counts = Vec::with_capacity(recordings.len());
+    for rec in recordings {
+        let p = config.protocol(rec.frame_rate_hz)?;
+        let (first, last) = frame_range(rec);
+        if p.block_frames > 0 {
+            block_counts.push((rec.recording_id, (last - first) / p.block_frames + 1));
+        }
+        protos.push((p, first));
+    }
+    let blocks = BlockSplit::new(&block_counts, &config.split);
+    Ok(recordings
+        .par_iter()
+        .zip(protos)
+        .map(|(rec, (proto, rec_first))| {
+            let max_id = rec.tracks.iter().map(|t| t.track_id).max().unwrap_or(0);
+            let kind = config.split.kind;
+            let assign = |first: i64, _t0: i64, last: i64, vehicle_id: i64| match kind {
+                SplitKind::TimeBlocks => {
+                    let b0 = (first - rec_first) / proto.block_frames;
+                    let b1 = (last - rec_first) / proto.block_frames;
+                    if b0 == b1 {
+                        blocks.get(rec.recording_id, b0)
+                    } else {
+                        None
+                    }
+                }
+                SplitKind::Legacy => Some(legacy_split(vehicle_id, max_id, &config.split)),
+            };
+            let s = samples::build_samples(rec, &proto, &assign);
+            progress.advance(1);
+            s
+        })
+        .collect())
 }
 
 fn frame_range(rec: &Recording) -> (i64, i64) {

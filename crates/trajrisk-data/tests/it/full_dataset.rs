@@ -49,3 +49,49 @@ fn constant_velocity_matches_the_independent_figure() {
         );
     }
 }
+
+/// On the simulated NGSIM file, constant velocity from central differences of the raw noisy
+/// positions gives 8.21 m at 5 s, and after the zero-phase 1 Hz filter 3.48 m (3755 windows),
+/// computed independently with scipy's `filtfilt`.
+#[test]
+#[ignore = "needs TRAJRISK_NGSIM_FILE"]
+fn ngsim_smoothing_matches_the_independent_figures() {
+    let Some(file) = std::env::var_os("TRAJRISK_NGSIM_FILE").map(PathBuf::from) else {
+        return;
+    };
+    for (smooth, expected_rmse5) in [(true, 3.48), (false, 8.21)] {
+        let mut config = DataConfig {
+            split: SplitConfig {
+                kind: SplitKind::Legacy,
+                ..SplitConfig::default()
+            },
+            ..DataConfig::default()
+        };
+        config.smoothing.ngsim = smooth;
+        let out = tempfile::tempdir().unwrap();
+        let cache_dir = out.path().join("cache");
+        let t = std::time::Instant::now();
+        let summary = prepare(
+            Format::Ngsim,
+            std::slice::from_ref(&file),
+            &cache_dir,
+            &config,
+            &NoProgress,
+        )
+        .unwrap();
+        let elapsed = t.elapsed().as_secs_f64();
+        let cache = SampleCache::open(&cache_dir).unwrap();
+        let m = score(&cache, Baseline::Cv, None).unwrap();
+        println!(
+            "ngsim smooth={smooth}: {} windows in {elapsed:.2} s, CV RMSE {:?}",
+            summary.windows.total(),
+            m.rmse_m
+        );
+        assert_eq!(summary.windows.total(), 3755);
+        assert!(
+            (m.rmse_m[4] - expected_rmse5).abs() / expected_rmse5 < 0.05,
+            "{:?}",
+            m.rmse_m
+        );
+    }
+}

@@ -1,0 +1,73 @@
+//! The default time-block split is leak-free: no window of one split shares a frame with a
+//! window of another split of the same recording.
+
+use proptest::prelude::*;
+use trajrisk_core::{Carriageway, Recording, Track, VehicleSize, VehicleState};
+use trajrisk_data::config::{DataConfig, SplitConfig};
+use trajrisk_data::prepare::{NoProgress, cut_samples};
+
+/// A recording of straight constant-speed tracks with the given (first frame, length) each.
+fn recording(id: i64, tracks: &[(i64, usize)]) -> Recording {
+    Recording {
+        recording_id: id,
+        frame_rate_hz: 25.0,
+        carriageways: vec![Carriageway {
+            direction: 2,
+            lane_centres_y_m: vec![6.0, 2.0],
+            markings_y_m: vec![8.0, 4.0, 0.0],
+        }],
+        tracks: tracks
+            .iter()
+            .enumerate()
+            .map(|(k, &(first_frame, len))| Track {
+                track_id: k as i64 + 1,
+                carriageway: 0,
+                first_frame,
+                size: VehicleSize::default(),
+                states: (0..len)
+                    .map(|i| VehicleState {
+                        x_m: k as f64 * 7.0 + i as f64,
+                        y_m: 2.0 + 4.0 * (k % 2) as f64,
+                        vx_mps: 25.0,
+                        ..VehicleState::default()
+                    })
+                    .collect(),
+                lane: vec![(k % 2) as i16; len],
+            })
+            .collect(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, rng_seed: proptest::test_runner::RngSeed::Fixed(7), ..ProptestConfig::default() })]
+
+    #[test]
+    fn no_frame_is_shared_across_splits(
+        seed in 0u64..1000,
+        block_s in 10.0f64..40.0,
+        tracks in prop::collection::vec((0i64..3000, 200usize..1500), 5..25),
+    ) {
+        let config = DataConfig {
+            split: SplitConfig { seed, block_s: block_s.round(), ..SplitConfig::default() },
+            ..DataConfig::default()
+        };
+        let recs = [recording(1, &tracks), recording(2, &tracks[..tracks.len() / 2])];
+        let refs: Vec<&Recording> = recs.iter().collect();
+        let cut = cut_samples(&refs, &config, &NoProgress).unwrap();
+        let (hist, fut) = (75, 125); // frames at 25 Hz
+        for s in &cut {
+            let b = &s.samples;
+            // Frames covered by each split, per recording.
+            let mut covered: [std::collections::BTreeSet<i64>; 3] = Default::default();
+            for i in 0..b.len() {
+                let t0 = i64::from(b.t0_frame[i]);
+                covered[usize::from(b.split[i])].extend(t0 - hist..=t0 + fut);
+            }
+            for a in 0..3 {
+                for c in a + 1..3 {
+                    prop_assert!(covered[a].is_disjoint(&covered[c]), "splits {a} and {c} share frames");
+                }
+            }
+        }
+    }
+}
