@@ -15,15 +15,22 @@ pub fn fast_exp(x: f32) -> f32 {
     // ln 2 split in a part exact in f32 and a remainder (Cody-Waite).
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
+    // Adding 1.5 * 2^23 rounds to the nearest integer in the default rounding mode and leaves
+    // that integer in the low mantissa bits; unlike `f32::round` (a libm call) and `as i32`
+    // (saturating, with a NaN branch) this vectorises.
+    const ROUND: f32 = 12_582_912.0;
     let x = x.clamp(-87.0, 88.0);
-    let n = (x * LOG2E).round();
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
     let r = x - n * LN2_HI - n * LN2_LO;
     // Taylor coefficients to degree 6: |r| <= 0.347 gives relative error < 2e-7.
     let p = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let bits = ((n as i32 + 127) as u32) << 23;
+    // n + 127 shifted into the exponent field; n is in [-126, 127] after the clamp.
+    let n_int = shifted.to_bits().wrapping_sub(ROUND.to_bits()) as i32;
+    let bits = (n_int.wrapping_add(127) as u32) << 23;
     p * f32::from_bits(bits)
 }
 

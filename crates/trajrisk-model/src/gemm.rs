@@ -260,6 +260,65 @@ mod tests {
     }
 
     #[test]
+    fn matches_naive_product_over_many_shapes_and_layouts() {
+        let mut failures = Vec::new();
+        for &(m, k, n) in &[
+            (4, 12, 6),
+            (12, 4, 20),
+            (3, 5, 4),
+            (1, 7, 1),
+            (17, 33, 9),
+            (64, 3, 5),
+            (5, 130, 7),
+        ] {
+            for ta in [false, true] {
+                for tb in [false, true] {
+                    for acc in [false, true] {
+                        let a: Vec<f32> = (0..m * k)
+                            .map(|i| ((i * 7919) % 23) as f32 * 0.1 - 1.1)
+                            .collect();
+                        let b: Vec<f32> = (0..k * n)
+                            .map(|i| ((i * 104729) % 19) as f32 * 0.1 - 0.9)
+                            .collect();
+                        // Logical A [m,k], B [k,n]; stored transposed when asked.
+                        let a_store: Vec<f32> = if ta {
+                            (0..k * m).map(|q| a[(q % m) * k + q / m]).collect()
+                        } else {
+                            a.clone()
+                        };
+                        let b_store: Vec<f32> = if tb {
+                            (0..n * k).map(|q| b[(q % k) * n + q / k]).collect()
+                        } else {
+                            b.clone()
+                        };
+                        let av = if ta {
+                            MatRef::new(&a_store, k, m).t()
+                        } else {
+                            MatRef::new(&a_store, m, k)
+                        };
+                        let bv = if tb {
+                            MatRef::new(&b_store, n, k).t()
+                        } else {
+                            MatRef::new(&b_store, k, n)
+                        };
+                        let mut c = vec![0.5f32; m * n];
+                        matmul(MatMut::new(&mut c, m, n), av, bv, acc);
+                        let want = naive(&a, &b, m, k, n);
+                        for (x, w) in c.iter().zip(&want) {
+                            let w = if acc { w + 0.5 } else { *w };
+                            if (x - w).abs() > 1e-4 * (1.0 + w.abs()) {
+                                failures.push((m, k, n, ta, tb, acc));
+                                break;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(failures.is_empty(), "{failures:?}");
+    }
+
+    #[test]
     #[should_panic(expected = "exceeds")]
     fn rejects_views_outside_the_slice() {
         let a = [0.0f32; 5];

@@ -10,13 +10,19 @@
 
 pub mod activation;
 pub mod attention;
+pub mod bench;
+pub mod config;
 pub mod conv;
+pub mod engine;
 pub mod gemm;
 #[cfg(test)]
 mod gradcheck;
 pub mod head;
+pub mod inputs;
 pub mod linear;
 pub mod loss;
 pub mod lstm;
+pub mod model;
 pub mod optim;
 pub mod params;
+pub mod synthetic;

@@ -315,10 +315,47 @@ fn add_column_sums(acc: &mut [f32], m: &[f32], cols: usize) {
     }
 }
 
-/// One step of the gate nonlinearities and the cell update, for all rows. Kept out of line so
-/// that the compiler vectorises the inner loop over the hidden units.
-#[inline(never)]
-fn cell_forward(
+/// Runs the cell kernels with the widest vector unit the CPU has. The kernels are element-wise
+/// (no reductions), so every variant gives bit-identical results.
+#[allow(unsafe_code)]
+mod dispatch {
+    macro_rules! multiversion {
+        ($name:ident, $generic:path, ($($arg:ident: $ty:ty),*)) => {
+            pub(super) fn $name($($arg: $ty),*) {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    #[target_feature(enable = "avx512f")]
+                    fn avx512($($arg: $ty),*) {
+                        $generic($($arg),*)
+                    }
+                    #[target_feature(enable = "avx2,fma")]
+                    fn avx2($($arg: $ty),*) {
+                        $generic($($arg),*)
+                    }
+                    if std::arch::is_x86_feature_detected!("avx512f") {
+                        // SAFETY: the CPU was just checked to support AVX-512F.
+                        return unsafe { avx512($($arg),*) };
+                    }
+                    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                        // SAFETY: the CPU was just checked to support AVX2 and FMA.
+                        return unsafe { avx2($($arg),*) };
+                    }
+                }
+                $generic($($arg),*)
+            }
+        };
+    }
+
+    multiversion!(cell_forward, super::cell_forward_generic, (h: usize, rows: usize, gates: &mut [f32], c_prev: Option<&[f32]>, c: &mut [f32], tanh_c: &mut [f32], hidden: &mut [f32]));
+    multiversion!(cell_backward, super::cell_backward_generic, (h: usize, rows: usize, gates: &mut [f32], c_prev: Option<&[f32]>, tanh_c: &[f32], dh: &[f32], dc: &mut [f32]));
+}
+
+use dispatch::{cell_backward, cell_forward};
+
+/// One step of the gate nonlinearities and the cell update, for all rows, written as flat
+/// loops over contiguous slices so that the compiler vectorises them.
+#[inline(always)]
+fn cell_forward_generic(
     h: usize,
     rows: usize,
     gates: &mut [f32],
@@ -329,53 +366,55 @@ fn cell_forward(
 ) {
     for r in 0..rows {
         let gr = &mut gates[r * 4 * h..(r + 1) * 4 * h];
-        let (gi, rest) = gr.split_at_mut(h);
-        let (gf, rest) = rest.split_at_mut(h);
-        let (gg, go) = rest.split_at_mut(h);
+        let (ifg, go) = gr.split_at_mut(3 * h);
+        let (i_f, gg) = ifg.split_at_mut(2 * h);
+        activate_sigmoid(i_f);
+        activate_tanh(gg);
+        activate_sigmoid(go);
+        let (gi, gf) = i_f.split_at(h);
         let cr = &mut c[r * h..(r + 1) * h];
-        let tr = &mut tanh_c[r * h..(r + 1) * h];
-        let hr = &mut hidden[r * h..(r + 1) * h];
         match c_prev {
             Some(cp) => {
                 let cp = &cp[r * h..(r + 1) * h];
                 for j in 0..h {
-                    let (i, f, g, o) =
-                        (sigmoid(gi[j]), sigmoid(gf[j]), tanh(gg[j]), sigmoid(go[j]));
-                    let cn = f * cp[j] + i * g;
-                    let tc = tanh(cn);
-                    gi[j] = i;
-                    gf[j] = f;
-                    gg[j] = g;
-                    go[j] = o;
-                    cr[j] = cn;
-                    tr[j] = tc;
-                    hr[j] = o * tc;
+                    cr[j] = gf[j] * cp[j] + gi[j] * gg[j];
                 }
             }
             None => {
                 for j in 0..h {
-                    let (i, f, g, o) =
-                        (sigmoid(gi[j]), sigmoid(gf[j]), tanh(gg[j]), sigmoid(go[j]));
-                    let cn = i * g;
-                    let tc = tanh(cn);
-                    gi[j] = i;
-                    gf[j] = f;
-                    gg[j] = g;
-                    go[j] = o;
-                    cr[j] = cn;
-                    tr[j] = tc;
-                    hr[j] = o * tc;
+                    cr[j] = gi[j] * gg[j];
                 }
             }
         }
+        let tr = &mut tanh_c[r * h..(r + 1) * h];
+        tr.copy_from_slice(cr);
+        activate_tanh(tr);
+        let hr = &mut hidden[r * h..(r + 1) * h];
+        for j in 0..h {
+            hr[j] = go[j] * tr[j];
+        }
+    }
+}
+
+#[inline(always)]
+fn activate_sigmoid(x: &mut [f32]) {
+    for v in x {
+        *v = sigmoid(*v);
+    }
+}
+
+#[inline(always)]
+fn activate_tanh(x: &mut [f32]) {
+    for v in x {
+        *v = tanh(*v);
     }
 }
 
 /// Backward of one step: turns the activated gates into the gradients of their
 /// pre-activations, given the gradient `dh` at this step's hidden output (consumed) and
 /// `dc` flowing back from the next step (updated to the gradient w.r.t. `c_{t-1}`).
-#[inline(never)]
-fn cell_backward(
+#[inline(always)]
+fn cell_backward_generic(
     h: usize,
     rows: usize,
     gates: &mut [f32],

@@ -60,7 +60,7 @@ pub enum Init {
 }
 
 /// Builds the parameter layout; layers register their tensors here at construction.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct ParamLayout {
     specs: Vec<TensorSpec>,
     inits: Vec<Init>,

@@ -1,0 +1,258 @@
+//! Model and training configuration (TOML, `deny_unknown_fields`); `Default` holds the paper's
+//! values and, where the paper is silent, CS-LSTM's sizes.
+
+use serde::{Deserialize, Serialize};
+
+use crate::optim::AdamConfig;
+
+/// Number of SV slots in the cache, in its slot order.
+pub const SV_SLOTS: usize = 11;
+/// The cache's slot names, in order (e = own lane, l = left, r = right; f ahead, ff second
+/// ahead, a alongside, b behind).
+pub const SLOT_NAMES: [&str; SV_SLOTS] = [
+    "ef", "eff", "eb", "lf", "lff", "la", "lb", "rf", "rff", "ra", "rb",
+];
+/// Raw OV features per step in the cache: x, y, vx, vy, ax, ay.
+pub const OV_RAW_FEATURES: usize = 6;
+/// Raw SV features per step: the six absolute ones, then SV minus OV for each.
+pub const SV_RAW_FEATURES: usize = 12;
+
+/// Which context channels feed the decoder (Table II).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Channels {
+    /// OV dynamics only.
+    #[serde(rename = "1")]
+    One,
+    /// Plus convolutional social pooling.
+    #[serde(rename = "1+2")]
+    OneTwo,
+    /// Plus graph attention.
+    #[serde(rename = "1+3")]
+    OneThree,
+    /// All three (the paper's model).
+    #[serde(rename = "1+2+3")]
+    All,
+}
+
+impl Channels {
+    /// Channel 2 (social convolution) is on.
+    pub fn social(self) -> bool {
+        matches!(self, Self::OneTwo | Self::All)
+    }
+
+    /// Channel 3 (graph attention) is on.
+    pub fn attention(self) -> bool {
+        matches!(self, Self::OneThree | Self::All)
+    }
+
+    /// The SV encoder is needed.
+    pub fn uses_svs(self) -> bool {
+        self.social() || self.attention()
+    }
+}
+
+/// The input feature sets of Table III.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureSet {
+    /// Positions only.
+    Pos,
+    /// Positions, SVs also relative to the OV.
+    PosRel,
+    /// Positions and velocities.
+    PosVel,
+    /// Positions and velocities, SVs also relative.
+    PosVelRel,
+    /// Positions, velocities and accelerations.
+    PosVelAcc,
+    /// Everything (the paper's model).
+    PosVelAccRel,
+}
+
+impl FeatureSet {
+    /// All six, in Table III's order.
+    pub const ALL: [FeatureSet; 6] = [
+        Self::Pos,
+        Self::PosRel,
+        Self::PosVel,
+        Self::PosVelRel,
+        Self::PosVelAcc,
+        Self::PosVelAccRel,
+    ];
+
+    /// Columns of the cache's OV features used.
+    pub fn ov_columns(self) -> &'static [usize] {
+        match self {
+            Self::Pos | Self::PosRel => &[0, 1],
+            Self::PosVel | Self::PosVelRel => &[0, 1, 2, 3],
+            Self::PosVelAcc | Self::PosVelAccRel => &[0, 1, 2, 3, 4, 5],
+        }
+    }
+
+    /// Columns of the cache's SV features used.
+    pub fn sv_columns(self) -> &'static [usize] {
+        match self {
+            Self::Pos => &[0, 1],
+            Self::PosRel => &[0, 1, 6, 7],
+            Self::PosVel => &[0, 1, 2, 3],
+            Self::PosVelRel => &[0, 1, 2, 3, 6, 7, 8, 9],
+            Self::PosVelAcc => &[0, 1, 2, 3, 4, 5],
+            Self::PosVelAccRel => &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11],
+        }
+    }
+}
+
+/// What the head's means are relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetMode {
+    /// Positions in the OV frame (the paper).
+    Position,
+    /// The residual from a constant-velocity extrapolation of the OV's state at t0.
+    CvResidual,
+}
+
+/// Sizes and options of the network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Context channels.
+    pub channels: Channels,
+    /// Input features.
+    pub features: FeatureSet,
+    /// FC embedding of each step's features (CS-LSTM: 32).
+    pub embedding_size: usize,
+    /// Encoder LSTM hidden size (64).
+    pub encoder_size: usize,
+    /// Decoder LSTM hidden size (128).
+    pub decoder_size: usize,
+    /// Channel-1 output size (CS-LSTM's dynamics embedding: 32).
+    pub dyn_embedding_size: usize,
+    /// Output channels of the 2x2 convolution (CS-LSTM: 64).
+    pub conv1_depth: usize,
+    /// Output channels of the 1x2 convolution (CS-LSTM: 16).
+    pub conv2_depth: usize,
+    /// Graph-attention projection size (channel-3 output size).
+    pub attention_size: usize,
+    /// History steps (3 s at 0.2 s, including t0).
+    pub history_steps: usize,
+    /// Future steps (5 s at 0.2 s).
+    pub future_steps: usize,
+    /// Time between steps, s.
+    pub step_s: f64,
+    /// What the means are relative to.
+    pub target: TargetMode,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            channels: Channels::All,
+            features: FeatureSet::PosVelAccRel,
+            embedding_size: 32,
+            encoder_size: 64,
+            decoder_size: 128,
+            dyn_embedding_size: 32,
+            conv1_depth: 64,
+            conv2_depth: 16,
+            attention_size: 32,
+            history_steps: 16,
+            future_steps: 25,
+            step_s: 0.2,
+            target: TargetMode::Position,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// A tiny configuration for tests (all channels, small sizes, short sequences).
+    pub fn tiny() -> Self {
+        Self {
+            embedding_size: 4,
+            encoder_size: 5,
+            decoder_size: 6,
+            dyn_embedding_size: 3,
+            conv1_depth: 4,
+            conv2_depth: 3,
+            attention_size: 4,
+            history_steps: 4,
+            future_steps: 5,
+            ..Self::default()
+        }
+    }
+}
+
+/// Optimisation schedule and engine settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Seed of the initialisation and the shuffling.
+    pub seed: u64,
+    /// Samples per optimiser step (the paper's 256).
+    pub batch_size: usize,
+    /// Samples per thread task: a batch is cut into shards of this size whose gradients are
+    /// summed in a fixed order, so results do not depend on the thread count.
+    pub shard_size: usize,
+    /// Epochs with the RMSE loss (pre-training, the paper's 5).
+    pub rmse_epochs: usize,
+    /// Epochs with the NLL loss (the paper's 10).
+    pub nll_epochs: usize,
+    /// Stop a phase after this many epochs without a better validation loss.
+    pub patience: usize,
+    /// Adam's hyper-parameters.
+    pub adam: AdamConfig,
+    /// Global gradient-norm bound (CS-LSTM's 10).
+    pub grad_clip_norm: f32,
+    /// Use every `train_stride`-th training sample (1 = all).
+    pub train_stride: usize,
+    /// Cap on the training samples per epoch (after the stride); `None` = all.
+    pub max_train_samples: Option<usize>,
+    /// Cap on the validation samples; `None` = all.
+    pub max_val_samples: Option<usize>,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            batch_size: 256,
+            shard_size: 128,
+            rmse_epochs: 5,
+            nll_epochs: 10,
+            patience: 3,
+            adam: AdamConfig::default(),
+            grad_clip_norm: 10.0,
+            train_stride: 1,
+            max_train_samples: None,
+            max_val_samples: None,
+        }
+    }
+}
+
+/// A run's full configuration, as saved in the run directory.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// The network.
+    pub model: ModelConfig,
+    /// The optimisation.
+    pub train: TrainConfig,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_unknown_fields_rejected() {
+        let cfg = RunConfig::default();
+        let text = toml::to_string(&cfg).unwrap();
+        let back: RunConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, cfg);
+        let partial: RunConfig =
+            toml::from_str("[model]\nchannels = \"1+3\"\nfeatures = \"pos_vel\"\n").unwrap();
+        assert_eq!(partial.model.channels, Channels::OneThree);
+        assert_eq!(partial.model.features.sv_columns(), &[0, 1, 2, 3]);
+        assert!(toml::from_str::<RunConfig>("[model]\nencoder = 3\n").is_err());
+    }
+}

@@ -1,0 +1,254 @@
+//! The model's view of samples (the arrays of the sample cache, borrowed) and the input and
+//! target normalisation fitted on the training split.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ModelConfig, OV_RAW_FEATURES, SV_RAW_FEATURES, SV_SLOTS, TargetMode};
+
+/// Samples laid out as in the sample cache (see the data crate), borrowed.
+///
+/// Shapes for `n` samples, `T` history steps and `F` future steps: `ov_hist [n, T, 6]`,
+/// `sv_hist [n, 11, T, 12]`, `sv_mask [n, 11]`, `sv_hist_valid [n, 11, T]`, and, when known,
+/// `fut [n, F, 2]`. Frame: OV-centred road frame at t0, metres, m/s, m/s².
+#[derive(Debug, Clone, Copy)]
+pub struct SampleArrays<'a> {
+    /// Number of samples.
+    pub n: usize,
+    /// History steps per sample.
+    pub history_steps: usize,
+    /// Future steps per sample.
+    pub future_steps: usize,
+    /// OV history.
+    pub ov_hist: &'a [f32],
+    /// SV histories.
+    pub sv_hist: &'a [f32],
+    /// SV slot occupancy at t0.
+    pub sv_mask: &'a [f32],
+    /// SV observed per history step.
+    pub sv_hist_valid: &'a [f32],
+    /// OV future positions, when known.
+    pub fut: Option<&'a [f32]>,
+}
+
+/// Errors in the shapes of sample arrays.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum InputError {
+    /// An array does not have the length its shape implies.
+    #[error("array `{name}` has {got} values, expected {expected}")]
+    Length {
+        name: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    /// The history or future length does not match the model's configuration.
+    #[error("samples have {got} {what} steps, the model expects {expected}")]
+    Steps {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+}
+
+impl SampleArrays<'_> {
+    /// Checks every array's length against `n` and the step counts.
+    pub fn validate(&self) -> Result<(), InputError> {
+        let (n, t) = (self.n, self.history_steps);
+        let check = |name, got: usize, expected: usize| {
+            if got == expected {
+                Ok(())
+            } else {
+                Err(InputError::Length {
+                    name,
+                    expected,
+                    got,
+                })
+            }
+        };
+        check("ov_hist", self.ov_hist.len(), n * t * OV_RAW_FEATURES)?;
+        check(
+            "sv_hist",
+            self.sv_hist.len(),
+            n * SV_SLOTS * t * SV_RAW_FEATURES,
+        )?;
+        check("sv_mask", self.sv_mask.len(), n * SV_SLOTS)?;
+        check("sv_hist_valid", self.sv_hist_valid.len(), n * SV_SLOTS * t)?;
+        if let Some(fut) = self.fut {
+            check("fut", fut.len(), n * self.future_steps * 2)?;
+        }
+        Ok(())
+    }
+
+    /// Checks the step counts against a model configuration.
+    pub fn check_config(&self, config: &ModelConfig) -> Result<(), InputError> {
+        if self.history_steps != config.history_steps {
+            return Err(InputError::Steps {
+                what: "history",
+                expected: config.history_steps,
+                got: self.history_steps,
+            });
+        }
+        if self.future_steps != config.future_steps {
+            return Err(InputError::Steps {
+                what: "future",
+                expected: config.future_steps,
+                got: self.future_steps,
+            });
+        }
+        Ok(())
+    }
+
+    /// The OV's state at t0: `[x, y, vx, vy]`.
+    pub fn ov_state_t0(&self, sample: usize) -> [f32; 4] {
+        let t = self.history_steps;
+        let s = &self.ov_hist[(sample * t + t - 1) * OV_RAW_FEATURES..];
+        [s[0], s[1], s[2], s[3]]
+    }
+}
+
+/// The offset the head's means are relative to, per sample and step: zero, or the
+/// constant-velocity extrapolation `p(t0) + v(t0) (k + 1) dt`.
+pub fn target_base(
+    mode: TargetMode,
+    arrays: &SampleArrays<'_>,
+    sample: usize,
+    step_s: f64,
+    out: &mut [f32],
+) {
+    match mode {
+        TargetMode::Position => out.fill(0.0),
+        TargetMode::CvResidual => {
+            let [x, y, vx, vy] = arrays.ov_state_t0(sample);
+            for (k, p) in out.chunks_exact_mut(2).enumerate() {
+                let dt = ((k + 1) as f64 * step_s) as f32;
+                p[0] = x + vx * dt;
+                p[1] = y + vy * dt;
+            }
+        }
+    }
+}
+
+/// Smallest standard deviation or scale used, so that constant features do not blow up.
+const MIN_SCALE: f32 = 1e-2;
+
+/// Per-feature standardisation of the inputs and per-step scale of the targets, fitted on the
+/// training split and saved as `normalization.json` in the run directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Normalization {
+    /// Mean of each raw OV feature.
+    pub ov_mean: Vec<f32>,
+    /// Standard deviation of each raw OV feature.
+    pub ov_std: Vec<f32>,
+    /// Mean of each raw SV feature over observed steps.
+    pub sv_mean: Vec<f32>,
+    /// Standard deviation of each raw SV feature over observed steps.
+    pub sv_std: Vec<f32>,
+    /// What the targets are relative to.
+    pub target: TargetMode,
+    /// Root mean square of the target (position or residual) per future step and axis,
+    /// `[steps][x, y]`, m: the head predicts in these units.
+    pub target_scale_m: Vec<[f32; 2]>,
+}
+
+impl Normalization {
+    /// Identity input transform and unit target scale.
+    pub fn identity(future_steps: usize, target: TargetMode) -> Self {
+        Self {
+            ov_mean: vec![0.0; OV_RAW_FEATURES],
+            ov_std: vec![1.0; OV_RAW_FEATURES],
+            sv_mean: vec![0.0; SV_RAW_FEATURES],
+            sv_std: vec![1.0; SV_RAW_FEATURES],
+            target,
+            target_scale_m: vec![[1.0, 1.0]; future_steps],
+        }
+    }
+
+    /// Fits on the samples `indices` of `arrays` (which must carry `fut`).
+    pub fn fit(arrays: &SampleArrays<'_>, indices: &[usize], config: &ModelConfig) -> Self {
+        let t = arrays.history_steps;
+        let mut ov = Moments::new(OV_RAW_FEATURES);
+        let mut sv = Moments::new(SV_RAW_FEATURES);
+        for &i in indices {
+            for step in 0..t {
+                ov.add(&arrays.ov_hist[(i * t + step) * OV_RAW_FEATURES..][..OV_RAW_FEATURES]);
+            }
+            for s in 0..SV_SLOTS {
+                for step in 0..t {
+                    if arrays.sv_hist_valid[(i * SV_SLOTS + s) * t + step] > 0.5 {
+                        let at = ((i * SV_SLOTS + s) * t + step) * SV_RAW_FEATURES;
+                        sv.add(&arrays.sv_hist[at..at + SV_RAW_FEATURES]);
+                    }
+                }
+            }
+        }
+        let f = arrays.future_steps;
+        let mut sq = vec![[0.0f64; 2]; f];
+        let mut base = vec![0.0f32; f * 2];
+        if let Some(fut) = arrays.fut {
+            for &i in indices {
+                target_base(config.target, arrays, i, config.step_s, &mut base);
+                for k in 0..f {
+                    for a in 0..2 {
+                        let d = (fut[(i * f + k) * 2 + a] - base[k * 2 + a]) as f64;
+                        sq[k][a] += d * d;
+                    }
+                }
+            }
+        }
+        let count = indices.len().max(1) as f64;
+        let (ov_mean, ov_std) = ov.finish();
+        let (sv_mean, sv_std) = sv.finish();
+        Self {
+            ov_mean,
+            ov_std,
+            sv_mean,
+            sv_std,
+            target: config.target,
+            target_scale_m: sq
+                .iter()
+                .map(|s| {
+                    [
+                        ((s[0] / count).sqrt() as f32).max(MIN_SCALE),
+                        ((s[1] / count).sqrt() as f32).max(MIN_SCALE),
+                    ]
+                })
+                .collect(),
+        }
+    }
+}
+
+struct Moments {
+    n: f64,
+    sum: Vec<f64>,
+    sum_sq: Vec<f64>,
+}
+
+impl Moments {
+    fn new(dim: usize) -> Self {
+        Self {
+            n: 0.0,
+            sum: vec![0.0; dim],
+            sum_sq: vec![0.0; dim],
+        }
+    }
+
+    fn add(&mut self, x: &[f32]) {
+        self.n += 1.0;
+        for ((s, q), &v) in self.sum.iter_mut().zip(&mut self.sum_sq).zip(x) {
+            *s += v as f64;
+            *q += (v as f64) * (v as f64);
+        }
+    }
+
+    fn finish(&self) -> (Vec<f32>, Vec<f32>) {
+        let n = self.n.max(1.0);
+        let mean: Vec<f32> = self.sum.iter().map(|s| (s / n) as f32).collect();
+        let std = self
+            .sum
+            .iter()
+            .zip(&self.sum_sq)
+            .map(|(s, q)| (((q / n) - (s / n).powi(2)).max(0.0).sqrt() as f32).max(MIN_SCALE))
+            .collect();
+        (mean, std)
+    }
+}
