@@ -11,9 +11,11 @@
 pub mod activation;
 pub mod attention;
 pub mod bench;
+pub mod checkpoint;
 pub mod config;
 pub mod conv;
 pub mod engine;
+pub mod error;
 pub mod gemm;
 #[cfg(test)]
 mod gradcheck;
@@ -25,4 +27,6 @@ pub mod lstm;
 pub mod model;
 pub mod optim;
 pub mod params;
+pub mod predictor;
 pub mod synthetic;
+pub mod train;

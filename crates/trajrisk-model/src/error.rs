@@ -1,0 +1,55 @@
+//! Errors of the model crate.
+
+use std::path::PathBuf;
+
+/// What can go wrong when training, saving, loading or predicting.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A safetensors file could not be written or parsed.
+    #[error("{path}: safetensors: {message}")]
+    Safetensors { path: PathBuf, message: String },
+    /// A weights or checkpoint file does not match the model.
+    #[error("{path}: tensor `{name}`: {problem}")]
+    Tensor {
+        path: PathBuf,
+        name: String,
+        problem: String,
+    },
+    /// A JSON or TOML file could not be parsed or written.
+    #[error("{path}: {message}")]
+    Format { path: PathBuf, message: String },
+    /// Sample arrays of the wrong shape.
+    #[error(transparent)]
+    Input(#[from] crate::inputs::InputError),
+    /// The run directory is not in the state the operation needs.
+    #[error("{path}: {message}")]
+    RunDir { path: PathBuf, message: String },
+    /// A split has no samples.
+    #[error("no {split} samples to {purpose}")]
+    NoSamples {
+        split: &'static str,
+        purpose: &'static str,
+    },
+    /// Training produced a non-finite loss.
+    #[error("non-finite training loss at epoch {epoch}, step {step}")]
+    NonFinite { epoch: usize, step: usize },
+    /// Training was stopped on purpose (the test hook that simulates a kill).
+    #[error("training aborted after {steps} steps")]
+    Aborted { steps: usize },
+}
+
+impl ModelError {
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_owned(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! Inference for the risk side: load a run, then predict many targets in one batched call.
+
+use std::path::Path;
+
+use trajrisk_core::{HorizonMetrics, Prediction};
+
+use crate::config::RunConfig;
+use crate::engine::Engine;
+use crate::error::ModelError;
+use crate::inputs::{Normalization, SampleArrays};
+use crate::train::{self, files};
+
+/// A trained model ready to predict.
+#[derive(Debug)]
+pub struct Predictor {
+    /// The run's configuration.
+    pub config: RunConfig,
+    engine: Engine,
+    params: Vec<f32>,
+    norm: Normalization,
+}
+
+impl Predictor {
+    /// Loads `model.safetensors`, the configuration and the normalisation of a run directory.
+    /// Batches of up to `max_batch` targets run in one call, split over the rayon threads.
+    pub fn load(run: &Path, max_batch: usize) -> Result<Self, ModelError> {
+        let config = train::read_config(run)?;
+        let norm = train::read_normalization(run)?;
+        let engine = Self::engine(&config, max_batch);
+        let params = train::read_weights(&run.join(files::WEIGHTS), &engine.model)?;
+        Ok(Self {
+            config,
+            engine,
+            params,
+            norm,
+        })
+    }
+
+    /// A predictor from parts already in memory.
+    pub fn from_parts(
+        config: RunConfig,
+        params: Vec<f32>,
+        norm: Normalization,
+        max_batch: usize,
+    ) -> Self {
+        let engine = Self::engine(&config, max_batch);
+        debug_assert_eq!(params.len(), engine.model.num_params());
+        Self {
+            config,
+            engine,
+            params,
+            norm,
+        }
+    }
+
+    fn engine(config: &RunConfig, max_batch: usize) -> Engine {
+        let threads = rayon::current_num_threads().max(1);
+        let max_batch = max_batch.max(1);
+        Engine::new(&config.model, max_batch, max_batch.div_ceil(threads))
+    }
+
+    /// Predicts every sample of `inputs` (their `fut` is ignored): one [`Prediction`] per
+    /// target, positions in that target's OV-centred road frame at t0 (add the target's
+    /// position at t0 for the road frame).
+    pub fn predict(&mut self, inputs: &SampleArrays<'_>) -> Result<Vec<Prediction>, ModelError> {
+        let arrays = SampleArrays {
+            fut: None,
+            ..*inputs
+        };
+        arrays.validate()?;
+        arrays.check_config(&self.config.model)?;
+        let mut out = Vec::with_capacity(arrays.n);
+        let all: Vec<usize> = (0..arrays.n).collect();
+        for batch in all.chunks(self.engine.max_batch()) {
+            self.engine
+                .forward_visit(&self.params, &self.norm, &arrays, batch, |model, ws, _| {
+                    out.extend(model.predictions(ws));
+                });
+        }
+        Ok(out)
+    }
+
+    /// Scores samples `indices` of `arrays` with the shared metrics.
+    pub fn evaluate(
+        &mut self,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+    ) -> Result<HorizonMetrics, ModelError> {
+        arrays.validate()?;
+        arrays.check_config(&self.config.model)?;
+        train::evaluate(&mut self.engine, &self.params, &self.norm, arrays, indices)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ModelConfig;
+    use crate::model::CspGanLstm;
+    use crate::synthetic::OwnedSamples;
+
+    #[test]
+    fn batched_predictions_equal_one_by_one_and_are_valid() {
+        let model = ModelConfig::tiny();
+        let s = OwnedSamples::highway(7, model.history_steps, model.future_steps, 5);
+        let norm = Normalization::fit(&s.arrays(), &[0, 1, 2, 3, 4, 5, 6], &model);
+        let params = CspGanLstm::new(&model).init_params(4);
+        let config = RunConfig {
+            model,
+            ..RunConfig::default()
+        };
+        let mut batched = Predictor::from_parts(config.clone(), params.clone(), norm.clone(), 4);
+        let all = batched.predict(&s.arrays()).unwrap();
+        assert_eq!(all.len(), 7);
+        assert!(
+            all.iter()
+                .all(|p| p.steps.len() == 5 && p.steps.iter().all(|g| g.is_valid()))
+        );
+        let mut single = Predictor::from_parts(config, params, norm, 1);
+        for (i, want) in all.iter().enumerate() {
+            let one = OwnedSamples {
+                n: 1,
+                ov_hist: s.ov_hist[i * 4 * 6..(i + 1) * 4 * 6].to_vec(),
+                sv_hist: s.sv_hist[i * 11 * 4 * 12..(i + 1) * 11 * 4 * 12].to_vec(),
+                sv_mask: s.sv_mask[i * 11..(i + 1) * 11].to_vec(),
+                sv_hist_valid: s.sv_hist_valid[i * 44..(i + 1) * 44].to_vec(),
+                fut: s.fut[i * 10..(i + 1) * 10].to_vec(),
+                ..s.clone()
+            };
+            let got = single.predict(&one.arrays()).unwrap();
+            for (a, b) in got[0].steps.iter().zip(&want.steps) {
+                assert!(
+                    (a.mu_x_m - b.mu_x_m).abs() < 1e-5 && (a.sigma_y_m - b.sigma_y_m).abs() < 1e-5
+                );
+            }
+        }
+    }
+}

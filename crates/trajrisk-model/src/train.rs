@@ -1,0 +1,616 @@
+//! Training: RMSE pre-training epochs, then NLL epochs (eqs. 3-4), Adam, early stopping on the
+//! validation split, a checkpoint per epoch, and `--resume` that ends bit-identical to an
+//! uninterrupted run.
+//!
+//! A run directory holds:
+//! - `config.toml`: the resolved [`RunConfig`];
+//! - `normalization.json`: the [`Normalization`] fitted on the training split;
+//! - `model.safetensors`: the weights with the best validation loss of the last phase so far;
+//! - `checkpoint.safetensors`: the state after the last finished epoch (weights, Adam moments,
+//!   shuffling RNG position, early-stopping state);
+//! - `metrics.jsonl`: one [`EpochMetrics`] line per finished epoch.
+//!
+//! Determinism: the initial weights and the shuffling come from `train.seed`; shards have a
+//! fixed size (see [`crate::engine`]), so the weights do not depend on the thread count. A
+//! resumed run restarts the interrupted epoch from the checkpoint; every epoch is a pure
+//! function of the checkpoint before it, so the final weights equal those of a run that was
+//! never interrupted.
+
+use std::collections::HashMap;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use trajrisk_core::{HorizonMetrics, MetricsAccumulator};
+
+use crate::checkpoint::{Loaded, NamedBuffer, save, write_atomic};
+use crate::config::RunConfig;
+use crate::engine::Engine;
+use crate::error::ModelError;
+use crate::inputs::{Normalization, SampleArrays};
+use crate::model::{CspGanLstm, LossKind};
+use crate::optim::Adam;
+
+/// File names inside a run directory.
+pub mod files {
+    /// Resolved configuration.
+    pub const CONFIG: &str = "config.toml";
+    /// Input and target normalisation.
+    pub const NORMALIZATION: &str = "normalization.json";
+    /// Best weights.
+    pub const WEIGHTS: &str = "model.safetensors";
+    /// Resumable state.
+    pub const CHECKPOINT: &str = "checkpoint.safetensors";
+    /// Per-epoch metrics.
+    pub const METRICS: &str = "metrics.jsonl";
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochMetrics {
+    /// Epoch index over the whole run, from 0.
+    pub epoch: usize,
+    /// Loss of this epoch's phase.
+    pub phase: LossKind,
+    /// Mean training loss over the epoch's batches.
+    pub train_loss: f64,
+    /// Mean validation loss of the phase's kind.
+    pub val_loss: f64,
+    /// Validation RMSE at the reported horizons, m.
+    pub val_rmse_m: Vec<f64>,
+    /// Validation NLL at the reported horizons.
+    pub val_nll: Vec<f64>,
+    /// True when this epoch improved the phase's best validation loss (weights saved).
+    pub improved: bool,
+    /// Training samples per second over the epoch (wall clock).
+    pub samples_per_s: f64,
+}
+
+/// Training state saved in the checkpoint's metadata.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct TrainState {
+    next_epoch: usize,
+    adam_step: u64,
+    /// ChaCha word position of the shuffling RNG, as a decimal string (u128).
+    rng_word_pos: String,
+    best_val: f64,
+    epochs_since_best: usize,
+    /// Phase the next epoch belongs to (0 RMSE, 1 NLL, 2 done).
+    phase: usize,
+    /// Epochs finished in the current phase.
+    phase_epochs_done: usize,
+}
+
+/// Seed offset of the shuffling stream, so that it differs from the initialisation stream.
+const SHUFFLE_STREAM: u64 = 0x5eed_5eed_5eed_5eed;
+
+/// Samples and their split indices.
+#[derive(Debug, Clone)]
+pub struct TrainData<'a> {
+    /// All samples.
+    pub arrays: SampleArrays<'a>,
+    /// Training sample indices.
+    pub train: Vec<usize>,
+    /// Validation sample indices.
+    pub val: Vec<usize>,
+}
+
+/// Receives progress; the CLI draws a progress bar with it.
+pub trait Progress {
+    /// An epoch starts with `batches` batches.
+    fn epoch_start(&mut self, _epoch: usize, _phase: LossKind, _batches: usize) {}
+    /// A batch finished; `loss` is the running mean over the epoch.
+    fn batch(&mut self, _done: usize, _samples_per_s: f64, _loss: f64) {}
+    /// An epoch finished.
+    fn epoch_end(&mut self, _metrics: &EpochMetrics) {}
+}
+
+/// A [`Progress`] that reports nothing.
+#[derive(Debug, Default)]
+pub struct Silent;
+impl Progress for Silent {}
+
+/// Options of one training invocation (not part of the run's configuration).
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Continue from the run directory's checkpoint.
+    pub resume: bool,
+    /// Test hook: fail with [`ModelError::Aborted`] after this many optimiser steps in this
+    /// invocation, as if the process had been killed.
+    pub abort_after_steps: Option<usize>,
+}
+
+/// What a finished training run reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSummary {
+    /// Epochs run over the whole run (including before a resume).
+    pub epochs: usize,
+    /// Best validation loss of the last phase.
+    pub best_val: f64,
+}
+
+fn format_err(path: &Path, e: impl std::fmt::Display) -> ModelError {
+    ModelError::Format {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+/// Reads a run's resolved configuration.
+pub fn read_config(run: &Path) -> Result<RunConfig, ModelError> {
+    let path = run.join(files::CONFIG);
+    let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
+    toml::from_str(&text).map_err(|e| format_err(&path, e))
+}
+
+/// Reads a run's normalisation.
+pub fn read_normalization(run: &Path) -> Result<Normalization, ModelError> {
+    let path = run.join(files::NORMALIZATION);
+    let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| format_err(&path, e))
+}
+
+/// Reads weights (`model.safetensors` or a checkpoint) into a fresh flat buffer.
+pub fn read_weights(path: &Path, model: &CspGanLstm) -> Result<Vec<f32>, ModelError> {
+    let mut params = vec![0.0; model.num_params()];
+    Loaded::read(path)?.fill(model.tensor_specs(), "", &mut params)?;
+    Ok(params)
+}
+
+fn weights_metadata(config: &RunConfig) -> HashMap<String, String> {
+    HashMap::from([
+        ("format".to_owned(), "trajrisk-model".to_owned()),
+        ("architecture".to_owned(), "csp-gan-lstm".to_owned()),
+        (
+            "config".to_owned(),
+            serde_json::to_string(config).unwrap_or_default(),
+        ),
+    ])
+}
+
+fn shuffle(indices: &mut [usize], rng: &mut ChaCha8Rng) {
+    for i in (1..indices.len()).rev() {
+        let j = rng.random_range(0..=i);
+        indices.swap(i, j);
+    }
+}
+
+/// Scores `indices` with the shared metrics (RMSE and NLL per horizon, ADE, FDE).
+pub fn evaluate(
+    engine: &mut Engine,
+    params: &[f32],
+    norm: &Normalization,
+    arrays: &SampleArrays<'_>,
+    indices: &[usize],
+) -> Result<HorizonMetrics, ModelError> {
+    let config = engine.model.config.clone();
+    let f = config.future_steps;
+    let horizons: Vec<f64> = [1.0, 2.0, 3.0, 4.0, 5.0]
+        .into_iter()
+        .filter(|h| *h <= f as f64 * config.step_s + 1e-9)
+        .collect();
+    let mut acc =
+        MetricsAccumulator::new(config.step_s, f, &horizons).map_err(|e| ModelError::Format {
+            path: PathBuf::new(),
+            message: e.to_string(),
+        })?;
+    let fut = arrays.fut.ok_or(ModelError::NoSamples {
+        split: "labelled",
+        purpose: "evaluate",
+    })?;
+    let mut truth = vec![[0.0f64; 2]; f];
+    let mut gaussians = Vec::with_capacity(f);
+    let mut failure = None;
+    for batch in indices.chunks(engine.max_batch()) {
+        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
+            for (row, &i) in idx.iter().enumerate() {
+                gaussians.clear();
+                for (k, t) in truth.iter_mut().enumerate() {
+                    *t = [fut[(i * f + k) * 2] as f64, fut[(i * f + k) * 2 + 1] as f64];
+                    gaussians.push(model.gaussian(ws, row, k));
+                }
+                if let Err(e) = acc.add_gaussian(&gaussians, &truth) {
+                    failure = Some(e);
+                }
+            }
+        });
+    }
+    if let Some(e) = failure {
+        return Err(ModelError::Format {
+            path: PathBuf::new(),
+            message: e.to_string(),
+        });
+    }
+    Ok(acc.finish())
+}
+
+fn phase_kind(phase: usize) -> LossKind {
+    if phase == 0 {
+        LossKind::Rmse
+    } else {
+        LossKind::Nll
+    }
+}
+
+/// Trains into `run` (created if needed). See the module docs for the files and guarantees.
+pub fn train(
+    run: &Path,
+    config: &RunConfig,
+    data: &TrainData<'_>,
+    options: &TrainOptions,
+    progress: &mut dyn Progress,
+) -> Result<TrainSummary, ModelError> {
+    data.arrays.validate()?;
+    data.arrays.check_config(&config.model)?;
+    let tc = &config.train;
+    let stride = tc.train_stride.max(1);
+    let mut train_idx: Vec<usize> = data.train.iter().copied().step_by(stride).collect();
+    if let Some(cap) = tc.max_train_samples {
+        train_idx.truncate(cap);
+    }
+    let mut val_idx = data.val.clone();
+    if let Some(cap) = tc.max_val_samples {
+        val_idx.truncate(cap);
+    }
+    if train_idx.is_empty() {
+        return Err(ModelError::NoSamples {
+            split: "train",
+            purpose: "train on",
+        });
+    }
+    if val_idx.is_empty() {
+        return Err(ModelError::NoSamples {
+            split: "val",
+            purpose: "stop early on",
+        });
+    }
+    fs::create_dir_all(run).map_err(|e| ModelError::io(run, e))?;
+    let ckpt_path = run.join(files::CHECKPOINT);
+    let weights_path = run.join(files::WEIGHTS);
+    let metrics_path = run.join(files::METRICS);
+
+    let mut engine = Engine::new(&config.model, tc.batch_size, tc.shard_size);
+    let specs = engine.model.tensor_specs().to_vec();
+    let n_params = engine.model.num_params();
+    let (norm, mut params, mut adam, mut rng, mut state) = if options.resume && ckpt_path.exists() {
+        let saved = read_config(run)?;
+        if &saved != config {
+            return Err(ModelError::RunDir {
+                path: run.to_owned(),
+                message: "the configuration differs from the one the run was started with"
+                    .to_owned(),
+            });
+        }
+        let norm = read_normalization(run)?;
+        let loaded = Loaded::read(&ckpt_path)?;
+        let meta = loaded.metadata()?;
+        let state: TrainState =
+            serde_json::from_str(meta.get("train_state").map(String::as_str).unwrap_or(""))
+                .map_err(|e| format_err(&ckpt_path, e))?;
+        let mut params = vec![0.0; n_params];
+        loaded.fill(&specs, "", &mut params)?;
+        let mut adam = Adam::new(tc.adam, n_params);
+        loaded.fill(&specs, "adam.exp_avg.", &mut adam.m)?;
+        loaded.fill(&specs, "adam.exp_avg_sq.", &mut adam.v)?;
+        adam.step = state.adam_step;
+        let mut rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
+        let pos: u128 = state
+            .rng_word_pos
+            .parse()
+            .map_err(|e| format_err(&ckpt_path, e))?;
+        rng.set_word_pos(pos);
+        truncate_metrics(&metrics_path, state.next_epoch)?;
+        (norm, params, adam, rng, state)
+    } else {
+        if ckpt_path.exists() {
+            return Err(ModelError::RunDir {
+                path: run.to_owned(),
+                message: "already holds a checkpoint: pass --resume or choose a new directory"
+                    .to_owned(),
+            });
+        }
+        let norm = Normalization::fit(&data.arrays, &train_idx, &config.model);
+        let toml_text =
+            toml::to_string(config).map_err(|e| format_err(&run.join(files::CONFIG), e))?;
+        write_atomic(&run.join(files::CONFIG), toml_text.as_bytes())?;
+        let norm_text = serde_json::to_string_pretty(&norm)
+            .map_err(|e| format_err(&run.join(files::NORMALIZATION), e))?;
+        write_atomic(&run.join(files::NORMALIZATION), norm_text.as_bytes())?;
+        if metrics_path.exists() {
+            fs::remove_file(&metrics_path).map_err(|e| ModelError::io(&metrics_path, e))?;
+        }
+        let params = engine.model.init_params(tc.seed);
+        let adam = Adam::new(tc.adam, n_params);
+        // The shuffling stream is separate from the initialisation stream.
+        let rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
+        let state = TrainState {
+            next_epoch: 0,
+            adam_step: 0,
+            rng_word_pos: "0".to_owned(),
+            best_val: f64::INFINITY,
+            epochs_since_best: 0,
+            phase: 0,
+            phase_epochs_done: 0,
+        };
+        (norm, params, adam, rng, state)
+    };
+    let phase_epochs = [tc.rmse_epochs, tc.nll_epochs];
+    let mut steps_this_call = 0usize;
+    loop {
+        if state.phase >= 2 {
+            break;
+        }
+        if state.phase_epochs_done >= phase_epochs[state.phase]
+            || state.epochs_since_best >= tc.patience.max(1)
+        {
+            // Phase finished (budget spent or early stop): move to the next one.
+            state.phase += 1;
+            state.phase_epochs_done = 0;
+            state.best_val = f64::INFINITY;
+            state.epochs_since_best = 0;
+            continue;
+        }
+        let kind = phase_kind(state.phase);
+        let epoch = state.next_epoch;
+        let mut order = train_idx.clone();
+        shuffle(&mut order, &mut rng);
+        let batches = order.len().div_ceil(tc.batch_size);
+        progress.epoch_start(epoch, kind, batches);
+        let start = Instant::now();
+        let mut loss_sum = 0.0;
+        for (b, batch) in order.chunks(tc.batch_size).enumerate() {
+            let report = engine.train_step(
+                &mut params,
+                &mut adam,
+                &norm,
+                &data.arrays,
+                batch,
+                kind,
+                tc.grad_clip_norm,
+            );
+            if !report.loss.is_finite() {
+                return Err(ModelError::NonFinite { epoch, step: b });
+            }
+            loss_sum += report.loss * batch.len() as f64;
+            steps_this_call += 1;
+            let done = ((b + 1) * tc.batch_size).min(order.len());
+            progress.batch(
+                b + 1,
+                done as f64 / start.elapsed().as_secs_f64().max(1e-9),
+                loss_sum / done as f64,
+            );
+            if options.abort_after_steps == Some(steps_this_call) {
+                return Err(ModelError::Aborted {
+                    steps: steps_this_call,
+                });
+            }
+        }
+        let samples_per_s = order.len() as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        let val_loss = engine.mean_loss(&params, &norm, &data.arrays, &val_idx, kind);
+        let val = evaluate(&mut engine, &params, &norm, &data.arrays, &val_idx)?;
+        let improved = val_loss < state.best_val;
+        if improved {
+            state.best_val = val_loss;
+            state.epochs_since_best = 0;
+            save(
+                &weights_path,
+                &specs,
+                &[NamedBuffer {
+                    prefix: "",
+                    flat: &params,
+                }],
+                weights_metadata(config),
+            )?;
+        } else {
+            state.epochs_since_best += 1;
+        }
+        let metrics = EpochMetrics {
+            epoch,
+            phase: kind,
+            train_loss: loss_sum / order.len() as f64,
+            val_loss,
+            val_rmse_m: val.rmse_m.clone(),
+            val_nll: val.nll.clone().unwrap_or_default(),
+            improved,
+            samples_per_s,
+        };
+        append_metrics(&metrics_path, &metrics)?;
+        progress.epoch_end(&metrics);
+        state.next_epoch = epoch + 1;
+        state.phase_epochs_done += 1;
+        state.adam_step = adam.step;
+        state.rng_word_pos = rng.get_word_pos().to_string();
+        let mut meta = weights_metadata(config);
+        meta.insert(
+            "train_state".to_owned(),
+            serde_json::to_string(&state).map_err(|e| format_err(&ckpt_path, e))?,
+        );
+        save(
+            &ckpt_path,
+            &specs,
+            &[
+                NamedBuffer {
+                    prefix: "",
+                    flat: &params,
+                },
+                NamedBuffer {
+                    prefix: "adam.exp_avg.",
+                    flat: &adam.m,
+                },
+                NamedBuffer {
+                    prefix: "adam.exp_avg_sq.",
+                    flat: &adam.v,
+                },
+            ],
+            meta,
+        )?;
+    }
+    Ok(TrainSummary {
+        epochs: state.next_epoch,
+        best_val: state.best_val,
+    })
+}
+
+fn append_metrics(path: &Path, m: &EpochMetrics) -> Result<(), ModelError> {
+    let line = serde_json::to_string(m).map_err(|e| format_err(path, e))?;
+    let mut f = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| ModelError::io(path, e))?;
+    writeln!(f, "{line}").map_err(|e| ModelError::io(path, e))?;
+    f.sync_all().map_err(|e| ModelError::io(path, e))
+}
+
+/// Drops metric lines of epochs at or after `next_epoch` (written before a kill that came
+/// before their checkpoint).
+fn truncate_metrics(path: &Path, next_epoch: usize) -> Result<(), ModelError> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let text = fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
+    let kept: String = text
+        .lines()
+        .filter(|l| {
+            serde_json::from_str::<EpochMetrics>(l)
+                .map(|m| m.epoch < next_epoch)
+                .unwrap_or(false)
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    write_atomic(path, kept.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{ModelConfig, TrainConfig};
+    use crate::synthetic::OwnedSamples;
+
+    fn tiny_run() -> (RunConfig, OwnedSamples) {
+        let model = ModelConfig::tiny();
+        let samples = OwnedSamples::highway(40, model.history_steps, model.future_steps, 3);
+        let config = RunConfig {
+            model,
+            train: TrainConfig {
+                batch_size: 8,
+                shard_size: 4,
+                rmse_epochs: 2,
+                nll_epochs: 2,
+                patience: 5,
+                ..TrainConfig::default()
+            },
+        };
+        (config, samples)
+    }
+
+    fn data(s: &OwnedSamples) -> TrainData<'_> {
+        TrainData {
+            arrays: s.arrays(),
+            train: (0..32).collect(),
+            val: (32..40).collect(),
+        }
+    }
+
+    #[test]
+    fn resumed_run_ends_with_the_same_weights() {
+        let (config, samples) = tiny_run();
+        let straight = tempfile::tempdir().unwrap();
+        let summary = train(
+            straight.path(),
+            &config,
+            &data(&samples),
+            &TrainOptions::default(),
+            &mut Silent,
+        )
+        .unwrap();
+        assert_eq!(summary.epochs, 4);
+        let interrupted = tempfile::tempdir().unwrap();
+        // Killed mid-epoch 1 (4 batches per epoch), then in epoch 2, then resumed to the end.
+        for (resume, abort) in [(false, Some(6)), (true, Some(3)), (true, None)] {
+            let opts = TrainOptions {
+                resume,
+                abort_after_steps: abort,
+            };
+            let result = train(
+                interrupted.path(),
+                &config,
+                &data(&samples),
+                &opts,
+                &mut Silent,
+            );
+            match abort {
+                Some(_) => assert!(matches!(result, Err(ModelError::Aborted { .. }))),
+                None => assert_eq!(result.unwrap().epochs, 4),
+            }
+        }
+        let model = CspGanLstm::new(&config.model);
+        for file in [files::WEIGHTS, files::CHECKPOINT] {
+            let a = read_weights(&straight.path().join(file), &model).unwrap();
+            let b = read_weights(&interrupted.path().join(file), &model).unwrap();
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{file} differs"
+            );
+        }
+        let lines = |d: &Path| {
+            fs::read_to_string(d.join(files::METRICS))
+                .unwrap()
+                .lines()
+                .count()
+        };
+        assert_eq!(lines(straight.path()), 4);
+        assert_eq!(lines(interrupted.path()), 4);
+        // A second fresh start into a used directory is refused.
+        assert!(matches!(
+            train(
+                straight.path(),
+                &config,
+                &data(&samples),
+                &TrainOptions::default(),
+                &mut Silent
+            ),
+            Err(ModelError::RunDir { .. })
+        ));
+    }
+
+    #[test]
+    fn training_lowers_the_validation_error_and_writes_the_run_files() {
+        let (mut config, samples) = tiny_run();
+        config.train.adam.lr = 5e-3;
+        config.train.rmse_epochs = 4;
+        config.train.nll_epochs = 0;
+        let dir = tempfile::tempdir().unwrap();
+        train(
+            dir.path(),
+            &config,
+            &data(&samples),
+            &TrainOptions::default(),
+            &mut Silent,
+        )
+        .unwrap();
+        for f in [
+            files::CONFIG,
+            files::NORMALIZATION,
+            files::WEIGHTS,
+            files::CHECKPOINT,
+            files::METRICS,
+        ] {
+            assert!(dir.path().join(f).exists(), "{f}");
+        }
+        let text = fs::read_to_string(dir.path().join(files::METRICS)).unwrap();
+        let epochs: Vec<EpochMetrics> = text
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert!(
+            epochs.last().unwrap().val_loss < epochs[0].val_loss,
+            "{epochs:?}"
+        );
+        assert_eq!(read_config(dir.path()).unwrap(), config);
+    }
+}
