@@ -81,6 +81,10 @@ pub struct DataConfig {
     pub future_s: f64,
     /// Distance between consecutive t0 along a track, s.
     pub stride_s: f64,
+    /// A denser stride for training windows only, s (unset: `stride_s` for all splits).
+    /// Validation and test windows stay on the `stride_s` grid, so evaluation keeps the
+    /// paper's protocol while training sees more (overlapping) windows.
+    pub train_stride_s: Option<f64>,
     /// Train / val / test split.
     pub split: SplitConfig,
     /// Position smoothing per dataset.
@@ -94,6 +98,7 @@ impl Default for DataConfig {
             history_s: 3.0,
             future_s: 5.0,
             stride_s: 1.0,
+            train_stride_s: None,
             split: SplitConfig::default(),
             smoothing: SmoothingConfig::default(),
         }
@@ -109,8 +114,10 @@ pub struct FrameProtocol {
     pub history_steps: usize,
     /// Future steps after t0.
     pub future_steps: usize,
-    /// Native frames between consecutive t0.
+    /// Native frames between consecutive t0 of validation and test windows.
     pub stride_frames: i64,
+    /// Native frames between consecutive t0 of training windows.
+    pub train_stride_frames: i64,
     /// Native frames per time block of the split (0 for the legacy split).
     pub block_frames: i64,
 }
@@ -167,6 +174,10 @@ impl DataConfig {
             history_steps: steps("history_s", self.history_s)?,
             future_steps: steps("future_s", self.future_s)?,
             stride_frames: frames("stride_s", self.stride_s)?,
+            train_stride_frames: match self.train_stride_s {
+                Some(s) => frames("train_stride_s", s)?,
+                None => frames("stride_s", self.stride_s)?,
+            },
             block_frames: match self.split.kind {
                 SplitKind::TimeBlocks => frames("split.block_s", self.split.block_s)?,
                 SplitKind::Legacy => 0,
@@ -181,6 +192,10 @@ impl DataConfig {
             ("history_s", self.history_s),
             ("future_s", self.future_s),
             ("stride_s", self.stride_s),
+            (
+                "train_stride_s",
+                self.train_stride_s.unwrap_or(self.stride_s),
+            ),
             ("split.block_s", self.split.block_s),
             ("smoothing.cutoff_hz", self.smoothing.cutoff_hz),
         ];
@@ -226,6 +241,7 @@ mod tests {
                 history_steps: 15,
                 future_steps: 25,
                 stride_frames: 25,
+                train_stride_frames: 25,
                 block_frames: 1500
             }
         );

@@ -17,6 +17,7 @@ pub mod neighbours;
 pub mod ngsim;
 pub mod prepare;
 pub mod samples;
+pub mod scenes;
 pub mod split;
 mod table;
 

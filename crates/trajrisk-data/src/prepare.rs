@@ -102,10 +102,12 @@ pub struct Summary {
     pub skipped_tracks: SkippedTracks,
 }
 
-struct ReadUnit {
-    recording: Recording,
-    stats: ReadStats,
-    files: Vec<PathBuf>,
+/// One recording as read, with what reading found and the files it came from.
+#[derive(Debug)]
+pub struct ReadUnit {
+    pub recording: Recording,
+    pub stats: ReadStats,
+    pub files: Vec<PathBuf>,
 }
 
 /// Resolves the input paths into read jobs: one per highD recording or NGSIM file.
@@ -163,27 +165,30 @@ fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Ve
     }
 }
 
-/// Reads `inputs`, cuts the samples and writes the cache to `out` (atomically: into a
-/// temporary directory beside it, renamed at the end).
-pub fn prepare(
+/// Reads every recording under `inputs` in parallel (a highD recording or an NGSIM file per
+/// task), checking that recording ids are unique; with `hash`, also the size and SHA-256 of
+/// every input file.
+pub fn read_recordings(
     format: Format,
     inputs: &[PathBuf],
-    out: &Path,
     config: &DataConfig,
     progress: &dyn Progress,
-) -> Result<Summary> {
-    config.validate()?;
-    check_output(out)?;
+    hash: bool,
+) -> Result<(Vec<ReadUnit>, Vec<InputFile>)> {
     let jobs = resolve(format, inputs)?;
     progress.stage("reading", jobs.len() as u64);
     let read: Vec<(Vec<ReadUnit>, Vec<InputFile>)> = jobs
         .par_iter()
         .map(|files| {
             let units = read_job(format, files, config)?;
-            let hashes = files
-                .iter()
-                .map(|f| InputFile::hash(f))
-                .collect::<Result<Vec<_>>>()?;
+            let hashes = if hash {
+                files
+                    .iter()
+                    .map(|f| InputFile::hash(f))
+                    .collect::<Result<Vec<_>>>()?
+            } else {
+                Vec::new()
+            };
             progress.advance(1);
             Ok((units, hashes))
         })
@@ -215,6 +220,21 @@ pub fn prepare(
         }
     }
 
+    Ok((units, input_files))
+}
+
+/// Reads `inputs`, cuts the samples and writes the cache to `out` (atomically: into a
+/// temporary directory beside it, renamed at the end).
+pub fn prepare(
+    format: Format,
+    inputs: &[PathBuf],
+    out: &Path,
+    config: &DataConfig,
+    progress: &dyn Progress,
+) -> Result<Summary> {
+    config.validate()?;
+    check_output(out)?;
+    let (units, input_files) = read_recordings(format, inputs, config, progress, true)?;
     let recordings: Vec<&Recording> = units.iter().map(|u| &u.recording).collect();
     progress.stage("cutting windows", units.len() as u64);
     let cut = cut_samples(&recordings, config, progress)?;

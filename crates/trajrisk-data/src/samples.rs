@@ -120,14 +120,16 @@ pub struct RecordingSamples {
 }
 
 /// Per-carriageway index of which tracks are present at each frame.
-struct FrameIndex {
+#[derive(Debug)]
+pub struct FrameIndex {
     first_frame: i64,
     /// `present[carriageway][frame - first_frame]` = track indices.
     present: Vec<Vec<Vec<u32>>>,
 }
 
 impl FrameIndex {
-    fn new(rec: &Recording) -> Self {
+    /// Indexes every track of `rec` by frame.
+    pub fn new(rec: &Recording) -> Self {
         let first_frame = rec.tracks.iter().map(|t| t.first_frame).min().unwrap_or(0);
         let last_frame = rec.tracks.iter().map(|t| t.last_frame()).max().unwrap_or(0);
         let n = (last_frame - first_frame + 1).max(0) as usize;
@@ -144,7 +146,8 @@ impl FrameIndex {
         }
     }
 
-    fn at(&self, carriageway: usize, frame: i64) -> &[u32] {
+    /// Indices of the tracks of `carriageway` present at `frame`.
+    pub fn at(&self, carriageway: usize, frame: i64) -> &[u32] {
         usize::try_from(frame - self.first_frame)
             .ok()
             .and_then(|k| self.present.get(carriageway)?.get(k))
@@ -169,19 +172,33 @@ pub fn build_samples(
         .map(|(ti, track)| {
             let mut buf = SampleBuffers::new(proto.history_len(), proto.future_steps);
             let mut dropped = DropCounts::default();
+            let grid = gcd(proto.stride_frames, proto.train_stride_frames);
             let mut t0 = track.first_frame;
             while t0 <= track.last_frame() {
+                let offset = t0 - track.first_frame;
+                let on_eval_grid = offset % proto.stride_frames == 0;
+                let on_train_grid = offset % proto.train_stride_frames == 0;
+                if !on_eval_grid && !on_train_grid {
+                    t0 += grid;
+                    continue;
+                }
                 if t0 - hist_frames < track.first_frame {
                     dropped.incomplete_history += 1;
                 } else if t0 + fut_frames > track.last_frame() {
                     dropped.incomplete_future += 1;
                 } else {
                     match assign(t0 - hist_frames, t0, t0 + fut_frames, track.track_id) {
-                        Some(split) => push_window(&mut buf, rec, &index, proto, ti, t0, split),
+                        Some(split) if on_train_grid && split == Split::Train => {
+                            push_window(&mut buf, rec, &index, proto, ti, t0, split)
+                        }
+                        Some(split) if on_eval_grid && split != Split::Train => {
+                            push_window(&mut buf, rec, &index, proto, ti, t0, split)
+                        }
+                        Some(_) => {}
                         None => dropped.crosses_split_block += 1,
                     }
                 }
-                t0 += proto.stride_frames;
+                t0 += grid;
             }
             let empty = buf.is_empty();
             (buf, dropped, empty)
@@ -200,7 +217,13 @@ pub fn build_samples(
     out
 }
 
-fn push_window(
+fn gcd(a: i64, b: i64) -> i64 {
+    if b == 0 { a.max(1) } else { gcd(b, a % b) }
+}
+
+/// Appends the sample of track `ov_index` at `t0`: history and future points the track does not
+/// cover are zeros (callers that need full windows check coverage first).
+pub fn push_window(
     buf: &mut SampleBuffers,
     rec: &Recording,
     index: &FrameIndex,

@@ -6,6 +6,7 @@ mod bad_input;
 mod cache_roundtrip;
 mod full_dataset;
 mod readers;
+mod scenes;
 mod split_leak;
 
 use std::path::PathBuf;

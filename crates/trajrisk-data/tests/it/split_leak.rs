@@ -71,3 +71,32 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn denser_training_stride_keeps_evaluation_windows_unchanged() {
+    let tracks: Vec<(i64, usize)> = (0..12).map(|k| (k * 137, 900 + 40 * k as usize)).collect();
+    let rec = recording(1, &tracks);
+    let paper = DataConfig::default();
+    let dense = DataConfig {
+        train_stride_s: Some(0.2),
+        ..DataConfig::default()
+    };
+    let a = cut_samples(&[&rec], &paper, &NoProgress)
+        .unwrap()
+        .remove(0)
+        .samples;
+    let b = cut_samples(&[&rec], &dense, &NoProgress)
+        .unwrap()
+        .remove(0)
+        .samples;
+    let eval = |s: &trajrisk_data::samples::SampleBuffers| -> Vec<(i32, i32, u8)> {
+        (0..s.len())
+            .filter(|&i| s.split[i] != 0)
+            .map(|i| (s.vehicle_id[i], s.t0_frame[i], s.split[i]))
+            .collect()
+    };
+    assert_eq!(eval(&a), eval(&b));
+    let [ta, _, _] = a.split_counts();
+    let [tb, _, _] = b.split_counts();
+    assert!(tb > 4 * ta && tb <= 5 * ta, "train windows {ta} -> {tb}");
+}

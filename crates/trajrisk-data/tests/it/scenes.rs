@@ -1,0 +1,93 @@
+//! The scene finder on hand-built traffic.
+
+use trajrisk_core::{Carriageway, Recording, Track, VehicleSize, VehicleState};
+use trajrisk_data::DataConfig;
+use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
+
+/// A 25 Hz track from frame 0 with x(f), lane(f), at constant speed `v`.
+fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -> Track {
+    Track {
+        track_id: id,
+        carriageway: 0,
+        first_frame: 0,
+        size: VehicleSize::default(),
+        states: (0..frames)
+            .map(|f| VehicleState {
+                x_m: x0 + v * f as f64 / 25.0,
+                y_m: 2.0 + 4.0 * f64::from(1 - lane(f)),
+                vx_mps: v,
+                ..VehicleState::default()
+            })
+            .collect(),
+        lane: (0..frames).map(lane).collect(),
+    }
+}
+
+fn recording(tracks: Vec<Track>) -> Recording {
+    Recording {
+        recording_id: 9,
+        frame_rate_hz: 25.0,
+        carriageways: vec![Carriageway {
+            direction: 2,
+            lane_centres_y_m: vec![6.0, 2.0],
+            markings_y_m: vec![8.0, 4.0, 0.0],
+        }],
+        tracks,
+    }
+}
+
+#[test]
+fn finds_a_cut_in_and_places_t0_before_it() {
+    // Ego in lane 1 at 30 m/s; vehicle 2 in lane 0, 40 m ahead at 29 m/s, moves into lane 1 at
+    // frame 400 (16 s), 24 m ahead (18.8 m bumper to bumper).
+    let ego = track(1, 600, 30.0, 0.0, |_| 1);
+    let cutter = track(2, 600, 29.0, 40.0, |f| if f < 400 { 0 } else { 1 });
+    let rec = recording(vec![ego, cutter]);
+    let proto = DataConfig::default().protocol(25.0).unwrap();
+    let found = find_scenes(&rec, &proto, SceneKind::CutIn, &SceneConfig::default());
+    assert_eq!(found.len(), 1, "{found:?}");
+    let s = &found[0];
+    assert_eq!((s.recording, s.ego_id, s.other_id), (9, 1, 2));
+    assert_eq!(s.frame, 400 - 50, "t0 is lead_s = 2 s before the cut-in");
+    assert!((s.gap_m - 18.79).abs() < 1e-9, "{}", s.gap_m);
+    // The same traffic is not car-following: the leader changes within every window.
+    let follow = find_scenes(
+        &rec,
+        &proto,
+        SceneKind::CarFollowing,
+        &SceneConfig::default(),
+    );
+    assert!(follow.iter().all(|s| s.frame + 125 < 400), "{follow:?}");
+}
+
+#[test]
+fn finds_car_following_only_at_similar_speed() {
+    let ego = track(1, 400, 30.0, 0.0, |_| 1);
+    let leader = track(2, 400, 30.2, 30.0, |_| 1);
+    let rec = recording(vec![ego, leader]);
+    let proto = DataConfig::default().protocol(25.0).unwrap();
+    let found = find_scenes(
+        &rec,
+        &proto,
+        SceneKind::CarFollowing,
+        &SceneConfig::default(),
+    );
+    assert_eq!(found.len(), 1);
+    assert_eq!(
+        (found[0].ego_id, found[0].other_id, found[0].frame),
+        (1, 2, 75)
+    );
+    assert!((found[0].dv_mps + 0.2).abs() < 1e-9);
+
+    let fast = track(2, 400, 35.0, 30.0, |_| 1);
+    let rec = recording(vec![track(1, 400, 30.0, 0.0, |_| 1), fast]);
+    assert!(
+        find_scenes(
+            &rec,
+            &proto,
+            SceneKind::CarFollowing,
+            &SceneConfig::default()
+        )
+        .is_empty()
+    );
+}
