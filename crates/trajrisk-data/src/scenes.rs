@@ -188,8 +188,8 @@ fn car_following(
     }
     let gap_m = f.gap_m(ego, leader, t0)?;
     let mean_dv = dv_sum / n;
-    (mean_dv.abs() <= cfg.follow_max_dv_mps && gap_m > 0.0 && gap_m <= cfg.follow_max_gap_m).then(
-        || SceneRef {
+    (mean_dv.abs() <= cfg.follow_max_dv_mps && gap_m > 0.0 && gap_m <= cfg.follow_max_gap_m)
+        .then_some(SceneRef {
             recording: f.rec.recording_id,
             ego_id: ego.track_id,
             frame: t0,
@@ -197,8 +197,7 @@ fn car_following(
             other_id: leader.track_id,
             gap_m,
             dv_mps: mean_dv,
-        },
-    )
+        })
 }
 
 /// A cut-in where the ego's leader changes at frame `tc` (t0 = `tc` - lead).
