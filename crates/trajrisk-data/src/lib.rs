@@ -9,6 +9,7 @@ mod assemble;
 pub mod baseline;
 pub mod cache;
 pub mod config;
+pub mod context;
 pub mod error;
 pub mod filter;
 pub mod highd;

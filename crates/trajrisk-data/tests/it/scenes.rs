@@ -91,3 +91,47 @@ fn finds_car_following_only_at_similar_speed() {
         .is_empty()
     );
 }
+
+#[test]
+fn local_context_and_its_errors() {
+    use trajrisk_data::context::{ContextError, local_context, target_samples};
+    use trajrisk_data::samples::FrameIndex;
+    let mut late = track(3, 100, 30.0, 60.0, |_| 0);
+    late.first_frame = 200;
+    let far = track(4, 400, 30.0, 500.0, |_| 1);
+    let rec = recording(vec![
+        track(1, 400, 30.0, 0.0, |_| 1),
+        track(2, 400, 30.0, 30.0, |_| 1),
+        late,
+        far,
+    ]);
+    let index = FrameIndex::new(&rec);
+    // Vehicle 4 is the second vehicle ahead: in the ego's slots although 500 m away.
+    let ctx = local_context(&rec, &index, 1, 100, 100.0).unwrap();
+    assert_eq!((ctx.ego, ctx.others.clone()), (0, vec![1, 3]));
+    // At frame 250 vehicle 3 has entered, 180 m behind in the left lane: slot lb.
+    let ctx = local_context(&rec, &index, 1, 250, 100.0).unwrap();
+    assert_eq!(ctx.others, vec![1, 3, 2]);
+
+    assert_eq!(
+        local_context(&rec, &index, 1, 5000, 100.0),
+        Err(ContextError::FrameOutside {
+            recording: 9,
+            frame: 5000,
+            first: 0,
+            last: 399
+        })
+    );
+    assert!(matches!(
+        local_context(&rec, &index, 77, 100, 100.0),
+        Err(ContextError::UnknownVehicle { ego_id: 77, .. })
+    ));
+    let err = local_context(&rec, &index, 3, 100, 100.0).unwrap_err();
+    assert!(err.to_string().contains("frames 200..=299"), "{err}");
+
+    // Vehicle 3 entered at frame 200: no full 3 s history at frame 250.
+    let proto = DataConfig::default().protocol(25.0).unwrap();
+    let (buf, has) = target_samples(&rec, &index, &proto, &[1, 2, 3], 250);
+    assert_eq!(has, vec![true, false, true]);
+    assert_eq!(buf.len(), 2);
+}
