@@ -22,6 +22,12 @@ pub enum Command {
     Risk(RiskArgs),
     /// Prepare the embedded sample recording and score the baselines on it (no downloads).
     Demo(DemoArgs),
+    /// Train the CSP-GAN-LSTM predictor on a sample cache.
+    Train(TrainArgs),
+    /// Score a trained run on a split of a sample cache.
+    Eval(EvalArgs),
+    /// Measure training throughput and inference latency on synthetic batches.
+    Bench(BenchArgs),
 }
 
 /// Dataset format of the input files.
@@ -107,4 +113,58 @@ pub struct DemoArgs {
     /// Output directory of the demo.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Sample cache directory written by `trajrisk prepare`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Run directory (weights, checkpoint, metrics, resolved config).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// TOML file with `[model]` and `[train]` tables (see `configs/model.toml`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue from the run directory's last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Run directory written by `trajrisk train`.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Sample cache directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Split to score.
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Timed steps per figure (the median is reported; at least 10).
+    #[arg(long, default_value_t = 15)]
+    pub steps: usize,
+    /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
 }

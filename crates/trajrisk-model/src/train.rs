@@ -340,6 +340,7 @@ pub fn train(
     };
     let phase_epochs = [tc.rmse_epochs, tc.nll_epochs];
     let mut steps_this_call = 0usize;
+    let mut last_phase_best = state.best_val;
     loop {
         if state.phase >= 2 {
             break;
@@ -348,6 +349,9 @@ pub fn train(
             || state.epochs_since_best >= tc.patience.max(1)
         {
             // Phase finished (budget spent or early stop): move to the next one.
+            if state.best_val.is_finite() {
+                last_phase_best = state.best_val;
+            }
             state.phase += 1;
             state.phase_epochs_done = 0;
             state.best_val = f64::INFINITY;
@@ -451,7 +455,7 @@ pub fn train(
     }
     Ok(TrainSummary {
         epochs: state.next_epoch,
-        best_val: state.best_val,
+        best_val: last_phase_best,
     })
 }
 

@@ -1,9 +1,12 @@
 //! One module per subcommand.
 
 mod baseline;
+mod bench;
 mod demo;
+mod eval;
 mod prepare;
 mod risk;
+mod train;
 
 use crate::cli::Command;
 
@@ -14,5 +17,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Baseline(args) => baseline::run(&args),
         Command::Risk(args) => risk::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Eval(args) => eval::run(&args),
+        Command::Bench(args) => bench::run(&args),
     }
 }

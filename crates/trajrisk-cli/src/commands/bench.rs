@@ -1,0 +1,28 @@
+//! `trajrisk bench`: the engine's training throughput and inference latency on synthetic
+//! batches of the paper's shapes.
+
+use anyhow::Result;
+use trajrisk_model::bench::{self, BenchOptions};
+use trajrisk_model::config::{ModelConfig, TrainConfig};
+
+use super::train::with_threads;
+use crate::cli::BenchArgs;
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let opts = BenchOptions {
+        warmup: 3,
+        steps: args.steps.max(10),
+    };
+    let report = with_threads(args.threads, || {
+        bench::run(&ModelConfig::default(), &TrainConfig::default(), opts)
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!("threads                 {}", report.threads);
+        println!("train samples/s         {:.0}", report.train_samples_per_s);
+        println!("inference scene of 12   {:.2} ms", report.infer_scene12_ms);
+        println!("inference batch of 256  {:.1} ms", report.infer_batch256_ms);
+    }
+    Ok(())
+}
