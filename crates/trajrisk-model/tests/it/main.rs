@@ -1,0 +1,4 @@
+//! Integration tests of trajrisk-model (one binary, per the workspace's habit).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod golden;
