@@ -49,7 +49,22 @@ pub enum InputError {
     },
 }
 
-impl SampleArrays<'_> {
+impl<'a> SampleArrays<'a> {
+    /// A view of in-memory sample buffers, e.g. the targets of one scene from
+    /// `trajrisk_data::context::target_samples`.
+    pub fn from_buffers(buffers: &'a trajrisk_data::samples::SampleBuffers) -> Self {
+        Self {
+            n: buffers.len(),
+            history_steps: buffers.history_len,
+            future_steps: buffers.future_len,
+            ov_hist: &buffers.ov_hist,
+            sv_hist: &buffers.sv_hist,
+            sv_mask: &buffers.sv_mask,
+            sv_hist_valid: &buffers.sv_hist_valid,
+            fut: Some(&buffers.fut),
+        }
+    }
+
     /// Checks every array's length against `n` and the step counts.
     pub fn validate(&self) -> Result<(), InputError> {
         let (n, t) = (self.n, self.history_steps);

@@ -80,6 +80,15 @@ impl Predictor {
         Ok(out)
     }
 
+    /// Predicts every target of in-memory sample buffers (one scene's targets, say) in one
+    /// batched call; see [`Self::predict`] for the frame.
+    pub fn predict_buffers(
+        &mut self,
+        buffers: &trajrisk_data::samples::SampleBuffers,
+    ) -> Result<Vec<Prediction>, ModelError> {
+        self.predict(&SampleArrays::from_buffers(buffers))
+    }
+
     /// Scores samples `indices` of `arrays` with the shared metrics.
     pub fn evaluate(
         &mut self,
@@ -116,6 +125,14 @@ mod tests {
             all.iter()
                 .all(|p| p.steps.len() == 5 && p.steps.iter().all(|g| g.is_valid()))
         );
+        let mut buffers = trajrisk_data::samples::SampleBuffers::new(4, 5);
+        buffers.ov_hist = s.ov_hist.clone();
+        buffers.sv_hist = s.sv_hist.clone();
+        buffers.sv_mask = s.sv_mask.clone();
+        buffers.sv_hist_valid = s.sv_hist_valid.clone();
+        buffers.fut = s.fut.clone();
+        buffers.split = vec![2; 7];
+        assert_eq!(batched.predict_buffers(&buffers).unwrap(), all);
         let mut single = Predictor::from_parts(config, params, norm, 1);
         for (i, want) in all.iter().enumerate() {
             let one = OwnedSamples {
