@@ -10,6 +10,7 @@ pub mod frame;
 pub mod kinematics;
 pub mod metrics;
 pub mod prediction;
+pub mod scene;
 pub mod state;
 pub mod track;
 

@@ -1,0 +1,367 @@
+//! A traffic scene for collision-risk assessment: the ego vehicle, the other vehicles and
+//! (optionally) their predicted positions, in the road frame of [`crate::frame`].
+//!
+//! This is the JSON scene schema of `trajrisk risk`; any predictor can produce it. Example:
+//!
+//! ```json
+//! { "horizon_s": 5.0, "dt_s": 0.2, "lanes_y_m": [2.0, 6.0],
+//!   "ego":    { "x_m": 0, "y_m": 2, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0,
+//!               "length_m": 5.21, "width_m": 2.04 },
+//!   "others": [ { "id": 7, "x_m": 40, "y_m": 2, "vx_mps": 20, "vy_mps": 0, "ax_mps2": 0,
+//!                 "ay_mps2": 0, "length_m": 5.21, "width_m": 2.04,
+//!                 "predicted": [[44.0, 2.0], [48.0, 2.0]] } ] }
+//! ```
+//!
+//! Times are relative to the scene's current instant t0. `predicted[k]` is the position at
+//! `t0 + (k + 1) * dt_s`, so a vehicle with predictions has exactly `horizon_s / dt_s` points.
+//! `lanes_y_m`, `length_m` and `width_m` may be omitted; the consumer then uses its configured
+//! defaults (the paper's lane centres and its 5.21 m x 2.04 m car). Unknown fields are errors.
+
+use serde::{Deserialize, Serialize};
+
+use crate::state::{VehicleSize, VehicleState};
+
+/// Relative tolerance when checking that `horizon_s` is a whole number of `dt_s` steps.
+const STEP_TOLERANCE: f64 = 1e-6;
+
+/// A scene that fails [`Scene::validate`]; `field` is the JSON path of the offending value,
+/// e.g. `others[2].predicted[4][0]`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    /// A number is NaN or infinite.
+    #[error("{field} must be a finite number, got {value}")]
+    NotFinite { field: String, value: f64 },
+    /// A duration or size is zero or negative.
+    #[error("{field} must be positive, got {value}")]
+    NotPositive { field: String, value: f64 },
+    /// The horizon is not a whole number of prediction steps.
+    #[error("horizon_s ({horizon_s} s) must be a whole number of dt_s ({dt_s} s) steps")]
+    HorizonNotMultiple { horizon_s: f64, dt_s: f64 },
+    /// A vehicle's prediction does not have one point per step of the horizon.
+    #[error("{field} has {got} points, expected {expected} (horizon_s / dt_s)")]
+    PredictedCount {
+        field: String,
+        expected: usize,
+        got: usize,
+    },
+    /// `lanes_y_m` is present but empty.
+    #[error("lanes_y_m must list at least one lane centre when present")]
+    NoLanes,
+    /// Two vehicles share an id.
+    #[error("{field} = {id} is already used by another vehicle")]
+    DuplicateId { field: String, id: u64 },
+}
+
+/// The ego vehicle (the automated vehicle whose candidates are assessed) at t0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneEgo {
+    /// Longitudinal position of the box centre, m.
+    pub x_m: f64,
+    /// Lateral position of the box centre (left positive), m.
+    pub y_m: f64,
+    /// Longitudinal velocity, m/s.
+    pub vx_mps: f64,
+    /// Lateral velocity, m/s.
+    pub vy_mps: f64,
+    /// Longitudinal acceleration, m/s².
+    pub ax_mps2: f64,
+    /// Lateral acceleration, m/s².
+    pub ay_mps2: f64,
+    /// Box length along the heading, m (> 0); the consumer's default when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_m: Option<f64>,
+    /// Box width across the heading, m (> 0); the consumer's default when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width_m: Option<f64>,
+}
+
+/// Another vehicle at t0, with its predicted positions when a predictor supplied them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneVehicle {
+    /// Identifier, unique within the scene (e.g. the dataset's track id).
+    pub id: u64,
+    /// Longitudinal position of the box centre, m.
+    pub x_m: f64,
+    /// Lateral position of the box centre (left positive), m.
+    pub y_m: f64,
+    /// Longitudinal velocity, m/s.
+    pub vx_mps: f64,
+    /// Lateral velocity, m/s.
+    pub vy_mps: f64,
+    /// Longitudinal acceleration, m/s².
+    pub ax_mps2: f64,
+    /// Lateral acceleration, m/s².
+    pub ay_mps2: f64,
+    /// Box length along the heading, m (> 0); the consumer's default when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_m: Option<f64>,
+    /// Box width across the heading, m (> 0); the consumer's default when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width_m: Option<f64>,
+    /// Predicted centre positions `[x_m, y_m]` at `t0 + dt_s, t0 + 2 dt_s, ..., t0 + horizon_s`
+    /// (for example the means of a [`crate::Prediction`]); absent means "no prediction".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub predicted: Option<Vec<[f64; 2]>>,
+}
+
+/// A scene: the ego vehicle, the other vehicles and the horizon to assess.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Assessment horizon t_f, s (> 0).
+    pub horizon_s: f64,
+    /// Step between predicted positions, s (> 0; `horizon_s` is a whole number of steps).
+    pub dt_s: f64,
+    /// Lateral positions of the lane centres of the ego's carriageway, m; the consumer's
+    /// default lanes when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lanes_y_m: Option<Vec<f64>>,
+    /// The ego vehicle.
+    pub ego: SceneEgo,
+    /// The other vehicles (may be empty).
+    #[serde(default)]
+    pub others: Vec<SceneVehicle>,
+}
+
+impl SceneEgo {
+    /// The kinematic state at t0.
+    pub fn state(&self) -> VehicleState {
+        VehicleState {
+            x_m: self.x_m,
+            y_m: self.y_m,
+            vx_mps: self.vx_mps,
+            vy_mps: self.vy_mps,
+            ax_mps2: self.ax_mps2,
+            ay_mps2: self.ay_mps2,
+        }
+    }
+
+    /// The box size, with `default` filling in what the scene leaves out.
+    pub fn size_or(&self, default: VehicleSize) -> VehicleSize {
+        VehicleSize {
+            length_m: self.length_m.unwrap_or(default.length_m),
+            width_m: self.width_m.unwrap_or(default.width_m),
+        }
+    }
+}
+
+impl SceneVehicle {
+    /// The kinematic state at t0.
+    pub fn state(&self) -> VehicleState {
+        VehicleState {
+            x_m: self.x_m,
+            y_m: self.y_m,
+            vx_mps: self.vx_mps,
+            vy_mps: self.vy_mps,
+            ax_mps2: self.ax_mps2,
+            ay_mps2: self.ay_mps2,
+        }
+    }
+
+    /// The box size, with `default` filling in what the scene leaves out.
+    pub fn size_or(&self, default: VehicleSize) -> VehicleSize {
+        VehicleSize {
+            length_m: self.length_m.unwrap_or(default.length_m),
+            width_m: self.width_m.unwrap_or(default.width_m),
+        }
+    }
+}
+
+impl Scene {
+    /// Number of prediction steps, `horizon_s / dt_s` (meaningful once validated).
+    pub fn n_steps(&self) -> usize {
+        (self.horizon_s / self.dt_s).round() as usize
+    }
+
+    /// Checks every number and count; the first problem found is returned, naming its field.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        positive("horizon_s", self.horizon_s)?;
+        positive("dt_s", self.dt_s)?;
+        let steps = self.horizon_s / self.dt_s;
+        if (steps - steps.round()).abs() > STEP_TOLERANCE * steps.max(1.0) || steps.round() < 1.0 {
+            return Err(SceneError::HorizonNotMultiple {
+                horizon_s: self.horizon_s,
+                dt_s: self.dt_s,
+            });
+        }
+        if let Some(lanes) = &self.lanes_y_m {
+            if lanes.is_empty() {
+                return Err(SceneError::NoLanes);
+            }
+            for (k, &y) in lanes.iter().enumerate() {
+                finite(&format!("lanes_y_m[{k}]"), y)?;
+            }
+        }
+        let ego = &self.ego;
+        check_state("ego", &ego.state())?;
+        check_size("ego", ego.length_m, ego.width_m)?;
+        let n_steps = self.n_steps();
+        let mut ids = std::collections::HashSet::with_capacity(self.others.len());
+        for (i, other) in self.others.iter().enumerate() {
+            let prefix = format!("others[{i}]");
+            if !ids.insert(other.id) {
+                return Err(SceneError::DuplicateId {
+                    field: format!("{prefix}.id"),
+                    id: other.id,
+                });
+            }
+            check_state(&prefix, &other.state())?;
+            check_size(&prefix, other.length_m, other.width_m)?;
+            if let Some(points) = &other.predicted {
+                if points.len() != n_steps {
+                    return Err(SceneError::PredictedCount {
+                        field: format!("{prefix}.predicted"),
+                        expected: n_steps,
+                        got: points.len(),
+                    });
+                }
+                for (k, p) in points.iter().enumerate() {
+                    finite(&format!("{prefix}.predicted[{k}][0]"), p[0])?;
+                    finite(&format!("{prefix}.predicted[{k}][1]"), p[1])?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn finite(field: &str, value: f64) -> Result<(), SceneError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(SceneError::NotFinite {
+            field: field.to_owned(),
+            value,
+        })
+    }
+}
+
+fn positive(field: &str, value: f64) -> Result<(), SceneError> {
+    finite(field, value)?;
+    if value > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::NotPositive {
+            field: field.to_owned(),
+            value,
+        })
+    }
+}
+
+fn check_state(prefix: &str, state: &VehicleState) -> Result<(), SceneError> {
+    const NAMES: [&str; 6] = ["x_m", "y_m", "vx_mps", "vy_mps", "ax_mps2", "ay_mps2"];
+    for (name, value) in NAMES.iter().zip(state.to_array()) {
+        finite(&format!("{prefix}.{name}"), value)?;
+    }
+    Ok(())
+}
+
+fn check_size(prefix: &str, length_m: Option<f64>, width_m: Option<f64>) -> Result<(), SceneError> {
+    if let Some(l) = length_m {
+        positive(&format!("{prefix}.length_m"), l)?;
+    }
+    if let Some(w) = width_m {
+        positive(&format!("{prefix}.width_m"), w)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Scene {
+        Scene {
+            horizon_s: 1.0,
+            dt_s: 0.2,
+            lanes_y_m: Some(vec![2.0, 6.0]),
+            ego: SceneEgo {
+                x_m: 0.0,
+                y_m: 2.0,
+                vx_mps: 30.0,
+                vy_mps: 0.0,
+                ax_mps2: 0.0,
+                ay_mps2: 0.0,
+                length_m: None,
+                width_m: None,
+            },
+            others: vec![SceneVehicle {
+                id: 7,
+                x_m: 40.0,
+                y_m: 2.0,
+                vx_mps: 20.0,
+                vy_mps: 0.0,
+                ax_mps2: 0.0,
+                ay_mps2: 0.0,
+                length_m: Some(5.21),
+                width_m: Some(2.04),
+                predicted: Some((1..=5).map(|k| [40.0 + 4.0 * k as f64, 2.0]).collect()),
+            }],
+        }
+    }
+
+    #[test]
+    fn valid_scene_passes_and_counts_steps() {
+        let s = scene();
+        assert_eq!(s.validate(), Ok(()));
+        assert_eq!(s.n_steps(), 5);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let mut s = scene();
+        s.others[0].predicted.as_mut().unwrap()[3][1] = f64::NAN;
+        let err = s.validate().unwrap_err();
+        assert!(
+            matches!(&err, SceneError::NotFinite { field, .. } if field == "others[0].predicted[3][1]")
+        );
+
+        let mut s = scene();
+        s.others[0].width_m = Some(-2.0);
+        let err = s.validate().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "others[0].width_m must be positive, got -2"
+        );
+
+        let mut s = scene();
+        s.others[0].predicted.as_mut().unwrap().pop();
+        assert_eq!(
+            s.validate(),
+            Err(SceneError::PredictedCount {
+                field: "others[0].predicted".into(),
+                expected: 5,
+                got: 4
+            })
+        );
+
+        let mut s = scene();
+        s.ego.vx_mps = f64::INFINITY;
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("ego.vx_mps")
+        );
+
+        let mut s = scene();
+        s.dt_s = 0.3;
+        assert!(matches!(
+            s.validate(),
+            Err(SceneError::HorizonNotMultiple { .. })
+        ));
+
+        let mut s = scene();
+        s.others.push(s.others[0].clone());
+        assert!(matches!(
+            s.validate(),
+            Err(SceneError::DuplicateId { id: 7, .. })
+        ));
+
+        let mut s = scene();
+        s.lanes_y_m = Some(vec![]);
+        assert_eq!(s.validate(), Err(SceneError::NoLanes));
+    }
+}

@@ -1,0 +1,206 @@
+//! The risk engine's configuration; `Default` holds the paper's Table IV values.
+
+use serde::{Deserialize, Serialize};
+use trajrisk_core::VehicleSize;
+
+/// Configuration of [`crate::assess`]. Every field has a default, so a TOML file only needs the
+/// fields it changes; unknown fields are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RiskConfig {
+    /// Lowest candidate longitudinal acceleration a_x, m/s².
+    pub accel_min_mps2: f64,
+    /// Highest candidate longitudinal acceleration a_x, m/s².
+    pub accel_max_mps2: f64,
+    /// Step of the a_x grid, m/s² (the grid always contains both ends).
+    pub accel_step_mps2: f64,
+    /// |a_x| up to this counts as "constant speed"; above it "accelerate" or "decelerate", m/s².
+    pub constant_speed_threshold_mps2: f64,
+    /// Lane centres used when a scene does not list its own, m (Table IV: two carriageways of
+    /// two lanes).
+    pub lanes_y_m: Vec<f64>,
+    /// A lane centre farther than this from the ego's lane is not an adjacent lane (it belongs
+    /// to the other carriageway), m.
+    pub max_lane_change_m: f64,
+    /// Step of the time grid of the risk maps, s.
+    pub time_step_s: f64,
+    /// TTC resolution: bisection stops when the contact is bracketed this tightly, s.
+    pub ttc_tolerance_s: f64,
+    /// Boxes closer than this count as touching, so that rounding cannot hide a contact, m.
+    pub contact_tolerance_m: f64,
+    /// Below this speed a vehicle's heading is held at its last value, m/s.
+    pub heading_hold_speed_mps: f64,
+    /// Box size of any vehicle whose size the scene omits (Table IV), m.
+    pub default_size: VehicleSize,
+    /// σ1: spread of the TTC term over TTC, s.
+    pub sigma_ttc_s: f64,
+    /// σ2: spread of the TTC term over the time to the closest encounter, s.
+    pub sigma_ttce_s: f64,
+    /// σ3: spread of the spatial term over the longitudinal margin, m.
+    pub sigma_longitudinal_m: f64,
+    /// σ4: spread of the spatial term over the lateral margin, m.
+    pub sigma_lateral_m: f64,
+    /// w_TTC: weight of the temporal term (dimensionless).
+    pub weight_ttc: f64,
+    /// w_MDM: weight of the spatial term (dimensionless; w_TTC + w_MDM ≤ 1 keeps risk in [0, 1]).
+    pub weight_mdm: f64,
+    /// Candidates whose maximum risks differ by at most this are tied (dimensionless).
+    pub tie_tolerance: f64,
+}
+
+impl Default for RiskConfig {
+    fn default() -> Self {
+        Self {
+            accel_min_mps2: -5.0,
+            accel_max_mps2: 5.0,
+            accel_step_mps2: 0.1,
+            constant_speed_threshold_mps2: 0.5,
+            lanes_y_m: vec![2.0, 6.0, 14.4, 18.4],
+            max_lane_change_m: 6.0,
+            time_step_s: 0.1,
+            ttc_tolerance_s: 1e-3,
+            contact_tolerance_m: 1e-6,
+            heading_hold_speed_mps: 0.5,
+            default_size: VehicleSize::default(),
+            sigma_ttc_s: 2.04,
+            sigma_ttce_s: 2.04,
+            sigma_longitudinal_m: 45.0,
+            sigma_lateral_m: 1.6,
+            weight_ttc: 0.6,
+            weight_mdm: 0.4,
+            tie_tolerance: 1e-9,
+        }
+    }
+}
+
+/// A configuration value out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A value must be finite and strictly positive.
+    #[error("{field} must be a positive finite number, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    /// A value must be finite and not negative.
+    #[error("{field} must be a finite number >= 0, got {value}")]
+    Negative { field: &'static str, value: f64 },
+    /// The acceleration range is empty or not finite.
+    #[error("accel_min_mps2 ({min}) must be finite and <= accel_max_mps2 ({max})")]
+    AccelRange { min: f64, max: f64 },
+    /// The weights would let a risk exceed 1.
+    #[error("weight_ttc + weight_mdm must be <= 1, got {sum}")]
+    WeightSum { sum: f64 },
+    /// The default lanes are empty or not finite.
+    #[error("lanes_y_m must list finite lane centres, got {lanes:?}")]
+    Lanes { lanes: Vec<f64> },
+}
+
+impl RiskConfig {
+    /// Checks every range; the first problem found is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = [
+            ("accel_step_mps2", self.accel_step_mps2),
+            ("time_step_s", self.time_step_s),
+            ("ttc_tolerance_s", self.ttc_tolerance_s),
+            ("contact_tolerance_m", self.contact_tolerance_m),
+            ("default_size.length_m", self.default_size.length_m),
+            ("default_size.width_m", self.default_size.width_m),
+            ("sigma_ttc_s", self.sigma_ttc_s),
+            ("sigma_ttce_s", self.sigma_ttce_s),
+            ("sigma_longitudinal_m", self.sigma_longitudinal_m),
+            ("sigma_lateral_m", self.sigma_lateral_m),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::NotPositive { field, value });
+            }
+        }
+        let non_negative = [
+            (
+                "constant_speed_threshold_mps2",
+                self.constant_speed_threshold_mps2,
+            ),
+            ("max_lane_change_m", self.max_lane_change_m),
+            ("heading_hold_speed_mps", self.heading_hold_speed_mps),
+            ("weight_ttc", self.weight_ttc),
+            ("weight_mdm", self.weight_mdm),
+            ("tie_tolerance", self.tie_tolerance),
+        ];
+        for (field, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::Negative { field, value });
+            }
+        }
+        let (min, max) = (self.accel_min_mps2, self.accel_max_mps2);
+        if !(min.is_finite() && max.is_finite() && min <= max) {
+            return Err(ConfigError::AccelRange { min, max });
+        }
+        let sum = self.weight_ttc + self.weight_mdm;
+        if sum > 1.0 + 1e-12 {
+            return Err(ConfigError::WeightSum { sum });
+        }
+        if self.lanes_y_m.is_empty() || self.lanes_y_m.iter().any(|y| !y.is_finite()) {
+            return Err(ConfigError::Lanes {
+                lanes: self.lanes_y_m.clone(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The a_x grid: `accel_min_mps2` to `accel_max_mps2` in (about) `accel_step_mps2` steps,
+    /// both ends included; spaced evenly so that 0 is hit exactly on the default grid.
+    pub fn accel_grid_mps2(&self) -> Vec<f64> {
+        let span = self.accel_max_mps2 - self.accel_min_mps2;
+        let n = (span / self.accel_step_mps2 - 1e-9).ceil().max(0.0) as usize;
+        if n == 0 {
+            return vec![self.accel_min_mps2];
+        }
+        (0..=n)
+            .map(|k| self.accel_min_mps2 + span * k as f64 / n as f64)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_iv_and_valid() {
+        let c = RiskConfig::default();
+        assert_eq!(c.validate(), Ok(()));
+        assert_eq!(c.lanes_y_m, vec![2.0, 6.0, 14.4, 18.4]);
+        assert_eq!((c.sigma_ttc_s, c.sigma_ttce_s), (2.04, 2.04));
+        assert_eq!((c.sigma_longitudinal_m, c.sigma_lateral_m), (45.0, 1.6));
+        assert_eq!((c.weight_ttc, c.weight_mdm), (0.6, 0.4));
+        let grid = c.accel_grid_mps2();
+        assert_eq!(grid.len(), 101);
+        assert_eq!(grid[0], -5.0);
+        assert_eq!(grid[50], 0.0);
+        assert_eq!(grid[100], 5.0);
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let c = RiskConfig {
+            sigma_lateral_m: 0.0,
+            ..RiskConfig::default()
+        };
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::NotPositive {
+                field: "sigma_lateral_m",
+                value: 0.0
+            })
+        );
+        let c = RiskConfig {
+            weight_ttc: 0.7,
+            ..RiskConfig::default()
+        };
+        assert!(matches!(c.validate(), Err(ConfigError::WeightSum { .. })));
+        let c = RiskConfig {
+            accel_min_mps2: 1.0,
+            accel_max_mps2: -1.0,
+            ..RiskConfig::default()
+        };
+        assert!(matches!(c.validate(), Err(ConfigError::AccelRange { .. })));
+    }
+}

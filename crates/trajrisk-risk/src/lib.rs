@@ -1,0 +1,41 @@
+//! Predictive collision risk between an ego vehicle and the vehicles around it (paper
+//! section V): ego candidate trajectories, continuous-time motion of the others, oriented
+//! boxes, continuous TTC, distance margins, the risk of eq. 20 with its union (eq. 21), and
+//! risk maps over (t, a_x) per lateral behaviour.
+//!
+//! No ML and no file I/O: a [`Scene`](trajrisk_core::scene::Scene) carries the other vehicles'
+//! predicted positions from any predictor, and [`assess`] returns plain data.
+//!
+//! Times are in seconds since t0, positions in metres in the road frame of
+//! [`trajrisk_core::frame`] (x along the driving direction, y to the left).
+//!
+//! MDM: the paper's eq. 19 (minimum over the four axes of the projected gap) is zero as soon as
+//! the boxes' projections overlap on any one axis, e.g. for two cars side by side in adjacent
+//! lanes, so it is not a distance. This crate reports instead the true Euclidean distance
+//! between the boxes ([`obb::distance_obb_obb`], 0 when they intersect), and uses as
+//! MDM_x(t), MDM_y(t) in eq. 20 the gaps between the boxes' projections on the ego's own
+//! heading and lateral axes (0 where they overlap, [`obb::margins_obb_obb`]).
+
+pub mod candidate;
+pub mod config;
+pub mod map;
+pub mod obb;
+pub mod risk;
+pub mod spline;
+pub mod track;
+pub mod ttc;
+
+pub use candidate::{Lateral, Longitudinal};
+pub use config::{ConfigError, RiskConfig};
+pub use map::{Assessment, CandidateRisk, RiskMap, VehicleRisk, assess};
+
+/// Why an assessment could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RiskError {
+    /// The configuration is out of range.
+    #[error("invalid risk configuration: {0}")]
+    Config(#[from] ConfigError),
+    /// The scene is malformed.
+    #[error("invalid scene: {0}")]
+    Scene(#[from] trajrisk_core::scene::SceneError),
+}

@@ -1,0 +1,459 @@
+//! Motions sampled on the risk time grid, with the bounds the continuous TTC needs.
+//!
+//! Heading rule: a box points along its velocity; when the speed is below the hold speed the
+//! heading is held at its value at the last grid sample (at or before the current time) where
+//! the speed was at least the hold speed, or along the road (+x) if there was none. Boxes are
+//! symmetric, so heading and its opposite give the same box.
+
+use crate::candidate::Motion;
+use crate::obb::Obb;
+use crate::spline::CubicSpline2;
+
+/// Uniform time grid `t_j = j step_s` for `j = 0..n_steps`, the last point being the horizon
+/// itself (s since t0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeGrid {
+    step_s: f64,
+    inv_step: f64,
+    horizon_s: f64,
+    n_steps: usize,
+}
+
+impl TimeGrid {
+    /// A grid over `[0, horizon_s]` with steps of `step_s` (the last one shorter when the
+    /// horizon is not a whole number of steps). Both must be positive.
+    pub fn new(step_s: f64, horizon_s: f64) -> Self {
+        debug_assert!(step_s > 0.0 && horizon_s > 0.0);
+        let n_steps = ((horizon_s / step_s) - 1e-9).ceil().max(1.0) as usize;
+        Self {
+            step_s,
+            inv_step: 1.0 / step_s,
+            horizon_s,
+            n_steps,
+        }
+    }
+
+    /// Number of sub-steps (samples minus one).
+    pub fn n_steps(&self) -> usize {
+        self.n_steps
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.n_steps + 1
+    }
+
+    /// Always false: a grid has at least two samples.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Horizon, s.
+    pub fn horizon_s(&self) -> f64 {
+        self.horizon_s
+    }
+
+    /// Time of sample `j`, s.
+    #[inline]
+    pub fn time_s(&self, j: usize) -> f64 {
+        if j >= self.n_steps {
+            self.horizon_s
+        } else {
+            j as f64 * self.step_s
+        }
+    }
+
+    /// All sample times, s.
+    pub fn times_s(&self) -> Vec<f64> {
+        (0..self.len()).map(|j| self.time_s(j)).collect()
+    }
+
+    /// The sub-step `[t_j, t_j+1)` containing `t_s` (the last one for `t_s >= horizon`).
+    #[inline]
+    pub fn step_index(&self, t_s: f64) -> usize {
+        ((t_s * self.inv_step).max(0.0) as usize).min(self.n_steps - 1)
+    }
+
+    /// The last sample index whose time is at most `t_s`.
+    #[inline]
+    pub fn last_index_at_or_before(&self, t_s: f64) -> usize {
+        if t_s >= self.horizon_s {
+            return self.n_steps;
+        }
+        let mut j = ((t_s * self.inv_step).max(0.0) as usize).min(self.n_steps);
+        while j > 0 && self.time_s(j) > t_s {
+            j -= 1;
+        }
+        while j < self.n_steps && self.time_s(j + 1) <= t_s {
+            j += 1;
+        }
+        j
+    }
+}
+
+/// A motion's state at one grid sample and its bounds over the following sub-step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    /// Box centre, m.
+    pub centre_m: [f64; 2],
+    /// Velocity, m/s.
+    pub velocity_mps: [f64; 2],
+    /// Unit heading (after the hold rule).
+    pub axis: [f64; 2],
+    /// Bound of |acceleration| over `[t_j, t_j+1]`, m/s².
+    pub accel_bound_mps2: f64,
+    /// Bound of the heading's turn rate over `[t_j, t_j+1]`, rad/s; infinite where the heading
+    /// may jump (the speed may cross the hold speed upwards).
+    pub turn_rate_bound_radps: f64,
+}
+
+/// A motion of a box of given size, sampled on a grid.
+#[derive(Debug, Clone)]
+pub struct Track<M> {
+    /// The continuous motion.
+    pub motion: M,
+    /// One sample per grid point.
+    pub samples: Vec<Sample>,
+    /// The samples' centres and axes as separate arrays (x, y, axis x, axis y), for loops
+    /// that the compiler vectorises.
+    pub soa: SoaPoses,
+    /// Half length, m.
+    pub half_length_m: f64,
+    /// Half width, m.
+    pub half_width_m: f64,
+    /// Circumradius, m.
+    pub radius_m: f64,
+    /// Largest `accel_bound_mps2` over the samples, m/s².
+    pub max_accel_mps2: f64,
+    /// Largest `turn_rate_bound_radps` over the samples, rad/s (may be infinite).
+    pub max_turn_rate_radps: f64,
+    /// Below this speed the heading is held, m/s.
+    pub hold_speed_mps: f64,
+}
+
+impl<M: Motion> Track<M> {
+    /// Samples `motion` on `grid`.
+    pub fn new(
+        motion: M,
+        length_m: f64,
+        width_m: f64,
+        grid: &TimeGrid,
+        hold_speed_mps: f64,
+    ) -> Self {
+        let mut track = Self {
+            motion,
+            samples: Vec::with_capacity(grid.len()),
+            soa: SoaPoses::default(),
+            half_length_m: 0.5 * length_m,
+            half_width_m: 0.5 * width_m,
+            radius_m: 0.5 * length_m.hypot(width_m),
+            max_accel_mps2: 0.0,
+            max_turn_rate_radps: 0.0,
+            hold_speed_mps,
+        };
+        track.resample(grid);
+        track
+    }
+
+    /// Replaces the motion and resamples, reusing the buffers.
+    pub fn reset(&mut self, motion: M, grid: &TimeGrid) {
+        self.motion = motion;
+        self.resample(grid);
+    }
+
+    /// Replaces the motion and fills the samples from `state(j, t_j)`, which returns the
+    /// centre (m), velocity (m/s) and the |a_x|, |a_y| bounds over `[t_j, t_j+1]` (m/s²) and
+    /// must agree with the motion (it exists so that callers can share precomputed parts).
+    pub fn reset_with(
+        &mut self,
+        motion: M,
+        grid: &TimeGrid,
+        state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
+    ) {
+        self.motion = motion;
+        self.fill(grid, state);
+    }
+
+    fn resample(&mut self, grid: &TimeGrid) {
+        // The samples are rebuilt from the motion; a clone-free borrow split.
+        let samples = std::mem::take(&mut self.samples);
+        let mut track = TrackFill {
+            samples,
+            hold_speed_mps: self.hold_speed_mps,
+        };
+        let motion = &self.motion;
+        let (max_a, max_w) = track.fill(grid, |j, t| {
+            let (c, v) = motion.kinematics(t);
+            let a = if j < grid.n_steps() {
+                motion.accel_bounds_mps2(t, grid.time_s(j + 1))
+            } else {
+                [0.0, 0.0]
+            };
+            (c, v, a)
+        });
+        self.samples = track.samples;
+        self.max_accel_mps2 = max_a;
+        self.max_turn_rate_radps = max_w;
+        self.soa.fill(&self.samples);
+    }
+
+    fn fill(
+        &mut self,
+        grid: &TimeGrid,
+        state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
+    ) {
+        let samples = std::mem::take(&mut self.samples);
+        let mut track = TrackFill {
+            samples,
+            hold_speed_mps: self.hold_speed_mps,
+        };
+        let (max_a, max_w) = track.fill(grid, state);
+        self.samples = track.samples;
+        self.max_accel_mps2 = max_a;
+        self.max_turn_rate_radps = max_w;
+        self.soa.fill(&self.samples);
+    }
+
+    /// The box at sample `j`.
+    #[inline]
+    pub fn obb_at_sample(&self, j: usize) -> Obb {
+        let s = &self.samples[j];
+        Obb {
+            centre_m: s.centre_m,
+            axis: s.axis,
+            half_length_m: self.half_length_m,
+            half_width_m: self.half_width_m,
+        }
+    }
+
+    /// The box and velocity (m/s) at any time `t_s` in the grid's span.
+    #[inline]
+    pub fn pose_at(&self, grid: &TimeGrid, t_s: f64) -> (Obb, [f64; 2]) {
+        let (centre_m, v) = self.motion.kinematics(t_s);
+        let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
+        let axis = if speed >= self.hold_speed_mps && speed > 0.0 {
+            [v[0] / speed, v[1] / speed]
+        } else {
+            self.samples[grid.step_index(t_s)].axis
+        };
+        (
+            Obb {
+                centre_m,
+                axis,
+                half_length_m: self.half_length_m,
+                half_width_m: self.half_width_m,
+            },
+            v,
+        )
+    }
+}
+
+/// Centres and unit axes of a track's samples, one array per coordinate.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SoaPoses {
+    /// Centre x, m.
+    pub x_m: Vec<f64>,
+    /// Centre y, m.
+    pub y_m: Vec<f64>,
+    /// Axis x component.
+    pub ux: Vec<f64>,
+    /// Axis y component.
+    pub uy: Vec<f64>,
+}
+
+impl SoaPoses {
+    fn fill(&mut self, samples: &[Sample]) {
+        self.x_m.clear();
+        self.y_m.clear();
+        self.ux.clear();
+        self.uy.clear();
+        for s in samples {
+            self.x_m.push(s.centre_m[0]);
+            self.y_m.push(s.centre_m[1]);
+            self.ux.push(s.axis[0]);
+            self.uy.push(s.axis[1]);
+        }
+    }
+}
+
+/// Sample buffer being filled, with the heading-hold and turn-rate rules.
+struct TrackFill {
+    samples: Vec<Sample>,
+    hold_speed_mps: f64,
+}
+
+impl TrackFill {
+    /// Fills one sample per grid point; returns the largest acceleration and turn-rate bounds.
+    fn fill(
+        &mut self,
+        grid: &TimeGrid,
+        mut state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
+    ) -> (f64, f64) {
+        self.samples.clear();
+        let hold = self.hold_speed_mps;
+        let mut axis = [1.0, 0.0];
+        let (mut max_a, mut max_w) = (0.0f64, 0.0f64);
+        for j in 0..grid.len() {
+            let t = grid.time_s(j);
+            let (centre_m, velocity_mps, [ax, ay]) = state(j, t);
+            let accel = (ax * ax + ay * ay).sqrt();
+            let speed =
+                (velocity_mps[0] * velocity_mps[0] + velocity_mps[1] * velocity_mps[1]).sqrt();
+            if speed >= hold && speed > 0.0 {
+                axis = [velocity_mps[0] / speed, velocity_mps[1] / speed];
+            }
+            let (accel, turn) = if j < grid.n_steps() {
+                let h = grid.time_s(j + 1) - t;
+                // While the heading follows the velocity it turns at |v x a| / |v|², bounded
+                // with the per-axis bounds over the sub-step; it is constant while held; it
+                // may jump when the speed crosses the hold speed.
+                let v_min = speed - accel * h;
+                let w = if speed + accel * h < hold {
+                    0.0
+                } else if v_min >= hold && v_min > 0.0 {
+                    let vx = velocity_mps[0].abs() + ax * h;
+                    let vy = velocity_mps[1].abs() + ay * h;
+                    (vx * ay + vy * ax) / (v_min * v_min)
+                } else {
+                    f64::INFINITY
+                };
+                (accel, w)
+            } else {
+                (0.0, 0.0)
+            };
+            max_a = max_a.max(accel);
+            max_w = max_w.max(turn);
+            self.samples.push(Sample {
+                centre_m,
+                velocity_mps,
+                axis,
+                accel_bound_mps2: accel,
+                turn_rate_bound_radps: turn,
+            });
+        }
+        (max_a, max_w)
+    }
+}
+
+/// Motion of another vehicle: a spline through its predicted positions, or constant velocity
+/// when the scene has no prediction for it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OtherMotion {
+    /// Constant velocity from the state at t0.
+    ConstantVelocity {
+        /// Position at t0, m.
+        position_m: [f64; 2],
+        /// Velocity, m/s.
+        velocity_mps: [f64; 2],
+    },
+    /// Cubic spline through the current and predicted positions.
+    Spline(CubicSpline2),
+}
+
+impl Motion for OtherMotion {
+    #[inline]
+    fn kinematics(&self, t_s: f64) -> ([f64; 2], [f64; 2]) {
+        match self {
+            OtherMotion::ConstantVelocity {
+                position_m: p,
+                velocity_mps: v,
+            } => ([p[0] + v[0] * t_s, p[1] + v[1] * t_s], *v),
+            OtherMotion::Spline(s) => s.position_velocity(t_s),
+        }
+    }
+
+    fn accel_bounds_mps2(&self, t_a: f64, t_b: f64) -> [f64; 2] {
+        match self {
+            OtherMotion::ConstantVelocity { .. } => [0.0, 0.0],
+            OtherMotion::Spline(s) => s.accel_bounds_mps2(t_a, t_b),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_ends_at_the_horizon() {
+        let g = TimeGrid::new(0.1, 5.0);
+        assert_eq!(g.len(), 51);
+        assert_eq!(g.time_s(50), 5.0);
+        assert_eq!(g.step_index(5.0), 49);
+        assert_eq!(g.last_index_at_or_before(0.35), 3);
+        assert_eq!(g.last_index_at_or_before(g.time_s(3)), 3);
+        assert_eq!(g.last_index_at_or_before(0.29), 2);
+        let g = TimeGrid::new(0.3, 1.0);
+        assert_eq!(g.times_s().len(), 5);
+        assert_eq!(g.time_s(4), 1.0);
+    }
+
+    #[test]
+    fn heading_is_held_below_the_hold_speed() {
+        let g = TimeGrid::new(0.1, 2.0);
+        // Moving diagonally and stopping at t = 1 s: the heading stays diagonal.
+        let pts: Vec<[f64; 2]> = (0..=4)
+            .map(|k| {
+                let t = (0.5 * k as f64).min(1.0);
+                [t - 0.5 * t * t, t - 0.5 * t * t]
+            })
+            .collect();
+        let s = CubicSpline2::new(0.5, &pts, [1.0, 1.0]).unwrap();
+        let track = Track::new(OtherMotion::Spline(s), 4.0, 2.0, &g, 0.5);
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let last = track.samples.last().unwrap();
+        assert!((last.axis[0].abs() - h).abs() < 1e-6 && (last.axis[1].abs() - h).abs() < 1e-6);
+        // A standing vehicle points along the road.
+        let still = OtherMotion::ConstantVelocity {
+            position_m: [0.0, 0.0],
+            velocity_mps: [0.0, 0.1],
+        };
+        let track = Track::new(still, 4.0, 2.0, &g, 0.5);
+        assert!(track.samples.iter().all(|s| s.axis == [1.0, 0.0]));
+        assert_eq!(track.max_turn_rate_radps, 0.0);
+    }
+
+    fn check_turn_bounds<M: Motion>(track: &Track<M>, grid: &TimeGrid) {
+        for j in 0..grid.n_steps() {
+            let (t0, t1) = (grid.time_s(j), grid.time_s(j + 1));
+            let s = &track.samples[j];
+            if !s.turn_rate_bound_radps.is_finite() {
+                continue;
+            }
+            for k in 1..=20 {
+                let t = t0 + (t1 - t0) * k as f64 / 20.0;
+                let (b, _) = track.pose_at(grid, t);
+                let dot = (b.axis[0] * s.axis[0] + b.axis[1] * s.axis[1]).clamp(-1.0, 1.0);
+                let angle = dot.acos();
+                assert!(
+                    angle <= s.turn_rate_bound_radps * (t - t0) + 1e-7,
+                    "sub-step {j}: turned {angle} rad, bound {}",
+                    s.turn_rate_bound_radps * (t - t0)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn turn_rate_bounds_cover_dense_samples() {
+        use crate::candidate::{EgoCandidate, Quintic};
+        let g = TimeGrid::new(0.1, 5.0);
+        for (v0, a) in [(30.0, 0.0), (12.0, -5.0), (3.0, -1.0), (20.0, 3.0)] {
+            let lat = Quintic::new(2.0, 0.3, 0.2, 6.0, 5.0);
+            let ego = Track::new(EgoCandidate::new(0.0, v0, a, lat), 5.21, 2.04, &g, 0.5);
+            check_turn_bounds(&ego, &g);
+        }
+        let pts: Vec<[f64; 2]> = (0..=25)
+            .map(|k| {
+                let t = 0.2 * k as f64;
+                [8.0 * t - 0.6 * t * t, 2.0 + 1.5 * (0.9 * t).sin()]
+            })
+            .collect();
+        let s = CubicSpline2::new(0.2, &pts, [8.0, 1.35]).unwrap();
+        check_turn_bounds(&Track::new(OtherMotion::Spline(s), 4.0, 2.0, &g, 0.5), &g);
+        // Straight motion has no turn at all.
+        let lat = Quintic::new(2.0, 0.0, 0.0, 2.0, 5.0);
+        let ego = Track::new(EgoCandidate::new(0.0, 30.0, -5.0, lat), 5.21, 2.04, &g, 0.5);
+        assert_eq!(ego.max_turn_rate_radps, 0.0);
+    }
+}

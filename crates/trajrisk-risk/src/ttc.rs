@@ -1,0 +1,360 @@
+//! Continuous time to collision (eq. 17) by conservative advancement and bisection.
+//!
+//! The first contact time in `[0, t_f]` (s since t0) of two moving boxes. Not the first
+//! colliding sample: sampling at 0.1-0.2 s misses pass-throughs and rounds the time up.
+//!
+//! Certificate: for any fixed unit axis `L`, the gap between the boxes' projections on `L`
+//! can shrink over an interval of length `h` by at most
+//! `max(0, -σ v_rel · L) h + (A_ego + A_other) h² / 2 + Σ min(r ω h, 2 r)`,
+//! where `σ` is the side of `L` the other box is on, `v_rel` the relative velocity at the
+//! interval's start, `A` bounds |acceleration|, `ω` the turn rate and `r` the circumradius of
+//! each box (a box's projection changes by at most `r` per radian of turn). Boxes moving
+//! apart along `L` only lose gap to acceleration and turning. While a gap exceeds that bound (plus
+//! the contact tolerance) on one of the four separating-axis candidates, the boxes cannot touch
+//! in the interval, and it is skipped. Whole stretches of the horizon are first skipped with
+//! horizon-wide bounds; a grid sub-step that cannot be skipped is split in halves (earliest
+//! half first) until its contact is bracketed to `tolerance_s`. The reported time is the end
+//! of that bracket, an instant at which the boxes touch, at most `tolerance_s` after the true
+//! first contact. The horizon end is an ordinary instant: a contact exactly at t0 + t_f is
+//! found. A graze shorter than `tolerance_s` that falls between two evaluated instants can be
+//! missed.
+
+use crate::candidate::Motion;
+use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb};
+use crate::track::{TimeGrid, Track};
+
+/// Parameters of [`time_to_collision`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TtcParams {
+    /// Bracket width at which bisection stops, s.
+    pub tolerance_s: f64,
+    /// Boxes closer than this (by the separating-axis gap) count as touching, m.
+    pub contact_tolerance_m: f64,
+}
+
+impl Default for TtcParams {
+    fn default() -> Self {
+        Self {
+            tolerance_s: 1e-3,
+            contact_tolerance_m: 1e-6,
+        }
+    }
+}
+
+/// Motion bounds that hold over an interval.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    /// Sum of both |acceleration| bounds, m/s².
+    accel_mps2: f64,
+    /// Turn-rate bound of the ego, rad/s (may be infinite).
+    ego_turn_radps: f64,
+    /// Turn-rate bound of the other, rad/s (may be infinite).
+    other_turn_radps: f64,
+}
+
+/// Statistics of one TTC search (for tests and tuning).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TtcStats {
+    /// Grid samples visited.
+    pub samples: usize,
+    /// Continuous-time pose evaluations (bisection).
+    pub evaluations: usize,
+}
+
+/// First contact time of `ego` and `other` in `[0, horizon]`, s since t0; `None` when they do
+/// not touch within the horizon (eq. 17 then gives t_f). `Some(0.0)` when they overlap at t0.
+pub fn time_to_collision<A: Motion, B: Motion>(
+    grid: &TimeGrid,
+    ego: &Track<A>,
+    other: &Track<B>,
+    params: &TtcParams,
+) -> Option<f64> {
+    time_to_collision_with_stats(grid, ego, other, params).0
+}
+
+/// [`time_to_collision`] and the work it took.
+pub fn time_to_collision_with_stats<A: Motion, B: Motion>(
+    grid: &TimeGrid,
+    ego: &Track<A>,
+    other: &Track<B>,
+    params: &TtcParams,
+) -> (Option<f64>, TtcStats) {
+    let mut search = Search {
+        grid,
+        ego,
+        other,
+        params,
+        stats: TtcStats::default(),
+    };
+    let ttc = search.run();
+    (ttc, search.stats)
+}
+
+struct Search<'a, A, B> {
+    grid: &'a TimeGrid,
+    ego: &'a Track<A>,
+    other: &'a Track<B>,
+    params: &'a TtcParams,
+    stats: TtcStats,
+}
+
+impl<A: Motion, B: Motion> Search<'_, A, B> {
+    fn run(&mut self) -> Option<f64> {
+        let grid = self.grid;
+        let n = grid.n_steps();
+        let tol_m = self.params.contact_tolerance_m;
+        let global = Bounds {
+            accel_mps2: self.ego.max_accel_mps2 + self.other.max_accel_mps2,
+            ego_turn_radps: self.ego.max_turn_rate_radps,
+            other_turn_radps: self.other.max_turn_rate_radps,
+        };
+        let mut j = 0;
+        while j < n {
+            self.stats.samples += 1;
+            let t = grid.time_s(j);
+            let a = self.ego.obb_at_sample(j);
+            let b = self.other.obb_at_sample(j);
+            let gaps = axis_gaps_obb_obb(&a, &b);
+            if max4(gaps.gaps_m) <= tol_m {
+                return Some(t);
+            }
+            let va = self.ego.samples[j].velocity_mps;
+            let vb = self.other.samples[j].velocity_mps;
+            let v_rel = [vb[0] - va[0], vb[1] - va[1]];
+            // Skip as much of the horizon as horizon-wide bounds allow.
+            let safe_s = self.safe_duration(&gaps, v_rel, &global);
+            if t + safe_s >= grid.horizon_s() {
+                return None;
+            }
+            let next = grid.last_index_at_or_before(t + safe_s);
+            if next > j {
+                j = next;
+                continue;
+            }
+            // Otherwise look at this sub-step with its own (tighter) bounds.
+            let t1 = grid.time_s(j + 1);
+            let local = Bounds {
+                accel_mps2: self.ego.samples[j].accel_bound_mps2
+                    + self.other.samples[j].accel_bound_mps2,
+                ego_turn_radps: self.ego.samples[j].turn_rate_bound_radps,
+                other_turn_radps: self.other.samples[j].turn_rate_bound_radps,
+            };
+            if !self.excluded(&gaps, v_rel, &local, t1 - t)
+                && let Some(hit) = self.first_contact(t, t1, (a, b, v_rel), &local)
+            {
+                return Some(hit);
+            }
+            j += 1;
+        }
+        None
+    }
+
+    /// How long (s) the boxes certainly stay apart from now, by the bound in the module docs
+    /// (the rotation terms taken linearly, which only overestimates them).
+    fn safe_duration(&self, gaps: &AxisGaps, v_rel: [f64; 2], bounds: &Bounds) -> f64 {
+        let (re, ro) = (self.ego.radius_m, self.other.radius_m);
+        let mut slack = -self.params.contact_tolerance_m;
+        let mut rate = 0.0;
+        for (r, w) in [(re, bounds.ego_turn_radps), (ro, bounds.other_turn_radps)] {
+            if w.is_finite() {
+                rate += r * w;
+            } else {
+                slack -= 2.0 * r;
+            }
+        }
+        let acc = bounds.accel_mps2;
+        let mut best = 0.0f64;
+        for k in 0..4 {
+            let g = gaps.gaps_m[k] + slack;
+            if g <= 0.0 {
+                continue;
+            }
+            let b = closing_speed(gaps, k, v_rel) + rate;
+            // Largest h with b h + acc h² / 2 <= g, in a form without cancellation.
+            let h = 2.0 * g / (b + (b * b + 2.0 * acc * g).sqrt());
+            best = best.max(h);
+        }
+        best
+    }
+
+    /// True when the bound certifies that the boxes stay apart for `h` seconds.
+    fn excluded(&self, gaps: &AxisGaps, v_rel: [f64; 2], bounds: &Bounds, h: f64) -> bool {
+        let (re, ro) = (self.ego.radius_m, self.other.radius_m);
+        let rot = (re * bounds.ego_turn_radps * h).min(2.0 * re)
+            + (ro * bounds.other_turn_radps * h).min(2.0 * ro);
+        let common = 0.5 * bounds.accel_mps2 * h * h + rot + self.params.contact_tolerance_m;
+        (0..4).any(|k| gaps.gaps_m[k] > closing_speed(gaps, k, v_rel) * h + common)
+    }
+
+    fn pose(&mut self, t: f64) -> (Obb, Obb, [f64; 2]) {
+        self.stats.evaluations += 1;
+        let (a, va) = self.ego.pose_at(self.grid, t);
+        let (b, vb) = self.other.pose_at(self.grid, t);
+        (a, b, [vb[0] - va[0], vb[1] - va[1]])
+    }
+
+    /// Earliest contact in `(t_a, t_b]`, given the poses at `t_a` (apart) and bounds valid on
+    /// the interval.
+    fn first_contact(
+        &mut self,
+        t_a: f64,
+        t_b: f64,
+        at_a: (Obb, Obb, [f64; 2]),
+        bounds: &Bounds,
+    ) -> Option<f64> {
+        let gaps = axis_gaps_obb_obb(&at_a.0, &at_a.1);
+        if self.excluded(&gaps, at_a.2, bounds, t_b - t_a) {
+            return None;
+        }
+        let tol_m = self.params.contact_tolerance_m;
+        if t_b - t_a <= self.params.tolerance_s {
+            let (a, b, _) = self.pose(t_b);
+            let touching = max4(axis_gaps_obb_obb(&a, &b).gaps_m) <= tol_m;
+            return touching.then_some(t_b);
+        }
+        let t_m = 0.5 * (t_a + t_b);
+        let at_m = self.pose(t_m);
+        if max4(axis_gaps_obb_obb(&at_m.0, &at_m.1).gaps_m) <= tol_m {
+            return self.first_contact(t_a, t_m, at_a, bounds).or(Some(t_m));
+        }
+        self.first_contact(t_a, t_m, at_a, bounds)
+            .or_else(|| self.first_contact(t_m, t_b, at_m, bounds))
+    }
+}
+
+/// How fast the centres approach along axis `k` (m/s, 0 when they separate).
+#[inline]
+fn closing_speed(gaps: &AxisGaps, k: usize, v_rel: [f64; 2]) -> f64 {
+    let l = gaps.axes[k];
+    let v = v_rel[0] * l[0] + v_rel[1] * l[1];
+    // The other box is on the side sign(offset) of the ego along l; it closes in when its
+    // relative velocity points the other way.
+    if gaps.offsets_m[k] >= 0.0 {
+        (-v).max(0.0)
+    } else {
+        v.max(0.0)
+    }
+}
+
+#[inline]
+fn max4(g: [f64; 4]) -> f64 {
+    g[0].max(g[1]).max(g[2].max(g[3]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::candidate::{EgoCandidate, Quintic};
+    use crate::track::OtherMotion;
+
+    fn ego(x: f64, v: f64, a: f64, y: f64, target_y: f64, grid: &TimeGrid) -> Track<EgoCandidate> {
+        let lat = Quintic::new(y, 0.0, 0.0, target_y, grid.horizon_s());
+        Track::new(EgoCandidate::new(x, v, a, lat), 5.21, 2.04, grid, 0.5)
+    }
+
+    fn cv(x: f64, y: f64, vx: f64, vy: f64, grid: &TimeGrid) -> Track<OtherMotion> {
+        let m = OtherMotion::ConstantVelocity {
+            position_m: [x, y],
+            velocity_mps: [vx, vy],
+        };
+        Track::new(m, 5.21, 2.04, grid, 0.5)
+    }
+
+    #[test]
+    fn rear_end_ttc_is_gap_over_closing_speed() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid);
+        let o = cv(40.0, 2.0, 20.0, 0.0, &grid);
+        let (ttc, stats) = time_to_collision_with_stats(&grid, &e, &o, &TtcParams::default());
+        let ttc = ttc.unwrap();
+        assert!((ttc - 3.479).abs() <= 1e-3, "ttc = {ttc}");
+        assert!(
+            ttc >= 3.479 - 1e-9,
+            "reported time must be a touching instant"
+        );
+        assert!(stats.samples < 10, "{stats:?}");
+    }
+
+    #[test]
+    fn overlap_at_t0_gives_zero() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid);
+        let o = cv(3.0, 2.5, 30.0, 0.0, &grid);
+        assert_eq!(
+            time_to_collision(&grid, &e, &o, &TtcParams::default()),
+            Some(0.0)
+        );
+    }
+
+    #[test]
+    fn contact_exactly_at_the_horizon_is_found() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid);
+        // Bumpers meet exactly at t = 5 s: gap 50 m closed at 10 m/s.
+        let o = cv(55.21, 2.0, 20.0, 0.0, &grid);
+        let ttc = time_to_collision(&grid, &e, &o, &TtcParams::default()).unwrap();
+        assert!((ttc - 5.0).abs() <= 1e-3, "ttc = {ttc}");
+        // A hair farther: no contact.
+        let o = cv(55.22, 2.0, 20.0, 0.0, &grid);
+        assert_eq!(
+            time_to_collision(&grid, &e, &o, &TtcParams::default()),
+            None
+        );
+    }
+
+    #[test]
+    fn pass_through_between_samples_is_found() {
+        // A fast crossing vehicle that overlaps the ego only for a few ms, between two 0.1 s
+        // samples: a sampled check would miss it.
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 0.0, 0.0, 0.0, 0.0, &grid);
+        // Crossing at 100 m/s along y, at x = 0, centre at y = 0 at t = 1.05 s.
+        let o = cv(0.0, -105.0, 0.0, 100.0, &grid);
+        let ttc = time_to_collision(&grid, &e, &o, &TtcParams::default()).unwrap();
+        // Its box (5.21 long along y) touches the ego (2.04 wide) when the centres are
+        // (5.21 + 2.04) / 2 apart in y.
+        let expected = 1.05 - (5.21 + 2.04) / 2.0 / 100.0;
+        assert!(
+            (ttc - expected).abs() <= 1e-3,
+            "ttc = {ttc}, expected {expected}"
+        );
+        for j in 0..grid.len() {
+            let sep = crate::obb::separation_obb_obb(&e.obb_at_sample(j), &o.obb_at_sample(j));
+            assert!(sep > 0.0, "sample {j} should miss the contact");
+        }
+    }
+
+    #[test]
+    fn parallel_adjacent_lanes_never_collide() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid);
+        let o = cv(-20.0, 6.0, 40.0, 0.0, &grid);
+        let (ttc, stats) = time_to_collision_with_stats(&grid, &e, &o, &TtcParams::default());
+        assert_eq!(ttc, None);
+        assert!(stats.samples <= 2, "{stats:?}");
+    }
+
+    #[test]
+    fn lane_change_into_a_car_is_found_and_matches_dense_sampling() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let e = ego(0.0, 30.0, 0.0, 2.0, 6.0, &grid);
+        let o = cv(15.0, 6.0, 28.0, 0.0, &grid);
+        let ttc = time_to_collision(&grid, &e, &o, &TtcParams::default()).unwrap();
+        // Dense reference at 0.1 ms.
+        let mut reference = None;
+        for k in 0..=50_000 {
+            let t = k as f64 * 1e-4;
+            let (a, _) = e.pose_at(&grid, t);
+            let (b, _) = o.pose_at(&grid, t);
+            if crate::obb::intersects_obb_obb(&a, &b) {
+                reference = Some(t);
+                break;
+            }
+        }
+        let reference = reference.unwrap();
+        assert!(
+            (ttc - reference).abs() <= 1.1e-3,
+            "ttc {ttc} vs {reference}"
+        );
+    }
+}

@@ -1,0 +1,116 @@
+//! Properties of the maps of a busy scene and of random scenes.
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngSeed};
+use trajrisk_risk::map::recommend;
+use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, RiskConfig, assess};
+
+use crate::analytic::scene_with;
+use crate::scene12::scene12;
+
+#[test]
+fn busy_scene_has_three_maps_of_101_by_51_in_range() {
+    let result = assess(&scene12(), &RiskConfig::default()).unwrap();
+    assert_eq!(result.maps.len(), 3);
+    assert_eq!(result.time_s.len(), 51);
+    assert_eq!(result.accel_mps2.len(), 101);
+    let laterals: Vec<Lateral> = result.maps.iter().map(|m| m.lateral).collect();
+    assert_eq!(laterals, [Lateral::Keep, Lateral::Left, Lateral::Right]);
+    for map in &result.maps {
+        assert_eq!(map.risk.len(), 101 * 51);
+        assert!(map.risk.iter().all(|r| (0.0..=1.0).contains(r)));
+    }
+    for (k, c) in result.candidates.iter().enumerate() {
+        let map = &result.maps[k / 101];
+        let row_max = map.row(k % 101).iter().copied().fold(0.0, f64::max);
+        assert_eq!(c.max_risk, row_max);
+        assert_eq!(c.vehicles.len(), 12);
+        for v in &c.vehicles {
+            assert!(v.ttc_s >= 0.0 && v.ttc_s <= 5.0);
+            assert!(v.min_distance_m >= 0.0);
+            assert_eq!(v.collides, v.min_distance_m == 0.0 && v.collides);
+        }
+    }
+    // Accelerating hard into the cut-in is riskier than braking.
+    let keep = &result.maps[0];
+    assert!(
+        keep.row(100).iter().copied().fold(0.0, f64::max)
+            > keep.row(0).iter().copied().fold(0.0, f64::max)
+    );
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let scene = scene12();
+    let config = RiskConfig::default();
+    let parallel = assess(&scene, &config).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let serial = pool.install(|| assess(&scene, &config).unwrap());
+    assert_eq!(parallel, serial);
+}
+
+fn cand(lateral: Lateral, accel_mps2: f64, max_risk: f64) -> CandidateRisk {
+    CandidateRisk {
+        lateral,
+        target_y_m: 0.0,
+        accel_mps2,
+        longitudinal: Longitudinal::classify(accel_mps2, 0.5),
+        max_risk,
+        vehicles: Vec::new(),
+    }
+}
+
+#[test]
+fn ties_prefer_keeping_the_lane_then_the_speed_then_braking() {
+    let list = [
+        cand(Lateral::Left, 0.0, 0.2),
+        cand(Lateral::Keep, 1.0, 0.2),
+        cand(Lateral::Keep, -1.0, 0.2),
+        cand(Lateral::Keep, 0.5, 0.3),
+    ];
+    assert_eq!(recommend(&list, 1e-9), 2);
+    let list = [
+        cand(Lateral::Right, 0.0, 0.2),
+        cand(Lateral::Left, 0.0, 0.2),
+    ];
+    assert_eq!(recommend(&list, 1e-9), 1);
+    // Lowest risk wins over the tie-breaks.
+    let list = [
+        cand(Lateral::Keep, 0.0, 0.2),
+        cand(Lateral::Right, 3.0, 0.1),
+    ];
+    assert_eq!(recommend(&list, 1e-9), 1);
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 48, rng_seed: RngSeed::Fixed(0x5A7_0006), ..Config::default() })]
+
+    #[test]
+    fn every_risk_is_in_the_unit_interval(
+        x in -60.0..60.0f64, y in 0.0..8.0f64, vx in -5.0..45.0f64, vy in -2.0..2.0f64,
+        x2 in -60.0..60.0f64, y2 in 0.0..8.0f64, vx2 in 0.0..45.0f64,
+        ego_v in 0.0..40.0f64, ego_vy in -1.0..1.0f64,
+    ) {
+        let others = format!(
+            r#"{{ "id": 1, "x_m": {x}, "y_m": {y}, "vx_mps": {vx}, "vy_mps": {vy}, "ax_mps2": 0, "ay_mps2": 0 }},
+               {{ "id": 2, "x_m": {x2}, "y_m": {y2}, "vx_mps": {vx2}, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0 }}"#
+        );
+        let mut scene = scene_with(&others);
+        scene.ego.vx_mps = ego_v;
+        scene.ego.vy_mps = ego_vy;
+        let config = RiskConfig { accel_step_mps2: 1.0, ..RiskConfig::default() };
+        let result = assess(&scene, &config).unwrap();
+        for map in &result.maps {
+            prop_assert!(map.risk.iter().all(|r| (0.0..=1.0).contains(r)));
+        }
+        for c in &result.candidates {
+            for v in &c.vehicles {
+                prop_assert!(v.ttc_s >= 0.0 && v.ttc_s <= 5.0);
+                prop_assert!(!v.collides || v.min_distance_m == 0.0);
+            }
+        }
+    }
+}
