@@ -3,6 +3,7 @@
 mod cli;
 mod commands;
 mod config;
+mod plot;
 mod progress;
 
 use std::process::ExitCode;

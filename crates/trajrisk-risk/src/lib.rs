@@ -33,9 +33,9 @@ pub use map::{Assessment, CandidateRisk, RiskMap, VehicleRisk, assess};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RiskError {
     /// The configuration is out of range.
-    #[error("invalid risk configuration: {0}")]
+    #[error("invalid risk configuration")]
     Config(#[from] ConfigError),
     /// The scene is malformed.
-    #[error("invalid scene: {0}")]
+    #[error("invalid scene")]
     Scene(#[from] trajrisk_core::scene::SceneError),
 }

@@ -1,0 +1,294 @@
+//! `trajrisk risk`: assess every ego candidate of a scene file (paper section V).
+
+use std::fs;
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use trajrisk_core::scene::Scene;
+use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
+
+use crate::cli::RiskArgs;
+use crate::config::load_table;
+use crate::plot::{HeatFigure, HeatPanel, heat_maps_png, heat_maps_svg};
+
+/// Runs the command.
+pub fn run(args: &RiskArgs) -> Result<()> {
+    let scene = read_scene(&args.scene)?;
+    let config: RiskConfig = load_table(args.config.as_deref(), "risk")?;
+    let result =
+        assess(&scene, &config).with_context(|| format!("assessing {}", args.scene.display()))?;
+    let summary = Summary::new(&result);
+    if let Some(dir) = &args.out {
+        write_outputs(dir, &args.scene, &scene, &config, &result, &summary)?;
+    }
+    // Written with `?` rather than `println!`, so that a closed pipe is an error, not a panic.
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string(&summary)?)?;
+    } else {
+        print_summary(&mut out, &args.scene, &scene, &result)?;
+        if let Some(dir) = &args.out {
+            writeln!(out, "wrote {}", dir.display())?;
+        }
+    }
+    Ok(())
+}
+
+/// Reads and validates a scene; errors name the file, the field and (for JSON errors) the
+/// line and column.
+fn read_scene(path: &Path) -> Result<Scene> {
+    let text =
+        fs::read_to_string(path).with_context(|| format!("reading scene {}", path.display()))?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    let scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        // The path is "." at the top level and "?" where the parser lost track of it.
+        if field == "." || field.starts_with('?') {
+            anyhow::anyhow!("{}: {inner}", path.display())
+        } else {
+            anyhow::anyhow!("{}: {field}: {inner}", path.display())
+        }
+    })?;
+    scene
+        .validate()
+        .with_context(|| format!("{}: invalid scene", path.display()))?;
+    Ok(scene)
+}
+
+/// The `--json` object.
+#[derive(Debug, Serialize)]
+struct Summary {
+    candidates: Vec<CandidateJson>,
+    recommended: RecommendedJson,
+}
+
+#[derive(Debug, Serialize)]
+struct CandidateJson {
+    lateral: Lateral,
+    target_y_m: f64,
+    accel_mps2: f64,
+    max_risk: f64,
+    vehicles: Vec<VehicleJson>,
+}
+
+#[derive(Debug, Serialize)]
+struct VehicleJson {
+    id: u64,
+    ttc_s: f64,
+    min_distance_m: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct RecommendedJson {
+    lateral: Lateral,
+    accel_mps2: f64,
+}
+
+impl Summary {
+    fn new(result: &Assessment) -> Self {
+        let candidates = result
+            .candidates
+            .iter()
+            .map(|c: &CandidateRisk| CandidateJson {
+                lateral: c.lateral,
+                target_y_m: c.target_y_m,
+                accel_mps2: round(c.accel_mps2, 1e-9),
+                max_risk: c.max_risk,
+                vehicles: c
+                    .vehicles
+                    .iter()
+                    .map(|v| VehicleJson {
+                        id: v.id,
+                        ttc_s: v.ttc_s,
+                        min_distance_m: v.min_distance_m,
+                    })
+                    .collect(),
+            })
+            .collect();
+        let r = result.recommended();
+        Self {
+            candidates,
+            recommended: RecommendedJson {
+                lateral: r.lateral,
+                accel_mps2: round(r.accel_mps2, 1e-9),
+            },
+        }
+    }
+}
+
+/// `x` rounded to a multiple of `quantum`, so that grid values print as `-4.9`, not
+/// `-4.8999999999999995`.
+fn round(x: f64, quantum: f64) -> f64 {
+    let r = (x / quantum).round() * quantum;
+    // Back through the shortest decimal representation at 9 digits.
+    format!("{r:.9}").parse().unwrap_or(r)
+}
+
+/// The result file of `--out`: the `--json` object plus the maps, grids and resolved config.
+#[derive(Debug, Serialize)]
+struct ResultFile<'a> {
+    scene: String,
+    config: &'a RiskConfig,
+    time_s: &'a [f64],
+    accel_mps2: Vec<f64>,
+    maps: Vec<MapJson>,
+    #[serde(flatten)]
+    summary: &'a Summary,
+}
+
+#[derive(Debug, Serialize)]
+struct MapJson {
+    lateral: Lateral,
+    target_y_m: f64,
+    /// `risk[a][t]`: Risk(t) of eq. 21 for a_x index `a` and time index `t`.
+    risk: Vec<Vec<f64>>,
+}
+
+fn write_outputs(
+    dir: &Path,
+    scene_path: &Path,
+    scene: &Scene,
+    config: &RiskConfig,
+    result: &Assessment,
+    summary: &Summary,
+) -> Result<()> {
+    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let n_times = result.time_s.len();
+    let file = ResultFile {
+        scene: scene_path.display().to_string(),
+        config,
+        time_s: &result.time_s,
+        accel_mps2: result.accel_mps2.iter().map(|&a| round(a, 1e-9)).collect(),
+        maps: result
+            .maps
+            .iter()
+            .map(|m| MapJson {
+                lateral: m.lateral,
+                target_y_m: m.target_y_m,
+                risk: m.risk.chunks(n_times).map(<[f64]>::to_vec).collect(),
+            })
+            .collect(),
+        summary,
+    };
+    let json_path = dir.join("risk.json");
+    fs::write(&json_path, serde_json::to_string_pretty(&file)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+
+    let name = scene_path
+        .file_stem()
+        .map_or_else(|| "scene".to_owned(), |s| s.to_string_lossy().into_owned());
+    let panels = result
+        .maps
+        .iter()
+        .map(|m| HeatPanel {
+            title: format!(
+                "{} (target y = {} m)",
+                lateral_title(m.lateral),
+                m.target_y_m
+            ),
+            values: &m.risk,
+            n_cols: n_times,
+            n_rows: result.accel_mps2.len(),
+        })
+        .collect();
+    let first = |v: &[f64]| v.first().copied().unwrap_or(0.0);
+    let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
+    let figure = HeatFigure {
+        title: format!(
+            "Predictive collision risk, {name}: {} other vehicles, horizon {} s",
+            scene.others.len(),
+            scene.horizon_s
+        ),
+        panels,
+        x_centres: (first(&result.time_s), last(&result.time_s)),
+        y_centres: (first(&result.accel_mps2), last(&result.accel_mps2)),
+        x_label: "time since t0 (s)".into(),
+        y_label: "longitudinal acceleration a_x (m/s²)".into(),
+        value_label: "collision risk Risk(t) (-)".into(),
+        value_range: (0.0, 1.0),
+        panel_px: (480, 460),
+    };
+    heat_maps_png(&dir.join("risk_maps.png"), &figure)?;
+    heat_maps_svg(&dir.join("risk_maps.svg"), &figure)?;
+    Ok(())
+}
+
+fn lateral_title(lateral: Lateral) -> &'static str {
+    match lateral {
+        Lateral::Keep => "Lane keeping",
+        Lateral::Left => "Left lane change",
+        Lateral::Right => "Right lane change",
+    }
+}
+
+fn print_summary(
+    out: &mut impl Write,
+    path: &Path,
+    scene: &Scene,
+    result: &Assessment,
+) -> Result<()> {
+    writeln!(
+        out,
+        "scene {}: {} other vehicles, horizon {} s, {} candidates ({} lateral x {} a_x)",
+        path.display(),
+        scene.others.len(),
+        scene.horizon_s,
+        result.candidates.len(),
+        result.maps.len(),
+        result.accel_mps2.len()
+    )?;
+    writeln!(
+        out,
+        "lateral  target_y_m  lowest_max_risk  at_a_x_mps2  colliding_candidates"
+    )?;
+    for map in &result.maps {
+        let of_map: Vec<&CandidateRisk> = result
+            .candidates
+            .iter()
+            .filter(|c| c.lateral == map.lateral)
+            .collect();
+        let best = of_map
+            .iter()
+            .min_by(|a, b| a.max_risk.total_cmp(&b.max_risk));
+        let colliding = of_map
+            .iter()
+            .filter(|c| c.vehicles.iter().any(|v| v.collides))
+            .count();
+        if let Some(best) = best {
+            writeln!(
+                out,
+                "{:<8} {:>10.2} {:>16.4} {:>12.1} {:>21}",
+                map.lateral.as_str(),
+                map.target_y_m,
+                best.max_risk,
+                best.accel_mps2,
+                format!("{colliding} of {}", of_map.len())
+            )?;
+        }
+    }
+    let r = result.recommended();
+    writeln!(
+        out,
+        "recommended: {} (target y = {} m), a_x = {:.1} m/s² ({}), max risk {:.4}",
+        r.lateral.as_str(),
+        r.target_y_m,
+        r.accel_mps2,
+        r.longitudinal.as_str(),
+        r.max_risk
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_values_print_short() {
+        assert_eq!(round(-4.8999999999999995, 1e-9).to_string(), "-4.9");
+        assert_eq!(round(0.30000000000000004, 1e-9).to_string(), "0.3");
+    }
+}

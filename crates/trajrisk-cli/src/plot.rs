@@ -1,0 +1,242 @@
+//! Figures: heat maps with a shared colour bar, as PNG (embedded font, no system fonts needed)
+//! and SVG.
+
+use std::ops::Range;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+/// DejaVu Sans (see `assets/README.md`), registered as plotters' "sans-serif".
+const FONT_TTF: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+const FONT: &str = "sans-serif";
+
+/// One panel: a value per cell of a regular grid, `values[row * n_cols + col]`, row 0 at the
+/// bottom (smallest y).
+#[derive(Debug, Clone)]
+pub struct HeatPanel<'a> {
+    /// Panel title.
+    pub title: String,
+    /// Cell values, row-major.
+    pub values: &'a [f64],
+    /// Number of columns (x cells).
+    pub n_cols: usize,
+    /// Number of rows (y cells).
+    pub n_rows: usize,
+}
+
+/// Several heat maps side by side on the same axes, sharing one colour scale.
+#[derive(Debug, Clone)]
+pub struct HeatFigure<'a> {
+    /// Figure title.
+    pub title: String,
+    /// The panels, left to right.
+    pub panels: Vec<HeatPanel<'a>>,
+    /// x of the first and last column centres.
+    pub x_centres: (f64, f64),
+    /// y of the first and last row centres.
+    pub y_centres: (f64, f64),
+    /// x axis label, with unit.
+    pub x_label: String,
+    /// y axis label, with unit.
+    pub y_label: String,
+    /// Colour bar label, with unit.
+    pub value_label: String,
+    /// Values mapped to the ends of the colour scale (clamped outside).
+    pub value_range: (f64, f64),
+    /// Size of one panel in pixels (width, height).
+    pub panel_px: (u32, u32),
+}
+
+impl HeatFigure<'_> {
+    fn size_px(&self) -> (u32, u32) {
+        let n = self.panels.len().max(1) as u32;
+        (
+            self.panel_px.0 * n + COLOUR_BAR_PX,
+            self.panel_px.1 + TITLE_PX,
+        )
+    }
+}
+
+const COLOUR_BAR_PX: u32 = 130;
+const TITLE_PX: u32 = 40;
+
+fn register_font() -> Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_TTF).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(anyhow!("the embedded font is not a valid TrueType font"))
+    }
+}
+
+/// Writes `figure` as a PNG file.
+pub fn heat_maps_png(path: &Path, figure: &HeatFigure) -> Result<()> {
+    register_font()?;
+    let root = BitMapBackend::new(path, figure.size_px()).into_drawing_area();
+    draw(&root, figure).with_context(|| format!("drawing {}", path.display()))?;
+    root.present()
+        .map_err(|e| anyhow!("{e}"))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes `figure` as an SVG file.
+pub fn heat_maps_svg(path: &Path, figure: &HeatFigure) -> Result<()> {
+    register_font()?;
+    let root = SVGBackend::new(path, figure.size_px()).into_drawing_area();
+    draw(&root, figure).with_context(|| format!("drawing {}", path.display()))?;
+    root.present()
+        .map_err(|e| anyhow!("{e}"))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Cell edges around evenly spaced centres: `(lo, hi, step)` for `n` centres.
+fn edges(centres: (f64, f64), n: usize) -> (f64, f64, f64) {
+    let step = if n > 1 {
+        (centres.1 - centres.0) / (n - 1) as f64
+    } else {
+        1.0
+    };
+    (centres.0 - step / 2.0, centres.1 + step / 2.0, step)
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &HeatFigure) -> Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    root.fill(&WHITE).map_err(err)?;
+    let body = root
+        .titled(&fig.title, (FONT, 22).into_font())
+        .map_err(err)?;
+    let (panels_area, bar_area) = body.split_horizontally(body.dim_in_pixel().0 - COLOUR_BAR_PX);
+    let areas = panels_area.split_evenly((1, fig.panels.len().max(1)));
+    let (vmin, vmax) = fig.value_range;
+    for (area, panel) in areas.iter().zip(&fig.panels) {
+        let (x0, x1, dx) = edges(fig.x_centres, panel.n_cols);
+        let (y0, y1, dy) = edges(fig.y_centres, panel.n_rows);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, 18).into_font())
+            .margin(8)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(fig.x_label.as_str())
+            .y_desc(fig.y_label.as_str())
+            .label_style((FONT, 13).into_font())
+            .axis_desc_style((FONT, 15).into_font())
+            .draw()
+            .map_err(err)?;
+        let cells = (0..panel.n_rows).flat_map(|r| (0..panel.n_cols).map(move |c| (r, c)));
+        chart
+            .draw_series(cells.map(|(r, c)| {
+                let v = panel.values[r * panel.n_cols + c];
+                let (cx, cy) = (
+                    fig.x_centres.0 + c as f64 * dx,
+                    fig.y_centres.0 + r as f64 * dy,
+                );
+                Rectangle::new(
+                    [
+                        (cx - dx / 2.0, cy - dy / 2.0),
+                        (cx + dx / 2.0, cy + dy / 2.0),
+                    ],
+                    colour(v, vmin, vmax).filled(),
+                )
+            }))
+            .map_err(err)?;
+    }
+    colour_bar(&bar_area, fig.value_range, &fig.value_label).map_err(err)?;
+    Ok(())
+}
+
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    (vmin, vmax): (f64, f64),
+    label: &str,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let span: Range<f64> = vmin..vmax;
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(53)
+        .margin_left(10)
+        .margin_right(65)
+        .y_label_area_size(0)
+        .right_y_label_area_size(45)
+        .build_cartesian_2d(0.0..1.0, span.clone())?
+        .set_secondary_coord(0.0..1.0, span);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .disable_y_axis()
+        .draw()?;
+    chart
+        .configure_secondary_axes()
+        .y_desc(label)
+        .label_style((FONT, 13).into_font())
+        .axis_desc_style((FONT, 15).into_font())
+        .draw()?;
+    const STEPS: usize = 100;
+    let h = (vmax - vmin) / STEPS as f64;
+    chart.draw_series((0..STEPS).map(|k| {
+        let lo = vmin + k as f64 * h;
+        Rectangle::new(
+            [(0.0, lo), (1.0, lo + h)],
+            colour(lo + h / 2.0, vmin, vmax).filled(),
+        )
+    }))?;
+    Ok(())
+}
+
+/// Viridis, by linear interpolation between nine of its colours.
+pub fn colour(value: f64, vmin: f64, vmax: f64) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let u = if vmax > vmin {
+        ((value - vmin) / (vmax - vmin)).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let u = if u.is_nan() { 0.0 } else { u };
+    let pos = u * (STOPS.len() - 1) as f64;
+    let k = (pos as usize).min(STOPS.len() - 2);
+    let f = pos - k as f64;
+    let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_scale_ends_and_clamps() {
+        assert_eq!(colour(0.0, 0.0, 1.0), RGBColor(68, 1, 84));
+        assert_eq!(colour(1.0, 0.0, 1.0), RGBColor(253, 231, 37));
+        assert_eq!(colour(7.0, 0.0, 1.0), RGBColor(253, 231, 37));
+        assert_eq!(colour(f64::NAN, 0.0, 1.0), RGBColor(68, 1, 84));
+    }
+
+    #[test]
+    fn edges_surround_the_centres() {
+        let (lo, hi, step) = edges((0.0, 5.0), 51);
+        assert!((step - 0.1).abs() < 1e-12);
+        assert!((lo + 0.05).abs() < 1e-12 && (hi - 5.05).abs() < 1e-12);
+    }
+}
