@@ -37,6 +37,9 @@ pub enum ModelError {
         split: &'static str,
         purpose: &'static str,
     },
+    /// The shared metrics rejected a prediction (wrong number of steps or horizons).
+    #[error(transparent)]
+    Metrics(#[from] trajrisk_core::metrics::MetricsError),
     /// Training produced a non-finite loss.
     #[error("non-finite training loss at epoch {epoch}, step {step}")]
     NonFinite { epoch: usize, step: usize },

@@ -5,6 +5,12 @@
 //! RMSE and NLL losses, [`optim`] Adam and gradient clipping. Parameters of a model live in one
 //! flat buffer ([`params`]) whose tensors are named like a PyTorch `state_dict`.
 //!
+//! [`model`] wires the layers into the network (eqs. 5-13) with every buffer in one workspace;
+//! [`engine`] runs batches in fixed-size shards over rayon threads (results independent of the
+//! thread count); [`train`] is the schedule (RMSE then NLL epochs, early stopping, atomic
+//! checkpoints, bit-identical resume); [`predictor`] loads a run and predicts many targets in
+//! one call; [`checkpoint`] reads and writes safetensors; [`bench`] measures the engine.
+//!
 //! Layers take plain slices and shapes and never allocate; a GPU backend would implement the
 //! same forward/backward signatures over device buffers (none is built).
 

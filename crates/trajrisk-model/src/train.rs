@@ -19,7 +19,7 @@
 use std::collections::HashMap;
 use std::fs;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
@@ -193,11 +193,7 @@ pub fn evaluate(
         .into_iter()
         .filter(|h| *h <= f as f64 * config.step_s + 1e-9)
         .collect();
-    let mut acc =
-        MetricsAccumulator::new(config.step_s, f, &horizons).map_err(|e| ModelError::Format {
-            path: PathBuf::new(),
-            message: e.to_string(),
-        })?;
+    let mut acc = MetricsAccumulator::new(config.step_s, f, &horizons)?;
     let fut = arrays.fut.ok_or(ModelError::NoSamples {
         split: "labelled",
         purpose: "evaluate",
@@ -220,10 +216,7 @@ pub fn evaluate(
         });
     }
     if let Some(e) = failure {
-        return Err(ModelError::Format {
-            path: PathBuf::new(),
-            message: e.to_string(),
-        });
+        return Err(e.into());
     }
     Ok(acc.finish())
 }
