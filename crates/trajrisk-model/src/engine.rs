@@ -24,6 +24,7 @@ pub struct Engine {
 struct Shard {
     ws: Workspace,
     grads: Vec<f32>,
+    loss: f64,
 }
 
 /// What one training step reports.
@@ -45,6 +46,7 @@ impl Engine {
             .map(|_| Shard {
                 ws: model.workspace(shard_size),
                 grads: vec![0.0; model.num_params()],
+                loss: 0.0,
             })
             .collect();
         let grads = vec![0.0; model.num_params()];
@@ -76,17 +78,17 @@ impl Engine {
         let total = indices.len();
         let model = &self.model;
         let p: &[f32] = params;
-        let losses: Vec<f64> = self
-            .shards
+        self.shards
             .par_iter_mut()
             .zip(indices.par_chunks(self.shard_size))
-            .map(|(shard, idx)| {
+            .for_each(|(shard, idx)| {
                 shard.grads.fill(0.0);
                 model.forward(p, norm, arrays, idx, &mut shard.ws);
-                model.backward(p, &mut shard.grads, loss_kind, total, &mut shard.ws)
-            })
-            .collect();
+                shard.loss = model.backward(p, &mut shard.grads, loss_kind, total, &mut shard.ws);
+            });
         let used = indices.len().div_ceil(self.shard_size);
+        // Summed in shard order, so the result does not depend on which thread ran what.
+        let loss = self.shards[..used].iter().map(|s| s.loss).sum();
         self.grads.copy_from_slice(&self.shards[0].grads);
         for shard in &self.shards[1..used] {
             for (a, b) in self.grads.iter_mut().zip(&shard.grads) {
@@ -95,32 +97,7 @@ impl Engine {
         }
         let grad_norm = clip_grad_norm(&mut self.grads, clip_norm);
         adam.step(params, &self.grads);
-        StepReport {
-            loss: losses.iter().sum(),
-            grad_norm,
-        }
-    }
-
-    /// Forward and backward only (no optimiser step), for timing and tests; returns the loss.
-    pub fn forward_backward(
-        &mut self,
-        params: &[f32],
-        norm: &Normalization,
-        arrays: &SampleArrays<'_>,
-        indices: &[usize],
-        loss_kind: LossKind,
-    ) -> f64 {
-        let total = indices.len();
-        let model = &self.model;
-        self.shards
-            .par_iter_mut()
-            .zip(indices.par_chunks(self.shard_size))
-            .map(|(shard, idx)| {
-                shard.grads.fill(0.0);
-                model.forward(params, norm, arrays, idx, &mut shard.ws);
-                model.backward(params, &mut shard.grads, loss_kind, total, &mut shard.ws)
-            })
-            .sum()
+        StepReport { loss, grad_norm }
     }
 
     /// Mean loss over `indices` without gradients, in batches of [`Self::max_batch`].
@@ -136,16 +113,15 @@ impl Engine {
         let max_batch = self.max_batch();
         for batch in indices.chunks(max_batch) {
             let model = &self.model;
-            let s: f64 = self
-                .shards
+            self.shards
                 .par_iter_mut()
                 .zip(batch.par_chunks(self.shard_size))
-                .map(|(shard, idx)| {
+                .for_each(|(shard, idx)| {
                     model.forward(params, norm, arrays, idx, &mut shard.ws);
-                    model.loss(loss_kind, 1, &mut shard.ws)
-                })
-                .sum();
-            sum += s;
+                    shard.loss = model.loss(loss_kind, 1, &mut shard.ws);
+                });
+            let used = batch.len().div_ceil(self.shard_size);
+            sum += self.shards[..used].iter().map(|s| s.loss).sum::<f64>();
         }
         sum / indices.len().max(1) as f64
     }
