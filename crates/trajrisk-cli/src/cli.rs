@@ -28,6 +28,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Measure training throughput and inference latency on synthetic batches.
     Bench(BenchArgs),
+    /// Find car-following or cut-in scenes in recordings.
+    Scenes(ScenesArgs),
 }
 
 /// Dataset format of the input files.
@@ -165,6 +167,37 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 15)]
     pub steps: usize,
     /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Kind of scene to look for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SceneKindArg {
+    /// The ego keeps its lane behind the same leader at a similar speed for the whole window.
+    CarFollowing,
+    /// A vehicle from an adjacent lane becomes the ego's leader with a small gap.
+    CutIn,
+}
+
+#[derive(Debug, Args)]
+pub struct ScenesArgs {
+    /// Dataset format of the inputs.
+    #[arg(long, value_enum)]
+    pub format: DatasetFormat,
+    /// Recording files or directories.
+    #[arg(long, required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// Kind of scene.
+    #[arg(long, value_enum)]
+    pub kind: SceneKindArg,
+    /// Most scenes to list per recording (best first).
+    #[arg(long, default_value_t = 10)]
+    pub max: usize,
+    /// TOML file overriding the data configuration (window lengths, smoothing).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print `{"scenes": [...]}` on stdout.
     #[arg(long)]
     pub json: bool,
 }

@@ -6,6 +6,7 @@ mod demo;
 mod eval;
 mod prepare;
 mod risk;
+mod scenes;
 mod train;
 
 use crate::cli::Command;
@@ -20,5 +21,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Scenes(args) => scenes::run(&args),
     }
 }

@@ -12,10 +12,7 @@ use crate::progress::Bar;
 
 pub fn run(args: &PrepareArgs) -> Result<()> {
     let config: DataConfig = load_table(args.config.as_deref(), "data")?;
-    let format = match args.format {
-        DatasetFormat::Highd => Format::Highd,
-        DatasetFormat::Ngsim => Format::Ngsim,
-    };
+    let format = format_of(args.format);
     let start = Instant::now();
     let bar = Bar::new(false);
     let result = prepare(format, &args.input, &args.out, &config, &bar);
@@ -37,6 +34,14 @@ pub fn run(args: &PrepareArgs) -> Result<()> {
     Ok(())
 }
 
+/// The CLI's dataset format as the data crate's.
+pub fn format_of(f: DatasetFormat) -> Format {
+    match f {
+        DatasetFormat::Highd => Format::Highd,
+        DatasetFormat::Ngsim => Format::Ngsim,
+    }
+}
+
 /// The summary as a plain-text table.
 pub fn table(s: &Summary) -> String {
     use std::fmt::Write;
@@ -44,18 +49,54 @@ pub fn table(s: &Summary) -> String {
     let _ = writeln!(
         out,
         "{:>9} {:>9} {:>8} {:>7} {:>6} {:>6} | dropped: {:>8} {:>8} {:>6} | skipped tracks: {:>5} {:>4}",
-        "recording", "rows", "vehicles", "train", "val", "test", "history", "future", "block", "short", "gaps"
+        "recording",
+        "rows",
+        "vehicles",
+        "train",
+        "val",
+        "test",
+        "history",
+        "future",
+        "block",
+        "short",
+        "gaps"
     );
-    let mut line = |name: String, rows, vehicles, w: &trajrisk_data::prepare::SplitCounts, d: &trajrisk_data::samples::DropCounts, k: &trajrisk_data::prepare::SkippedTracks| {
+    let mut line = |name: String,
+                    rows,
+                    vehicles,
+                    w: &trajrisk_data::prepare::SplitCounts,
+                    d: &trajrisk_data::samples::DropCounts,
+                    k: &trajrisk_data::prepare::SkippedTracks| {
         let _ = writeln!(
             out,
             "{name:>9} {rows:>9} {vehicles:>8} {:>7} {:>6} {:>6} |          {:>8} {:>8} {:>6} |                 {:>5} {:>4}",
-            w.train, w.val, w.test, d.incomplete_history, d.incomplete_future, d.crosses_split_block, k.too_short, k.with_gaps
+            w.train,
+            w.val,
+            w.test,
+            d.incomplete_history,
+            d.incomplete_future,
+            d.crosses_split_block,
+            k.too_short,
+            k.with_gaps
         );
     };
     for r in &s.recordings {
-        line(r.recording_id.to_string(), r.rows, r.vehicles, &r.windows, &r.dropped, &r.skipped_tracks);
+        line(
+            r.recording_id.to_string(),
+            r.rows,
+            r.vehicles,
+            &r.windows,
+            &r.dropped,
+            &r.skipped_tracks,
+        );
     }
-    line("total".to_owned(), s.rows, s.vehicles, &s.windows, &s.dropped, &s.skipped_tracks);
+    line(
+        "total".to_owned(),
+        s.rows,
+        s.vehicles,
+        &s.windows,
+        &s.dropped,
+        &s.skipped_tracks,
+    );
     out
 }
