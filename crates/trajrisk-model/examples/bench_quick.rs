@@ -1,5 +1,5 @@
-//! `cargo run --release -p trajrisk-model --example bench_quick [threads]`: the figures of
-//! `trajrisk bench` without the CLI.
+//! `cargo run --release -p trajrisk-model --example bench_quick [threads] [shard_size]`: the
+//! figures of `trajrisk bench` without the CLI.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 fn main() {
@@ -14,7 +14,13 @@ fn main() {
     let report = pool.install(|| {
         trajrisk_model::bench::run(
             &trajrisk_model::config::ModelConfig::default(),
-            &trajrisk_model::config::TrainConfig::default(),
+            &trajrisk_model::config::TrainConfig {
+                shard_size: std::env::args()
+                    .nth(2)
+                    .map(|s| s.parse().unwrap())
+                    .unwrap_or(128),
+                ..Default::default()
+            },
             trajrisk_model::bench::BenchOptions::default(),
         )
     });

@@ -9,7 +9,7 @@
 //! [`engine`] runs batches in fixed-size shards over rayon threads (results independent of the
 //! thread count); [`train`] is the schedule (RMSE then NLL epochs, early stopping, atomic
 //! checkpoints, bit-identical resume); [`predictor`] loads a run and predicts many targets in
-//! one call; [`checkpoint`] reads and writes safetensors; [`bench`] measures the engine.
+//! one call; [`checkpoint`] reads and writes safetensors; [`bench`](mod@bench) measures the engine.
 //!
 //! Layers take plain slices and shapes and never allocate; a GPU backend would implement the
 //! same forward/backward signatures over device buffers (none is built).
