@@ -24,7 +24,7 @@ pub struct RiskConfig {
     pub max_lane_change_m: f64,
     /// Step of the time grid of the risk maps, s.
     pub time_step_s: f64,
-    /// TTC resolution: bisection stops when the contact is bracketed this tightly, s.
+    /// TTC resolution: a reported contact time is at most this late, s.
     pub ttc_tolerance_s: f64,
     /// Boxes closer than this count as touching, so that rounding cannot hide a contact, m.
     pub contact_tolerance_m: f64,

@@ -457,9 +457,10 @@ fn accumulate_pair(
     }
 }
 
-/// Smallest box distance over the grid samples, starting from the sample with the smallest
-/// lower bound (`lb_sq_m2`: squared margin norms) and visiting only samples whose bound can
-/// still beat it; `candidates` is a reusable buffer. Only for pairs that never touch.
+/// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
+/// with the smallest lower bound (`lb_sq_m2`: squared margin norms) and visiting only samples
+/// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
+/// touch.
 fn min_distance(
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
@@ -467,15 +468,17 @@ fn min_distance(
     candidates: &mut Vec<usize>,
 ) -> f64 {
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
-    let min_lb_sq = lb_sq_m2
-        .iter()
-        .fold(f64::INFINITY, |m, &v| if v < m { v } else { m });
-    let start = lb_sq_m2.iter().position(|&v| v == min_lb_sq).unwrap_or(0);
+    let (mut start, mut min_lb_sq) = (0, f64::INFINITY);
+    for (j, &v) in lb_sq_m2.iter().enumerate() {
+        if v < min_lb_sq {
+            (start, min_lb_sq) = (j, v);
+        }
+    }
     let mut best = dist(start);
-    // The bound is exact for parallel boxes: then no other sample can do better (up to
-    // rounding), and the scan is skipped.
+    // The bound is exact for parallel boxes. When it (nearly) meets the distance found, no
+    // other sample can be closer by more than half a millionth, and the scan is skipped.
     let best_sq = best * best;
-    if best_sq <= min_lb_sq * (1.0 + 1e-12) {
+    if best_sq <= min_lb_sq * (1.0 + 1e-6) {
         return best;
     }
     // Collect first, then measure: keeps the scan free of calls (and register spills).

@@ -77,17 +77,17 @@ impl RiskWeights {
     }
 }
 
-/// `e^x` for `x <= 0`, within about 1e-14 relative of `f64::exp` (arguments below -700 are
+/// `e^x` for `x <= 0`, within about 1e-12 relative of `f64::exp` (arguments below -700 are
 /// taken as -700, giving about 1e-304).
 ///
 /// The risk map evaluates an exponential per vehicle, time and candidate (about 185k per
 /// map). This version has no branch, no table and no libm call, so loops over it vectorise:
-/// `x = k ln 2 + r` with `|r| <= ln 2 / 2`, `e^x = 2^k e^r`, `e^r` by its degree-11 Taylor
-/// polynomial (Estrin's scheme, for instruction-level parallelism) and `2^k` built from bits.
+/// `x = k ln 2 + r` with `|r| <= ln 2 / 2`, `e^x = 2^k e^r`, `e^r = (e^(r/4))^4` with a
+/// degree-7 Taylor polynomial, and `2^k` built from bits.
 ///
 /// ```
 /// use trajrisk_risk::risk::exp_neg;
-/// assert!((exp_neg(-1.0) - (-1.0f64).exp()).abs() < 1e-15);
+/// assert!((exp_neg(-1.0) - (-1.0f64).exp()).abs() < 1e-13);
 /// assert!(exp_neg(-1e6) < 1e-300);
 /// ```
 #[inline(always)]
@@ -100,19 +100,18 @@ pub fn exp_neg(x: f64) -> f64 {
     let t = x * std::f64::consts::LOG2_E + SHIFT;
     let k = t - SHIFT;
     let r = (x - k * LN2_HI) - k * LN2_LO;
-    // e^r on |r| <= ln 2 / 2: Taylor to degree 11 (truncation below 1e-14 relative).
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let p01 = 1.0 + r;
-    let p23 = 1.0 / 2.0 + r * (1.0 / 6.0);
-    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
-    let p67 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
-    let p89 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
-    let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
-    let p03 = p01 + r2 * p23;
-    let p47 = p45 + r2 * p67;
-    let p811 = p89 + r2 * p1011;
-    let p = p03 + r4 * (p47 + r4 * p811);
+    // e^r = (e^(r/4))^4 with |r/4| <= ln 2 / 8: Taylor to degree 7 (truncation 8e-14
+    // relative, about 3e-13 after the two squarings), by Estrin's scheme for parallelism.
+    let q = 0.25 * r;
+    let q2 = q * q;
+    let q4 = q2 * q2;
+    let p01 = 1.0 + q;
+    let p23 = 0.5 + q * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + q * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + q * (1.0 / 5_040.0);
+    let p = (p01 + q2 * p23) + q4 * (p45 + q2 * p67);
+    let p2 = p * p;
+    let p = p2 * p2;
     // 2^k: the biased exponent k + 1023 shifted into place (the shift drops SHIFT's bits).
     let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
     p * scale
@@ -137,7 +136,7 @@ mod tests {
             let (fast, exact) = (exp_neg(x), x.exp());
             worst = worst.max(((fast - exact) / exact).abs());
         }
-        assert!(worst < 1e-14, "worst relative error {worst}");
+        assert!(worst < 1e-12, "worst relative error {worst}");
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(f64::NEG_INFINITY) < 1e-300);
         let mut xs = [-0.5, -3.0, 0.0];

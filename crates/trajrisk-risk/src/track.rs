@@ -105,6 +105,10 @@ pub struct Sample {
     /// Bound of the heading's turn rate over `[t_j, t_j+1]`, rad/s; infinite where the heading
     /// may jump (the speed may cross the hold speed upwards).
     pub turn_rate_bound_radps: f64,
+    /// Largest `accel_bound_mps2` from this sample to the horizon, m/s².
+    pub accel_bound_ahead_mps2: f64,
+    /// Largest `turn_rate_bound_radps` from this sample to the horizon, rad/s.
+    pub turn_rate_bound_ahead_radps: f64,
 }
 
 /// A motion of a box of given size, sampled on a grid.
@@ -263,15 +267,19 @@ pub struct SoaPoses {
 
 impl SoaPoses {
     fn fill(&mut self, samples: &[Sample]) {
-        self.x_m.clear();
-        self.y_m.clear();
-        self.ux.clear();
-        self.uy.clear();
-        for s in samples {
-            self.x_m.push(s.centre_m[0]);
-            self.y_m.push(s.centre_m[1]);
-            self.ux.push(s.axis[0]);
-            self.uy.push(s.axis[1]);
+        for (dst, pick) in [
+            (&mut self.x_m, 0usize),
+            (&mut self.y_m, 1),
+            (&mut self.ux, 2),
+            (&mut self.uy, 3),
+        ] {
+            dst.clear();
+            dst.extend(samples.iter().map(|s| match pick {
+                0 => s.centre_m[0],
+                1 => s.centre_m[1],
+                2 => s.axis[0],
+                _ => s.axis[1],
+            }));
         }
     }
 }
@@ -329,7 +337,17 @@ impl TrackFill {
                 axis,
                 accel_bound_mps2: accel,
                 turn_rate_bound_radps: turn,
+                accel_bound_ahead_mps2: accel,
+                turn_rate_bound_ahead_radps: turn,
             });
+        }
+        // Suffix maxima: bounds valid from each sample to the horizon.
+        let (mut a, mut w) = (0.0f64, 0.0f64);
+        for s in self.samples.iter_mut().rev() {
+            a = a.max(s.accel_bound_mps2);
+            w = w.max(s.turn_rate_bound_radps);
+            s.accel_bound_ahead_mps2 = a;
+            s.turn_rate_bound_ahead_radps = w;
         }
         (max_a, max_w)
     }

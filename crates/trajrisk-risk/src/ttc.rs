@@ -12,21 +12,22 @@
 //! apart along `L` only lose gap to acceleration and turning. While a gap exceeds that bound (plus
 //! the contact tolerance) on one of the four separating-axis candidates, the boxes cannot touch
 //! in the interval, and it is skipped. Whole stretches of the horizon are first skipped with
-//! horizon-wide bounds; a grid sub-step that cannot be skipped is split in halves (earliest
-//! half first) until its contact is bracketed to `tolerance_s`. The reported time is the end
-//! of that bracket, an instant at which the boxes touch, at most `tolerance_s` after the true
+//! the bounds from the current sample to the horizon; within a grid sub-step that cannot be skipped the search advances by
+//! the certified safe duration under the sub-step's own (tighter) bounds (conservative
+//! advancement: for nearly uniform motion one or two steps land on the contact). Once the
+//! safe duration falls below `tolerance_s` the search probes `tolerance_s` ahead, so the
+//! reported time is an instant at which the boxes touch, at most `tolerance_s` after the true
 //! first contact. The horizon end is an ordinary instant: a contact exactly at t0 + t_f is
-//! found. A graze shorter than `tolerance_s` that falls between two evaluated instants can be
-//! missed.
+//! found. A graze shorter than `tolerance_s` that falls between two probes can be missed.
 
 use crate::candidate::Motion;
-use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb};
+use crate::obb::{AxisGaps, axis_gaps_obb_obb};
 use crate::track::{TimeGrid, Track};
 
 /// Parameters of [`time_to_collision`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TtcParams {
-    /// Bracket width at which bisection stops, s.
+    /// Time resolution of the search: the reported contact is at most this late, s.
     pub tolerance_s: f64,
     /// Boxes closer than this (by the separating-axis gap) count as touching, m.
     pub contact_tolerance_m: f64,
@@ -57,7 +58,7 @@ struct Bounds {
 pub struct TtcStats {
     /// Grid samples visited.
     pub samples: usize,
-    /// Continuous-time pose evaluations (bisection).
+    /// Continuous-time pose evaluations (within sub-steps).
     pub evaluations: usize,
 }
 
@@ -103,11 +104,6 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
         let grid = self.grid;
         let n = grid.n_steps();
         let tol_m = self.params.contact_tolerance_m;
-        let global = Bounds {
-            accel_mps2: self.ego.max_accel_mps2 + self.other.max_accel_mps2,
-            ego_turn_radps: self.ego.max_turn_rate_radps,
-            other_turn_radps: self.other.max_turn_rate_radps,
-        };
         let mut j = 0;
         while j < n {
             self.stats.samples += 1;
@@ -121,8 +117,14 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             let va = self.ego.samples[j].velocity_mps;
             let vb = self.other.samples[j].velocity_mps;
             let v_rel = [vb[0] - va[0], vb[1] - va[1]];
-            // Skip as much of the horizon as horizon-wide bounds allow.
-            let safe_s = self.safe_duration(&gaps, v_rel, &global);
+            // Skip as much of the horizon as the bounds from here to the horizon allow.
+            let (se, so) = (&self.ego.samples[j], &self.other.samples[j]);
+            let ahead = Bounds {
+                accel_mps2: se.accel_bound_ahead_mps2 + so.accel_bound_ahead_mps2,
+                ego_turn_radps: se.turn_rate_bound_ahead_radps,
+                other_turn_radps: so.turn_rate_bound_ahead_radps,
+            };
+            let safe_s = self.safe_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t);
             if t + safe_s >= grid.horizon_s() {
                 return None;
             }
@@ -131,17 +133,14 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
                 j = next;
                 continue;
             }
-            // Otherwise look at this sub-step with its own (tighter) bounds.
-            let t1 = grid.time_s(j + 1);
+            // Otherwise advance through this sub-step with its own (tighter) bounds.
             let local = Bounds {
                 accel_mps2: self.ego.samples[j].accel_bound_mps2
                     + self.other.samples[j].accel_bound_mps2,
                 ego_turn_radps: self.ego.samples[j].turn_rate_bound_radps,
                 other_turn_radps: self.other.samples[j].turn_rate_bound_radps,
             };
-            if !self.excluded(&gaps, v_rel, &local, t1 - t)
-                && let Some(hit) = self.first_contact(t, t1, (a, b, v_rel), &local)
-            {
+            if let Some(hit) = self.advance(t, grid.time_s(j + 1), gaps, v_rel, &local) {
                 return Some(hit);
             }
             j += 1;
@@ -150,8 +149,15 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
     }
 
     /// How long (s) the boxes certainly stay apart from now, by the bound in the module docs
-    /// (the rotation terms taken linearly, which only overestimates them).
-    fn safe_duration(&self, gaps: &AxisGaps, v_rel: [f64; 2], bounds: &Bounds) -> f64 {
+    /// (the rotation terms taken linearly, which only overestimates them); `limit_s` when they
+    /// stay apart at least that long (checked first, without square roots).
+    fn safe_duration(
+        &self,
+        gaps: &AxisGaps,
+        v_rel: [f64; 2],
+        bounds: &Bounds,
+        limit_s: f64,
+    ) -> f64 {
         let (re, ro) = (self.ego.radius_m, self.other.radius_m);
         let mut slack = -self.params.contact_tolerance_m;
         let mut rate = 0.0;
@@ -163,62 +169,63 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             }
         }
         let acc = bounds.accel_mps2;
+        let mut g = [0.0f64; 4];
+        let mut b = [0.0f64; 4];
+        for k in 0..4 {
+            g[k] = gaps.gaps_m[k] + slack;
+            b[k] = closing_speed(gaps, k, v_rel) + rate;
+            if g[k] > b[k] * limit_s + 0.5 * acc * limit_s * limit_s {
+                return limit_s;
+            }
+        }
         let mut best = 0.0f64;
         for k in 0..4 {
-            let g = gaps.gaps_m[k] + slack;
-            if g <= 0.0 {
-                continue;
+            if g[k] > 0.0 {
+                // Largest h with b h + acc h² / 2 <= g, in a form without cancellation.
+                let h = 2.0 * g[k] / (b[k] + (b[k] * b[k] + 2.0 * acc * g[k]).sqrt());
+                best = best.max(h);
             }
-            let b = closing_speed(gaps, k, v_rel) + rate;
-            // Largest h with b h + acc h² / 2 <= g, in a form without cancellation.
-            let h = 2.0 * g / (b + (b * b + 2.0 * acc * g).sqrt());
-            best = best.max(h);
         }
         best
     }
 
-    /// True when the bound certifies that the boxes stay apart for `h` seconds.
-    fn excluded(&self, gaps: &AxisGaps, v_rel: [f64; 2], bounds: &Bounds, h: f64) -> bool {
-        let (re, ro) = (self.ego.radius_m, self.other.radius_m);
-        let rot = (re * bounds.ego_turn_radps * h).min(2.0 * re)
-            + (ro * bounds.other_turn_radps * h).min(2.0 * ro);
-        let common = 0.5 * bounds.accel_mps2 * h * h + rot + self.params.contact_tolerance_m;
-        (0..4).any(|k| gaps.gaps_m[k] > closing_speed(gaps, k, v_rel) * h + common)
-    }
-
-    fn pose(&mut self, t: f64) -> (Obb, Obb, [f64; 2]) {
+    fn pose(&mut self, t: f64) -> (AxisGaps, [f64; 2]) {
         self.stats.evaluations += 1;
         let (a, va) = self.ego.pose_at(self.grid, t);
         let (b, vb) = self.other.pose_at(self.grid, t);
-        (a, b, [vb[0] - va[0], vb[1] - va[1]])
+        (axis_gaps_obb_obb(&a, &b), [vb[0] - va[0], vb[1] - va[1]])
     }
 
-    /// Earliest contact in `(t_a, t_b]`, given the poses at `t_a` (apart) and bounds valid on
-    /// the interval.
-    fn first_contact(
+    /// Earliest contact in `(t_a, t_b]` by conservative advancement, given the gaps and
+    /// relative velocity at `t_a` (apart) and bounds valid on the interval: jump ahead by the
+    /// certified safe duration; once that falls below the tolerance, probe one tolerance ahead.
+    fn advance(
         &mut self,
         t_a: f64,
         t_b: f64,
-        at_a: (Obb, Obb, [f64; 2]),
+        mut gaps: AxisGaps,
+        mut v_rel: [f64; 2],
         bounds: &Bounds,
     ) -> Option<f64> {
-        let gaps = axis_gaps_obb_obb(&at_a.0, &at_a.1);
-        if self.excluded(&gaps, at_a.2, bounds, t_b - t_a) {
-            return None;
-        }
         let tol_m = self.params.contact_tolerance_m;
-        if t_b - t_a <= self.params.tolerance_s {
-            let (a, b, _) = self.pose(t_b);
-            let touching = max4(axis_gaps_obb_obb(&a, &b).gaps_m) <= tol_m;
-            return touching.then_some(t_b);
+        let tol_s = self.params.tolerance_s;
+        let mut t = t_a;
+        loop {
+            let safe = self.safe_duration(&gaps, v_rel, bounds, t_b - t);
+            if t + safe >= t_b {
+                return None;
+            }
+            // Below the tolerance the search probes `tol_s` ahead: a contact found there is
+            // within `tol_s` of the first one; a graze shorter than that may be stepped over.
+            t = (t + safe.max(tol_s)).min(t_b);
+            (gaps, v_rel) = self.pose(t);
+            if max4(gaps.gaps_m) <= tol_m {
+                return Some(t);
+            }
+            if t >= t_b {
+                return None;
+            }
         }
-        let t_m = 0.5 * (t_a + t_b);
-        let at_m = self.pose(t_m);
-        if max4(axis_gaps_obb_obb(&at_m.0, &at_m.1).gaps_m) <= tol_m {
-            return self.first_contact(t_a, t_m, at_a, bounds).or(Some(t_m));
-        }
-        self.first_contact(t_a, t_m, at_a, bounds)
-            .or_else(|| self.first_contact(t_m, t_b, at_m, bounds))
     }
 }
 
