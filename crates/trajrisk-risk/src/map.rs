@@ -474,6 +474,12 @@ fn min_distance(
             (start, min_lb_sq) = (j, v);
         }
     }
+    // For parallel boxes (the common case of two cars along the lanes) the bound is the
+    // distance itself.
+    let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);
+    if (ua[0] * ub[1] - ua[1] * ub[0]).abs() <= 1e-12 {
+        return min_lb_sq.sqrt();
+    }
     let mut best = dist(start);
     // The bound is exact for parallel boxes. When it (nearly) meets the distance found, no
     // other sample can be closer by more than half a millionth, and the scan is skipped.
