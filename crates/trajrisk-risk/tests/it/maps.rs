@@ -114,3 +114,75 @@ proptest! {
         }
     }
 }
+
+/// Eq. 20 and eq. 21 written out directly (libm `exp`, the public geometry), for comparison
+/// with the engine's fused, vectorised evaluation.
+#[test]
+fn maps_match_the_formula_evaluated_directly() {
+    use trajrisk_risk::candidate::{EgoCandidate, Quintic};
+    use trajrisk_risk::obb::margins_obb_obb;
+    use trajrisk_risk::spline::CubicSpline2;
+    use trajrisk_risk::track::{OtherMotion, TimeGrid, Track};
+    use trajrisk_risk::ttc::{TtcParams, time_to_collision};
+
+    let scene = scene12();
+    let config = RiskConfig::default();
+    let result = assess(&scene, &config).unwrap();
+    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+    let others: Vec<Track<OtherMotion>> = scene
+        .others
+        .iter()
+        .map(|o| {
+            let mut knots = vec![[o.x_m, o.y_m]];
+            knots.extend_from_slice(o.predicted.as_ref().unwrap());
+            let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
+            Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5)
+        })
+        .collect();
+    let (s1, s2, s3, s4) = (2.04f64, 2.04f64, 45.0f64, 1.6f64);
+    let mut checked = 0;
+    for (m, map) in result.maps.iter().enumerate() {
+        for a in [0, 13, 50, 77, 100] {
+            let accel = result.accel_mps2[a];
+            let ego = &scene.ego;
+            let lat = Quintic::new(ego.y_m, ego.vy_mps, ego.ay_mps2, map.target_y_m, 5.0);
+            let track = Track::new(
+                EgoCandidate::new(ego.x_m, ego.vx_mps, accel, lat),
+                5.21,
+                2.04,
+                &grid,
+                0.5,
+            );
+            let ttcs: Vec<f64> = others
+                .iter()
+                .map(|o| time_to_collision(&grid, &track, o, &TtcParams::default()).unwrap_or(5.0))
+                .collect();
+            for j in 0..grid.len() {
+                let t = grid.time_s(j);
+                let keep: f64 = others
+                    .iter()
+                    .zip(&ttcs)
+                    .map(|(o, &ttc)| {
+                        let mg = margins_obb_obb(&track.obb_at_sample(j), &o.obb_at_sample(j));
+                        let (x, y) = (mg.longitudinal_m, mg.lateral_m);
+                        let r = 0.6
+                            * (-ttc * ttc / (2.0 * s1 * s1)).exp()
+                            * (-(t - ttc) * (t - ttc) / (2.0 * s2 * s2)).exp()
+                            + 0.4
+                                * (-x * x / (2.0 * s3 * s3)).exp()
+                                * (-y * y / (2.0 * s4 * s4)).exp();
+                        1.0 - r
+                    })
+                    .product();
+                let expected = 1.0 - keep;
+                let got = map.at(a, j);
+                assert!(
+                    (got - expected).abs() < 1e-9,
+                    "map {m} a {a} t {t}: {got} vs {expected}"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 3 * 5 * 51);
+}
