@@ -18,7 +18,7 @@ fn main() {
                 shard_size: std::env::args()
                     .nth(2)
                     .map(|s| s.parse().unwrap())
-                    .unwrap_or(128),
+                    .unwrap_or(64),
                 ..Default::default()
             },
             trajrisk_model::bench::BenchOptions::default(),

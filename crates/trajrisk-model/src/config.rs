@@ -191,7 +191,8 @@ pub struct TrainConfig {
     /// Samples per optimiser step (the paper's 256).
     pub batch_size: usize,
     /// Samples per thread task: a batch is cut into shards of this size whose gradients are
-    /// summed in a fixed order, so results do not depend on the thread count.
+    /// summed in a fixed order, so results do not depend on the thread count. 64 measured
+    /// about 5 % faster than 128 on one thread (cache locality) and balances better on two.
     pub shard_size: usize,
     /// Epochs with the RMSE loss (pre-training, the paper's 5).
     pub rmse_epochs: usize,
@@ -216,7 +217,7 @@ impl Default for TrainConfig {
         Self {
             seed: 0,
             batch_size: 256,
-            shard_size: 128,
+            shard_size: 64,
             rmse_epochs: 5,
             nll_epochs: 10,
             patience: 3,
