@@ -18,8 +18,8 @@ pub fn load_table<T: DeserializeOwned + Default>(path: Option<&Path>, name: &str
     };
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading configuration {}", path.display()))?;
-    let doc: toml::Table = toml::from_str(&text)
-        .with_context(|| format!("{}: not valid TOML", path.display()))?;
+    let doc: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{}: not valid TOML", path.display()))?;
     for key in doc.keys() {
         if !TABLES.contains(&key.as_str()) {
             bail!(

@@ -68,7 +68,10 @@ pub fn metrics_table(name: &str, m: &HorizonMetrics) -> String {
         "{:<16} {:>8} {} {:>7.3} {:>7.3}",
         name,
         m.samples,
-        m.rmse_m.iter().map(|r| format!("{r:>7.3}")).collect::<String>(),
+        m.rmse_m
+            .iter()
+            .map(|r| format!("{r:>7.3}"))
+            .collect::<String>(),
         m.ade_m,
         m.fde_m
     );

@@ -44,7 +44,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let input = args.out.join("input");
     let cache_dir = args.out.join("cache");
     write_sample(&input)?;
-    eprintln!("demo: embedded highD-format sample written to {}", input.display());
+    eprintln!(
+        "demo: embedded highD-format sample written to {}",
+        input.display()
+    );
 
     let config = DataConfig::default();
     let bar = Bar::new(false);
