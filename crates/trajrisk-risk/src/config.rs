@@ -44,7 +44,9 @@ pub struct RiskConfig {
     pub weight_ttc: f64,
     /// w_MDM: weight of the spatial term (dimensionless; w_TTC + w_MDM ≤ 1 keeps risk in [0, 1]).
     pub weight_mdm: f64,
-    /// Candidates whose maximum risks differ by at most this are tied (dimensionless).
+    /// Candidates whose maximum risk is within this of the lowest are tied, and the tie is
+    /// broken towards keeping the lane and the speed (dimensionless; the maximum risks of
+    /// neighbouring a_x often differ by only 1e-5, which no planner should act on).
     pub tie_tolerance: f64,
 }
 
@@ -68,7 +70,7 @@ impl Default for RiskConfig {
             sigma_lateral_m: 1.6,
             weight_ttc: 0.6,
             weight_mdm: 0.4,
-            tie_tolerance: 1e-9,
+            tie_tolerance: 1e-3,
         }
     }
 }

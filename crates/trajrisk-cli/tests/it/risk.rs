@@ -68,7 +68,7 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         .collect();
     keys.sort_unstable();
     assert_eq!(keys, ["accel_mps2", "lateral"]);
-    // The recommendation is a candidate with the lowest maximum risk.
+    // The recommendation is within the tie tolerance (1e-3) of the lowest maximum risk.
     let lowest = candidates
         .iter()
         .map(|c| c["max_risk"].as_f64().unwrap())
@@ -77,7 +77,7 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         .iter()
         .find(|c| c["lateral"] == rec["lateral"] && c["accel_mps2"] == rec["accel_mps2"])
         .unwrap();
-    assert!(chosen["max_risk"].as_f64().unwrap() <= lowest + 1e-9);
+    assert!(chosen["max_risk"].as_f64().unwrap() <= lowest + 1e-3);
     // Accelerating into the cut-in collides with it; braking hard does not.
     let keep_at = |a: f64| {
         candidates

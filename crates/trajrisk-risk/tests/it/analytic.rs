@@ -170,7 +170,7 @@ fn a_slow_car_ahead_recommends_leaving_or_braking() {
         .iter()
         .map(|c| c.max_risk)
         .fold(1.0, f64::min);
-    assert_eq!(r.max_risk, lowest);
+    assert!(r.max_risk <= lowest + RiskConfig::default().tie_tolerance);
     assert!(!r.vehicles[0].collides);
     assert!(candidate(&result, Lateral::Keep, 0.0).vehicles[0].collides);
 }
