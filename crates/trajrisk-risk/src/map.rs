@@ -7,10 +7,8 @@ use trajrisk_core::scene::Scene;
 use crate::RiskError;
 use crate::candidate::{EgoCandidate, Lateral, Longitudinal, Quintic, lateral_targets};
 use crate::config::RiskConfig;
-use crate::obb::distance_disjoint_obb_obb;
-#[cfg(doc)]
-use crate::obb::margins_obb_obb;
-use crate::risk::{RiskWeights, exp_neg, exp_neg_in_place};
+use crate::obb::{distance_disjoint_obb_obb, margins_obb_obb};
+use crate::risk::{RiskWeights, exp_neg, exp_neg_f32};
 use crate::spline::CubicSpline2;
 use crate::track::{OtherMotion, TimeGrid, Track};
 use crate::ttc::{TtcParams, time_to_collision};
@@ -311,15 +309,18 @@ struct Context<'a> {
     others: &'a PreparedOthers,
     /// The temporal term over the grid for a vehicle that does not collide (TTC = t_f); most
     /// pairs share it.
-    temporal_no_contact: Vec<f64>,
+    temporal_no_contact: Vec<f32>,
 }
 
-/// Per-thread buffers of [`Context::evaluate`], one value per grid sample.
+/// Per-thread buffers of [`Context::evaluate`], one value per grid sample. The per-sample
+/// risk arithmetic runs in f32 (four lanes per SSE register): risks are in [0, 1] and need
+/// about 1e-6, not 1e-16 (`maps_match_the_formula_evaluated_directly` checks 1e-5 against an
+/// f64 evaluation with libm).
 #[derive(Default)]
 struct Scratch {
-    keep: Vec<f64>,
-    temporal: Vec<f64>,
-    lb_sq_m2: Vec<f64>,
+    keep: Vec<f32>,
+    temporal: Vec<f32>,
+    lb_sq_m2: Vec<f32>,
     candidates: Vec<usize>,
 }
 
@@ -370,7 +371,7 @@ impl<'a> Context<'a> {
         for (other, &id) in self.others.tracks.iter().zip(&self.others.ids) {
             let hit = time_to_collision(grid, ego, other, &self.ttc);
             let ttc_s = hit.unwrap_or(grid.horizon_s());
-            let temporal: &[f64] = match hit {
+            let temporal: &[f32] = match hit {
                 None => &self.temporal_no_contact,
                 Some(t) => {
                     temporal_terms(w, t, &self.times_s, temporal);
@@ -392,23 +393,19 @@ impl<'a> Context<'a> {
                 min_distance_m,
             });
         }
-        let row = keep.iter().map(|k| 1.0 - k).collect();
+        let row = keep.iter().map(|&k| 1.0 - f64::from(k)).collect();
         (row, vehicles)
     }
 }
 
 /// `w_ttc exp(-TTC²/(2σ1²)) exp(-(t_j - TTC)²/(2σ2²))` for every grid time into `out`.
-fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: &mut Vec<f64>) {
+fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: &mut Vec<f32>) {
     let factor = w.ttc_factor(ttc_s);
     out.clear();
     out.extend(times_s.iter().map(|t| {
         let dt = t - ttc_s;
-        -dt * dt * w.inv_2s2_sq
+        (factor * exp_neg(-dt * dt * w.inv_2s2_sq)) as f32
     }));
-    exp_neg_in_place(out);
-    for v in out.iter_mut() {
-        *v *= factor;
-    }
 }
 
 /// One vehicle's contribution at every sample: `keep[j] *= 1 - risk_i(t_j)`, with the
@@ -419,9 +416,9 @@ fn accumulate_pair(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
-    temporal: &[f64],
-    keep: &mut [f64],
-    lb_sq_m2: &mut [f64],
+    temporal: &[f32],
+    keep: &mut [f32],
+    lb_sq_m2: &mut [f32],
 ) {
     let n = keep.len();
     let (ex, ey, eux, euy) = (
@@ -437,22 +434,28 @@ fn accumulate_pair(
         &other.soa.uy[..n],
     );
     let (temporal, lb_sq_m2) = (&temporal[..n], &mut lb_sq_m2[..n]);
-    let (le, we) = (ego.half_length_m, ego.half_width_m);
-    let (lo, wo) = (other.half_length_m, other.half_width_m);
-    let (k3, k4, w_mdm) = (w.inv_2s3_sq, w.inv_2s4_sq, w.weight_mdm);
+    // The arrays are relative to each track's origin; the offset between the origins is
+    // taken once, in f64.
+    let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
+    let off_y = (other.soa.origin_m[1] - ego.soa.origin_m[1]) as f32;
+    let (le, we) = (ego.half_length_m as f32, ego.half_width_m as f32);
+    let (lo, wo) = (other.half_length_m as f32, other.half_width_m as f32);
+    let (k3, k4) = (w.inv_2s3_sq as f32, w.inv_2s4_sq as f32);
+    let w_mdm = w.weight_mdm as f32;
     for j in 0..n {
         let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
         let c = (ca * cb + sa * sb).abs();
         let s = (ca * sb - sa * cb).abs();
-        let dx = ox[j] - ex[j];
-        let dy = oy[j] - ey[j];
+        let dx = (ox[j] - ex[j]) + off_x;
+        let dy = (oy[j] - ey[j]) + off_y;
         let tx = ca * dx + sa * dy;
         let ty = ca * dy - sa * dx;
         let mx = (tx.abs() - (le + lo * c + wo * s)).max(0.0);
         let my = (ty.abs() - (we + lo * s + wo * c)).max(0.0);
         let (mx2, my2) = (mx * mx, my * my);
-        let spatial = exp_neg(-(mx2 * k3 + my2 * k4));
-        keep[j] *= 1.0 - (temporal[j] + w_mdm * spatial);
+        let spatial = exp_neg_f32(-(mx2 * k3 + my2 * k4));
+        // Clamped so that rounding can never push a factor below 0 (a risk above 1).
+        keep[j] *= (1.0 - (temporal[j] + w_mdm * spatial)).max(0.0);
         lb_sq_m2[j] = mx2 + my2;
     }
 }
@@ -464,34 +467,40 @@ fn accumulate_pair(
 fn min_distance(
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
-    lb_sq_m2: &[f64],
+    lb_sq_m2: &[f32],
     candidates: &mut Vec<usize>,
 ) -> f64 {
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
-    let (mut start, mut min_lb_sq) = (0, f64::INFINITY);
+    let (mut start, mut min_lb_sq) = (0, f32::INFINITY);
     for (j, &v) in lb_sq_m2.iter().enumerate() {
         if v < min_lb_sq {
             (start, min_lb_sq) = (j, v);
         }
     }
-    // For parallel boxes (the common case of two cars along the lanes) the bound is the
-    // distance itself.
+    // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
+    // the distance itself; evaluated again in f64.
     let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);
     if (ua[0] * ub[1] - ua[1] * ub[0]).abs() <= 1e-12 {
-        return min_lb_sq.sqrt();
+        let m = margins_obb_obb(&ego.obb_at_sample(start), &other.obb_at_sample(start));
+        let (x, y) = (m.longitudinal_m, m.lateral_m);
+        return (x * x + y * y).sqrt();
     }
     let mut best = dist(start);
-    // The bound is exact for parallel boxes. When it (nearly) meets the distance found, no
-    // other sample can be closer by more than half a millionth, and the scan is skipped.
+    // The single-precision bounds are deflated by 1e-5 so that rounding cannot make them
+    // exceed the distance. When the bound (nearly) meets the distance found, no other sample
+    // can be closer by more than that, and the scan is skipped.
+    let deflate = 1.0 - 1e-5;
     let best_sq = best * best;
-    if best_sq <= min_lb_sq * (1.0 + 1e-6) {
+    if best_sq <= f64::from(min_lb_sq) * deflate * (1.0 + 1e-6) {
         return best;
     }
     // Collect first, then measure: keeps the scan free of calls (and register spills).
     candidates.clear();
-    candidates.extend((0..lb_sq_m2.len()).filter(|&j| lb_sq_m2[j] < best_sq && j != start));
+    candidates.extend(
+        (0..lb_sq_m2.len()).filter(|&j| f64::from(lb_sq_m2[j]) * deflate < best_sq && j != start),
+    );
     for &j in candidates.iter() {
-        if lb_sq_m2[j] < best * best {
+        if f64::from(lb_sq_m2[j]) * deflate < best * best {
             best = best.min(dist(j));
         }
     }

@@ -117,6 +117,35 @@ pub fn exp_neg(x: f64) -> f64 {
     p * scale
 }
 
+/// Single-precision [`exp_neg`]: `e^x` for `x <= 0` within about 3e-7 relative (arguments
+/// below -87 are taken as -87, giving about 1.6e-38), for the vectorised risk loop.
+///
+/// ```
+/// use trajrisk_risk::risk::exp_neg_f32;
+/// assert!((exp_neg_f32(-1.0) - (-1.0f32).exp()).abs() < 1e-6);
+/// assert_eq!(exp_neg_f32(0.0), 1.0);
+/// ```
+#[inline(always)]
+pub fn exp_neg_f32(x: f32) -> f32 {
+    // Adding 1.5 * 2^23 rounds to an integer k and leaves k in the low mantissa bits.
+    const SHIFT: f32 = 12_582_912.0;
+    // ln 2 split into a part with trailing zero bits (exact products with k) and the rest.
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.max(-87.0);
+    let t = x * std::f32::consts::LOG2_E + SHIFT;
+    let k = t - SHIFT;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Taylor to degree 6 on |r| <= ln 2 / 2 (truncation 1.3e-7 relative).
+    let r2 = r * r;
+    let p = (1.0 + r)
+        + r2 * ((0.5 + r * (1.0 / 6.0))
+            + r2 * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0)));
+    // 2^k: the biased exponent k + 127 shifted into place (the shift drops SHIFT's bits).
+    let scale = f32::from_bits(t.to_bits().wrapping_add(127) << 23);
+    p * scale
+}
+
 /// [`exp_neg`] applied to every element.
 pub fn exp_neg_in_place(xs: &mut [f64]) {
     for x in xs {
@@ -142,6 +171,14 @@ mod tests {
         let mut xs = [-0.5, -3.0, 0.0];
         exp_neg_in_place(&mut xs);
         assert_eq!(xs, [exp_neg(-0.5), exp_neg(-3.0), 1.0]);
+        let mut worst = 0.0f64;
+        for k in 0..=100_000 {
+            let x = -(k as f32) * 8.7e-4;
+            let (fast, exact) = (exp_neg_f32(x) as f64, (x as f64).exp());
+            worst = worst.max(((fast - exact) / exact).abs());
+        }
+        assert!(worst < 1e-6, "f32 worst relative error {worst}");
+        assert_eq!(exp_neg_f32(0.0), 1.0);
     }
 
     #[test]

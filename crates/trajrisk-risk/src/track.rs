@@ -252,35 +252,38 @@ impl<M: Motion> Track<M> {
     }
 }
 
-/// Centres and unit axes of a track's samples, one array per coordinate.
+/// Centres and unit axes of a track's samples, one array per coordinate, in single precision
+/// for the vectorised risk loop (four lanes per SSE register instead of two). Centres are
+/// relative to `origin_m` (the first sample's centre), which keeps them small: over a 5 s
+/// horizon they stay within a few hundred metres, where f32 resolves about 3e-5 m.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SoaPoses {
-    /// Centre x, m.
-    pub x_m: Vec<f64>,
-    /// Centre y, m.
-    pub y_m: Vec<f64>,
+    /// The centre the arrays are relative to, m.
+    pub origin_m: [f64; 2],
+    /// Centre x minus `origin_m[0]`, m.
+    pub x_m: Vec<f32>,
+    /// Centre y minus `origin_m[1]`, m.
+    pub y_m: Vec<f32>,
     /// Axis x component.
-    pub ux: Vec<f64>,
+    pub ux: Vec<f32>,
     /// Axis y component.
-    pub uy: Vec<f64>,
+    pub uy: Vec<f32>,
 }
 
 impl SoaPoses {
     fn fill(&mut self, samples: &[Sample]) {
-        for (dst, pick) in [
-            (&mut self.x_m, 0usize),
-            (&mut self.y_m, 1),
-            (&mut self.ux, 2),
-            (&mut self.uy, 3),
-        ] {
-            dst.clear();
-            dst.extend(samples.iter().map(|s| match pick {
-                0 => s.centre_m[0],
-                1 => s.centre_m[1],
-                2 => s.axis[0],
-                _ => s.axis[1],
-            }));
-        }
+        let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
+        self.origin_m = origin;
+        self.x_m.clear();
+        self.x_m
+            .extend(samples.iter().map(|s| (s.centre_m[0] - origin[0]) as f32));
+        self.y_m.clear();
+        self.y_m
+            .extend(samples.iter().map(|s| (s.centre_m[1] - origin[1]) as f32));
+        self.ux.clear();
+        self.ux.extend(samples.iter().map(|s| s.axis[0] as f32));
+        self.uy.clear();
+        self.uy.extend(samples.iter().map(|s| s.axis[1] as f32));
     }
 }
 

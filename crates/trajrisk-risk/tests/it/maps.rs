@@ -115,8 +115,8 @@ proptest! {
     }
 }
 
-/// Eq. 20 and eq. 21 written out directly (libm `exp`, the public geometry), for comparison
-/// with the engine's fused, vectorised evaluation.
+/// Eq. 20 and eq. 21 written out directly (f64, libm `exp`, the public geometry), for
+/// comparison with the engine's fused, vectorised single-precision evaluation.
 #[test]
 fn maps_match_the_formula_evaluated_directly() {
     use trajrisk_risk::candidate::{EgoCandidate, Quintic};
@@ -176,8 +176,9 @@ fn maps_match_the_formula_evaluated_directly() {
                     .product();
                 let expected = 1.0 - keep;
                 let got = map.at(a, j);
+                // The engine evaluates the per-sample arithmetic in f32.
                 assert!(
-                    (got - expected).abs() < 1e-9,
+                    (got - expected).abs() < 1e-5,
                     "map {m} a {a} t {t}: {got} vs {expected}"
                 );
                 checked += 1;
