@@ -30,6 +30,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Find car-following or cut-in scenes in recordings.
     Scenes(ScenesArgs),
+    /// Predict every vehicle around an ego at one frame of a recording and assess the risk.
+    Assess(AssessArgs),
 }
 
 /// Dataset format of the input files.
@@ -198,6 +200,43 @@ pub struct ScenesArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Print `{"scenes": [...]}` on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct AssessArgs {
+    /// Dataset format of the input.
+    #[arg(long, value_enum)]
+    pub format: DatasetFormat,
+    /// The recording (a file of it, or a directory holding it).
+    #[arg(long, required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// Recording id, when the input holds several recordings.
+    #[arg(long)]
+    pub recording: Option<i64>,
+    /// Vehicle id of the ego.
+    #[arg(long)]
+    pub ego: i64,
+    /// Native frame of t0.
+    #[arg(long)]
+    pub frame: i64,
+    /// Trained run directory (default: the model shipped under `models/`).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Directory for the figure (PNG, SVG) and the JSON result.
+    #[arg(long, default_value = "out/assess")]
+    pub out: PathBuf,
+    /// TOML file with `[data]` and `[risk]` tables.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Sampled trajectories per vehicle for the uncertainty-aware mode (0: mean mode only).
+    #[arg(long, default_value_t = 100)]
+    pub samples: usize,
+    /// Seed of the trajectory sampling.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
 }

@@ -12,7 +12,7 @@ use plotters::style::FontStyle;
 
 /// DejaVu Sans (see `assets/README.md`), registered as plotters' "sans-serif".
 const FONT_TTF: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 /// One panel: a value per cell of a regular grid, `values[row * n_cols + col]`, row 0 at the
 /// bottom (smallest y).
@@ -64,7 +64,7 @@ impl HeatFigure<'_> {
 const COLOUR_BAR_PX: u32 = 130;
 const TITLE_PX: u32 = 40;
 
-fn register_font() -> Result<()> {
+pub(crate) fn register_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED
         .get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_TTF).is_ok());
@@ -96,7 +96,7 @@ pub fn heat_maps_svg(path: &Path, figure: &HeatFigure) -> Result<()> {
 }
 
 /// Cell edges around evenly spaced centres: `(lo, hi, step)` for `n` centres.
-fn edges(centres: (f64, f64), n: usize) -> (f64, f64, f64) {
+pub(crate) fn edges(centres: (f64, f64), n: usize) -> (f64, f64, f64) {
     let step = if n > 1 {
         (centres.1 - centres.0) / (n - 1) as f64
     } else {
@@ -151,14 +151,15 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &HeatFigure) -> 
             }))
             .map_err(err)?;
     }
-    colour_bar(&bar_area, fig.value_range, &fig.value_label).map_err(err)?;
+    colour_bar(&bar_area, fig.value_range, &fig.value_label, colour).map_err(err)?;
     Ok(())
 }
 
-fn colour_bar<DB: DrawingBackend>(
+pub(crate) fn colour_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     (vmin, vmax): (f64, f64),
     label: &str,
+    scale: fn(f64, f64, f64) -> RGBColor,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let span: Range<f64> = vmin..vmax;
     let mut chart = ChartBuilder::on(area)
@@ -188,7 +189,7 @@ fn colour_bar<DB: DrawingBackend>(
         let lo = vmin + k as f64 * h;
         Rectangle::new(
             [(0.0, lo), (1.0, lo + h)],
-            colour(lo + h / 2.0, vmin, vmax).filled(),
+            scale(lo + h / 2.0, vmin, vmax).filled(),
         )
     }))?;
     Ok(())
@@ -219,6 +220,32 @@ pub fn colour(value: f64, vmin: f64, vmax: f64) -> RGBColor {
     let mix = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
     let (a, b) = (STOPS[k], STOPS[k + 1]);
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Blue - white - red, for signed differences centred on the middle of the range.
+pub fn diverging(value: f64, vmin: f64, vmax: f64) -> RGBColor {
+    let u = if vmax > vmin {
+        ((value - vmin) / (vmax - vmin)).clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    let u = if u.is_nan() { 0.5 } else { u };
+    let mix = |a: f64, b: f64, f: f64| (a + f * (b - a)).round() as u8;
+    if u < 0.5 {
+        let f = u / 0.5;
+        RGBColor(
+            mix(33.0, 255.0, f),
+            mix(102.0, 255.0, f),
+            mix(172.0, 255.0, f),
+        )
+    } else {
+        let f = (u - 0.5) / 0.5;
+        RGBColor(
+            mix(255.0, 178.0, f),
+            mix(255.0, 24.0, f),
+            mix(255.0, 43.0, f),
+        )
+    }
 }
 
 #[cfg(test)]

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+mod assess;
 mod baseline;
 mod bench;
 mod demo;
@@ -22,5 +23,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Scenes(args) => scenes::run(&args),
+        Command::Assess(args) => assess::run(&args),
     }
 }

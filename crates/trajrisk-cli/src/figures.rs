@@ -1,0 +1,356 @@
+//! The scene figure of `assess`, in the layout of the paper's Figs. 8-11: (a) longitudinal
+//! velocity over the history, (b) predicted trajectories with 1-sigma ellipses against the
+//! ground truth, (c) the risk map under lane keeping, (d) under the lane change; and, beyond the
+//! paper, (e)/(f) where the uncertainty-aware expected risk differs from the mean-prediction risk.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use trajrisk_core::{Gaussian2, Prediction};
+
+use crate::plot::{FONT, colour, colour_bar, diverging, edges, register_font};
+
+/// One vehicle's series, positions relative to the ego's position at t0.
+#[derive(Debug, Clone)]
+pub struct VehicleSeries {
+    pub label: String,
+    /// Longitudinal velocity at each history point (t0 - 3 s .. t0), m/s.
+    pub history_vx_mps: Vec<Option<f64>>,
+    pub history_xy_m: Vec<Option<[f64; 2]>>,
+    pub truth_xy_m: Vec<Option<[f64; 2]>>,
+    pub prediction: Option<Prediction>,
+}
+
+/// A heat map of the figure.
+#[derive(Debug, Clone)]
+pub struct MapPanel {
+    pub title: String,
+    /// Row-major `[accel][time]`.
+    pub values: Vec<f64>,
+}
+
+/// Everything the figure shows.
+#[derive(Debug, Clone)]
+pub struct SceneFigure<'a> {
+    pub title: String,
+    /// Times of the history points, s relative to t0.
+    pub history_t_s: Vec<f64>,
+    pub ego: VehicleSeries,
+    pub others: Vec<VehicleSeries>,
+    /// Lane markings (solid) or, without markings, lane centres (dashed), m.
+    pub markings_y_m: Vec<f64>,
+    pub lane_centres_y_m: Vec<f64>,
+    pub time_s: &'a [f64],
+    pub accel_mps2: &'a [f64],
+    /// (c) and (d).
+    pub risk: [MapPanel; 2],
+    /// (e) and (f): expected minus mean risk, when the uncertainty-aware mode ran.
+    pub difference: Option<[MapPanel; 2]>,
+}
+
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+const ROW_PX: u32 = 440;
+const BAR_PX: u32 = 130;
+const PANEL_PX: u32 = 600;
+
+fn size(fig: &SceneFigure) -> (u32, u32) {
+    let rows = if fig.difference.is_some() { 3 } else { 2 };
+    (2 * PANEL_PX + BAR_PX, rows * ROW_PX + 50)
+}
+
+/// Writes the figure as PNG and SVG (`<stem>.png`, `<stem>.svg`).
+pub fn write_scene_figure(stem: &Path, fig: &SceneFigure) -> Result<()> {
+    register_font()?;
+    let png = stem.with_extension("png");
+    {
+        let root = BitMapBackend::new(&png, size(fig)).into_drawing_area();
+        draw(&root, fig)?;
+        root.present().map_err(|e| anyhow!("{e}"))?;
+    }
+    let svg = stem.with_extension("svg");
+    {
+        let root = SVGBackend::new(&svg, size(fig)).into_drawing_area();
+        draw(&root, fig)?;
+        root.present().map_err(|e| anyhow!("{e}"))?;
+    }
+    std::fs::metadata(&svg).with_context(|| format!("writing {}", svg.display()))?;
+    Ok(())
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) -> Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    root.fill(&WHITE).map_err(err)?;
+    let body = root
+        .titled(&fig.title, (FONT, 22).into_font())
+        .map_err(err)?;
+    let rows = body.split_evenly((if fig.difference.is_some() { 3 } else { 2 }, 1));
+    let split = |row: &DrawingArea<DB, Shift>| {
+        let (panels, bar) = row.split_horizontally(2 * PANEL_PX);
+        let (left, right) = panels.split_horizontally(PANEL_PX);
+        (left, right, bar)
+    };
+    let (a, b, _) = split(&rows[0]);
+    velocity_panel(&a, fig).map_err(err)?;
+    trajectory_panel(&b, fig).map_err(err)?;
+
+    let (c, d, bar) = split(&rows[1]);
+    for (area, panel) in [(&c, &fig.risk[0]), (&d, &fig.risk[1])] {
+        heat_panel(area, fig, panel, (0.0, 1.0), colour).map_err(err)?;
+    }
+    colour_bar(&bar, (0.0, 1.0), "collision risk Risk(t) (-)", colour).map_err(err)?;
+    if let (Some(diff), Some(row)) = (&fig.difference, rows.get(2)) {
+        let (e, f, bar) = split(row);
+        for (area, panel) in [(&e, &diff[0]), (&f, &diff[1])] {
+            heat_panel(area, fig, panel, (-0.5, 0.5), diverging).map_err(err)?;
+        }
+        colour_bar(
+            &bar,
+            (-0.5, 0.5),
+            "expected − mean-prediction risk (-)",
+            diverging,
+        )
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
+fn series_style(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
+}
+
+fn velocity_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &SceneFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let all = std::iter::once(&fig.ego).chain(&fig.others);
+    let vs: Vec<f64> = all
+        .clone()
+        .flat_map(|s| s.history_vx_mps.iter().flatten().copied())
+        .collect();
+    let (lo, hi) = vs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let (lo, hi) = if lo.is_finite() {
+        (lo - 1.0, hi + 1.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let t0 = fig.history_t_s.first().copied().unwrap_or(-3.0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "(a) longitudinal velocity over the history",
+            (FONT, 17).into_font(),
+        )
+        .margin(10)
+        .x_label_area_size(42)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..0.0, lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("time relative to t0 (s)")
+        .y_desc("v_x (m/s)")
+        .label_style((FONT, 13).into_font())
+        .axis_desc_style((FONT, 15).into_font())
+        .draw()?;
+    for (k, s) in all.enumerate() {
+        let colour = if k == 0 { BLACK } else { series_style(k - 1) };
+        let points: Vec<(f64, f64)> = fig
+            .history_t_s
+            .iter()
+            .zip(&s.history_vx_mps)
+            .filter_map(|(&t, v)| v.map(|v| (t, v)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(
+                points,
+                colour.stroke_width(if k == 0 { 3 } else { 2 }),
+            ))?
+            .label(s.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font((FONT, 12).into_font())
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+    Ok(())
+}
+
+/// The 1-sigma ellipse of `g` as a closed polygon.
+fn ellipse(g: &Gaussian2) -> Vec<(f64, f64)> {
+    let c = (1.0 - g.rho * g.rho).max(0.0).sqrt();
+    (0..=36)
+        .map(|i| {
+            let a = i as f64 / 36.0 * std::f64::consts::TAU;
+            let (z0, z1) = (a.cos(), a.sin());
+            (
+                g.mu_x_m + g.sigma_x_m * z0,
+                g.mu_y_m + g.sigma_y_m * (g.rho * z0 + c * z1),
+            )
+        })
+        .collect()
+}
+
+fn trajectory_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &SceneFigure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let all: Vec<&VehicleSeries> = std::iter::once(&fig.ego).chain(&fig.others).collect();
+    let mut xs: Vec<f64> = Vec::new();
+    let mut ys: Vec<f64> = fig.markings_y_m.clone();
+    ys.extend(&fig.lane_centres_y_m);
+    for s in &all {
+        for p in s.history_xy_m.iter().chain(&s.truth_xy_m).flatten() {
+            xs.push(p[0]);
+            ys.push(p[1]);
+        }
+        if let Some(p) = &s.prediction {
+            xs.extend(p.steps.iter().map(|g| g.mu_x_m));
+        }
+    }
+    let bounds = |v: &[f64], pad: f64| {
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if lo.is_finite() {
+            (lo - pad, hi + pad)
+        } else {
+            (-1.0, 1.0)
+        }
+    };
+    let (x0, x1) = bounds(&xs, 5.0);
+    let (y0, y1) = bounds(&ys, 1.0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "(b) predictions (solid, 1σ ellipses at 1-5 s) vs truth (dashed)",
+            (FONT, 17).into_font(),
+        )
+        .margin(10)
+        .x_label_area_size(42)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x relative to the ego at t0 (m)")
+        .y_desc("y (m, left positive)")
+        .label_style((FONT, 13).into_font())
+        .axis_desc_style((FONT, 15).into_font())
+        .draw()?;
+    for &y in &fig.markings_y_m {
+        chart.draw_series(LineSeries::new(
+            vec![(x0, y), (x1, y)],
+            BLACK.mix(0.35).stroke_width(1),
+        ))?;
+    }
+    if fig.markings_y_m.is_empty() {
+        for &y in &fig.lane_centres_y_m {
+            chart.draw_series(DashedLineSeries::new(
+                vec![(x0, y), (x1, y)],
+                6,
+                6,
+                BLACK.mix(0.25).stroke_width(1),
+            ))?;
+        }
+    }
+    for (k, s) in all.iter().enumerate() {
+        let colour = if k == 0 { BLACK } else { series_style(k - 1) };
+        let hist: Vec<(f64, f64)> = s
+            .history_xy_m
+            .iter()
+            .flatten()
+            .map(|p| (p[0], p[1]))
+            .collect();
+        chart.draw_series(LineSeries::new(hist, colour.mix(0.5).stroke_width(2)))?;
+        let truth: Vec<(f64, f64)> = s
+            .truth_xy_m
+            .iter()
+            .flatten()
+            .map(|p| (p[0], p[1]))
+            .collect();
+        chart.draw_series(DashedLineSeries::new(truth, 5, 4, colour.stroke_width(2)))?;
+        if let Some(p) = &s.prediction {
+            let mean: Vec<(f64, f64)> = p.steps.iter().map(|g| (g.mu_x_m, g.mu_y_m)).collect();
+            chart.draw_series(LineSeries::new(mean.clone(), colour.stroke_width(2)))?;
+            let per_s = (1.0 / p.step_s).round().max(1.0) as usize;
+            for g in p.steps.iter().skip(per_s - 1).step_by(per_s) {
+                chart.draw_series(std::iter::once(Polygon::new(ellipse(g), colour.mix(0.18))))?;
+                chart.draw_series(std::iter::once(PathElement::new(
+                    ellipse(g),
+                    colour.stroke_width(1),
+                )))?;
+            }
+        }
+        if let Some(Some(p)) = s.history_xy_m.last() {
+            chart.draw_series(std::iter::once(Text::new(
+                s.label.clone(),
+                (p[0], p[1]),
+                (FONT, 12).into_font(),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
+fn heat_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    fig: &SceneFigure,
+    panel: &MapPanel,
+    range: (f64, f64),
+    scale: fn(f64, f64, f64) -> RGBColor,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (nt, na) = (fig.time_s.len(), fig.accel_mps2.len());
+    let first = |v: &[f64]| v.first().copied().unwrap_or(0.0);
+    let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
+    let (x0, x1, dx) = edges((first(fig.time_s), last(fig.time_s)), nt);
+    let (y0, y1, dy) = edges((first(fig.accel_mps2), last(fig.accel_mps2)), na);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FONT, 17).into_font())
+        .margin(10)
+        .x_label_area_size(42)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("time since t0 (s)")
+        .y_desc("a_x (m/s²)")
+        .label_style((FONT, 13).into_font())
+        .axis_desc_style((FONT, 15).into_font())
+        .draw()?;
+    chart.draw_series(
+        (0..na)
+            .flat_map(|a| (0..nt).map(move |t| (a, t)))
+            .filter_map(|(a, t)| {
+                let v = *panel.values.get(a * nt + t)?;
+                let (cx, cy) = (fig.time_s[t], fig.accel_mps2[a]);
+                Some(Rectangle::new(
+                    [
+                        (cx - dx / 2.0, cy - dy / 2.0),
+                        (cx + dx / 2.0, cy + dy / 2.0),
+                    ],
+                    scale(v, range.0, range.1).filled(),
+                ))
+            }),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,372 @@
+//! One scene from a recording, end to end: the ego's local context at t0, every surrounding
+//! vehicle predicted in one batched call, the risk scene, and the risk maps in the paper's mean
+//! mode and in the uncertainty-aware mode.
+//!
+//! Uncertainty-aware mode: K trajectories per vehicle are drawn from the predicted per-step
+//! Gaussians with one standard-normal pair `z` per trajectory, `p_k = mu_k + L_k z` (`L_k` the
+//! Cholesky factor of step k's covariance). Every step's marginal is exactly the predicted
+//! Gaussian, and each drawn trajectory is as smooth as the mean and the spread (prediction
+//! errors of one vehicle are strongly correlated over the horizon: a wrong speed or a missed
+//! lane change, not per-step jitter, which would make the splines and TTC meaningless). Every
+//! sampled scene is assessed with the same risk function; the expected risk is the mean over
+//! the K scenes, the collision probability of a candidate the fraction of scenes in which its
+//! boxes touch another vehicle within the horizon. Vehicles without a prediction (less than a
+//! full history) keep their constant-velocity motion in every sample.
+
+use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
+use serde::Serialize;
+use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
+use trajrisk_core::{Gaussian2, Prediction, Recording};
+use trajrisk_data::config::FrameProtocol;
+use trajrisk_data::context::{local_context, target_samples};
+use trajrisk_data::samples::FrameIndex;
+use trajrisk_model::predictor::Predictor;
+use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess};
+
+/// Which vehicles around the ego a scene holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SceneOptions {
+    /// Longitudinal reach of the local context beyond the 11 lane-adjacency slots, m.
+    pub radius_m: f64,
+    /// At most this many other vehicles (the slots first, then the nearest).
+    pub max_others: usize,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        Self {
+            radius_m: 100.0,
+            max_others: usize::MAX,
+        }
+    }
+}
+
+/// Why a scene could not be assessed.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Context(#[from] trajrisk_data::context::ContextError),
+    #[error("predicting the surrounding vehicles: {0}")]
+    Model(#[from] trajrisk_model::error::ModelError),
+    #[error(transparent)]
+    Risk(#[from] RiskError),
+}
+
+/// A scene with the predictions that went into it.
+#[derive(Debug, Clone)]
+pub struct PredictedScene {
+    /// Native frame of t0.
+    pub frame: i64,
+    /// Track index of the ego.
+    pub ego: usize,
+    /// Track indices of the other vehicles, in scene order.
+    pub others: Vec<usize>,
+    /// Per other vehicle: its prediction in the road frame, or `None` (no full history:
+    /// constant velocity).
+    pub predictions: Vec<Option<Prediction>>,
+    /// The risk scene (predicted means of the predicted vehicles).
+    pub scene: Scene,
+}
+
+/// Builds and predicts the scene of `ego_id` at `frame`.
+pub fn predict_scene(
+    rec: &Recording,
+    index: &FrameIndex,
+    proto: &FrameProtocol,
+    ego_id: i64,
+    frame: i64,
+    predictor: &mut Predictor,
+    options: SceneOptions,
+) -> Result<PredictedScene, PipelineError> {
+    let mut ctx = local_context(rec, index, ego_id, frame, options.radius_m)?;
+    ctx.others.truncate(options.max_others);
+    let (buffers, has) = target_samples(rec, index, proto, &ctx.others, frame);
+    let mut predicted = if buffers.is_empty() {
+        Vec::new()
+    } else {
+        predictor.predict_buffers(&buffers)?
+    }
+    .into_iter();
+    let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
+    let mut predictions = Vec::with_capacity(ctx.others.len());
+    let mut others = Vec::with_capacity(ctx.others.len());
+    for (&k, &has) in ctx.others.iter().zip(&has) {
+        let track = &rec.tracks[k];
+        let Some(s) = track.state_at(frame) else {
+            continue;
+        };
+        // Predictions are in the target's frame at t0: shift them to the road frame.
+        let prediction = if has { predicted.next() } else { None }.map(|p| Prediction {
+            step_s: p.step_s,
+            steps: p
+                .steps
+                .iter()
+                .map(|g| Gaussian2 {
+                    mu_x_m: g.mu_x_m + s.x_m,
+                    mu_y_m: g.mu_y_m + s.y_m,
+                    ..*g
+                })
+                .collect(),
+        });
+        others.push(SceneVehicle {
+            id: track.track_id.max(0) as u64,
+            x_m: s.x_m,
+            y_m: s.y_m,
+            vx_mps: s.vx_mps,
+            vy_mps: s.vy_mps,
+            ax_mps2: s.ax_mps2,
+            ay_mps2: s.ay_mps2,
+            length_m: Some(track.size.length_m),
+            width_m: Some(track.size.width_m),
+            predicted: prediction.as_ref().map(Prediction::means_m),
+        });
+        predictions.push(prediction);
+    }
+    let ego_track = &rec.tracks[ctx.ego];
+    let e = ego_track.state_at(frame).copied().unwrap_or_default();
+    let lanes = rec
+        .carriageways
+        .get(ego_track.carriageway)
+        .map(|c| c.lane_centres_y_m.clone())
+        .filter(|l| !l.is_empty());
+    let scene = Scene {
+        horizon_s: proto.future_steps as f64 * step_s,
+        dt_s: step_s,
+        lanes_y_m: lanes,
+        ego: SceneEgo {
+            x_m: e.x_m,
+            y_m: e.y_m,
+            vx_mps: e.vx_mps,
+            vy_mps: e.vy_mps,
+            ax_mps2: e.ax_mps2,
+            ay_mps2: e.ay_mps2,
+            length_m: Some(ego_track.size.length_m),
+            width_m: Some(ego_track.size.width_m),
+        },
+        others,
+    };
+    Ok(PredictedScene {
+        frame,
+        ego: ctx.ego,
+        others: ctx.others,
+        predictions,
+        scene,
+    })
+}
+
+/// One candidate under uncertainty.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct UncertainCandidate {
+    pub lateral: Lateral,
+    pub accel_mps2: f64,
+    /// max over t of E[Risk(t)] over the sampled scenes.
+    pub expected_max_risk: f64,
+    /// Fraction of sampled scenes in which the candidate touches another vehicle.
+    pub collision_probability: f64,
+}
+
+/// The uncertainty-aware assessment: expected risk maps (same layout as the mean mode's) and
+/// per-candidate summaries, candidates in the mean mode's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncertainAssessment {
+    /// Number of sampled scenes.
+    pub samples: usize,
+    /// Per lateral behaviour, E[Risk(t)] row-major `[accel][time]`, as `Assessment::maps`.
+    pub expected_maps: Vec<Vec<f64>>,
+    pub candidates: Vec<UncertainCandidate>,
+}
+
+/// Draws one standard-normal pair (Box-Muller).
+fn normal_pair(rng: &mut impl rand::Rng) -> [f64; 2] {
+    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.random_range(0.0..1.0);
+    let r = (-2.0 * u1.ln()).sqrt();
+    let a = 2.0 * std::f64::consts::PI * u2;
+    [r * a.cos(), r * a.sin()]
+}
+
+/// A trajectory drawn from `p` with the standard-normal pair `z`: `mu_k + L_k z` per step.
+pub fn sample_trajectory(p: &Prediction, z: [f64; 2]) -> Vec<[f64; 2]> {
+    p.steps
+        .iter()
+        .map(|g| {
+            let c = (1.0 - g.rho * g.rho).max(0.0).sqrt();
+            [
+                g.mu_x_m + g.sigma_x_m * z[0],
+                g.mu_y_m + g.sigma_y_m * (g.rho * z[0] + c * z[1]),
+            ]
+        })
+        .collect()
+}
+
+/// The `k` sampled scenes of `ps` (seeded, so the assessment is reproducible).
+pub fn sampled_scenes(ps: &PredictedScene, k: usize, seed: u64) -> Vec<Scene> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..k)
+        .map(|_| {
+            let mut scene = ps.scene.clone();
+            for (v, p) in scene.others.iter_mut().zip(&ps.predictions) {
+                if let Some(p) = p {
+                    v.predicted = Some(sample_trajectory(p, normal_pair(&mut rng)));
+                }
+            }
+            scene
+        })
+        .collect()
+}
+
+/// Assesses `k` sampled scenes and summarises them against the mean mode's layout.
+pub fn assess_uncertain(
+    ps: &PredictedScene,
+    mean: &Assessment,
+    config: &RiskConfig,
+    k: usize,
+    seed: u64,
+) -> Result<UncertainAssessment, PipelineError> {
+    let scenes = sampled_scenes(ps, k, seed);
+    let runs: Vec<Assessment> = scenes
+        .par_iter()
+        .map(|s| assess(s, config))
+        .collect::<Result<_, _>>()?;
+    let n = runs.len().max(1) as f64;
+    let mut expected_maps: Vec<Vec<f64>> =
+        mean.maps.iter().map(|m| vec![0.0; m.risk.len()]).collect();
+    let mut collisions = vec![0usize; mean.candidates.len()];
+    for run in &runs {
+        for (acc, m) in expected_maps.iter_mut().zip(&run.maps) {
+            for (a, r) in acc.iter_mut().zip(&m.risk) {
+                *a += r / n;
+            }
+        }
+        for (c, cand) in collisions.iter_mut().zip(&run.candidates) {
+            *c += usize::from(cand.vehicles.iter().any(|v| v.collides));
+        }
+    }
+    let n_times = mean.time_s.len();
+    let n_accels = mean.accel_mps2.len();
+    let candidates = mean
+        .candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let (map, a) = (i / n_accels.max(1), i % n_accels.max(1));
+            let row = &expected_maps[map][a * n_times..(a + 1) * n_times];
+            UncertainCandidate {
+                lateral: c.lateral,
+                accel_mps2: c.accel_mps2,
+                expected_max_risk: row.iter().copied().fold(0.0, f64::max),
+                collision_probability: collisions[i] as f64 / n,
+            }
+        })
+        .collect();
+    Ok(UncertainAssessment {
+        samples: runs.len(),
+        expected_maps,
+        candidates,
+    })
+}
+
+/// Ground truth of a vehicle over the horizon: road-frame positions at t0 + k step, `None`
+/// where its track ends.
+pub fn ground_truth(
+    rec: &Recording,
+    proto: &FrameProtocol,
+    track: usize,
+    frame: i64,
+) -> Vec<Option<[f64; 2]>> {
+    let t = &rec.tracks[track];
+    (1..=proto.future_steps as i64)
+        .map(|k| {
+            t.state_at(frame + k * proto.step_frames)
+                .map(|s| [s.x_m, s.y_m])
+        })
+        .collect()
+}
+
+/// Largest longitudinal and lateral error of a prediction against the ground truth, m (the
+/// paper's figures of merit for a scene), over the steps where the truth exists.
+pub fn max_errors_m(p: &Prediction, truth: &[Option<[f64; 2]>]) -> Option<(f64, f64)> {
+    let mut out: Option<(f64, f64)> = None;
+    for (g, t) in p.steps.iter().zip(truth) {
+        if let Some(t) = t {
+            let (ex, ey) = ((g.mu_x_m - t[0]).abs(), (g.mu_y_m - t[1]).abs());
+            out = Some(out.map_or((ex, ey), |(a, b)| (a.max(ex), b.max(ey))));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn prediction() -> Prediction {
+        Prediction {
+            step_s: 0.2,
+            steps: (1..=25)
+                .map(|k| Gaussian2 {
+                    mu_x_m: 6.0 * k as f64,
+                    mu_y_m: 2.0,
+                    sigma_x_m: 0.1 * k as f64,
+                    sigma_y_m: 0.02 * k as f64,
+                    rho: 0.5,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn sampled_trajectories_have_the_predicted_marginals() {
+        let p = prediction();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let n = 20_000;
+        let draws: Vec<Vec<[f64; 2]>> = (0..n)
+            .map(|_| sample_trajectory(&p, normal_pair(&mut rng)))
+            .collect();
+        for k in [0, 12, 24] {
+            let g = p.steps[k];
+            let mx = draws.iter().map(|d| d[k][0]).sum::<f64>() / n as f64;
+            let my = draws.iter().map(|d| d[k][1]).sum::<f64>() / n as f64;
+            let vx = draws.iter().map(|d| (d[k][0] - mx).powi(2)).sum::<f64>() / n as f64;
+            let vy = draws.iter().map(|d| (d[k][1] - my).powi(2)).sum::<f64>() / n as f64;
+            let cxy = draws
+                .iter()
+                .map(|d| (d[k][0] - mx) * (d[k][1] - my))
+                .sum::<f64>()
+                / n as f64;
+            assert!((mx - g.mu_x_m).abs() < 4.0 * g.sigma_x_m / (n as f64).sqrt());
+            assert!((vx.sqrt() / g.sigma_x_m - 1.0).abs() < 0.03);
+            assert!((vy.sqrt() / g.sigma_y_m - 1.0).abs() < 0.03);
+            let rho = cxy / (vx.sqrt() * vy.sqrt());
+            assert!((rho - g.rho).abs() < 0.03, "{rho}");
+        }
+    }
+
+    #[test]
+    fn sampled_trajectories_are_smooth() {
+        // With one z per trajectory, the offset from the mean grows linearly with the spread:
+        // second differences of a draw equal those of the mean plus sigma's, which are zero here.
+        let p = prediction();
+        let d = sample_trajectory(&p, [1.3, -0.7]);
+        for k in 1..24 {
+            let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
+            assert!(dd.abs() < 1e-9, "{k}: {dd}");
+        }
+    }
+
+    #[test]
+    fn max_errors_skip_missing_truth() {
+        let p = prediction();
+        let mut truth: Vec<Option<[f64; 2]>> = p
+            .steps
+            .iter()
+            .map(|g| Some([g.mu_x_m + 0.5, g.mu_y_m - 0.1]))
+            .collect();
+        truth[3] = Some([p.steps[3].mu_x_m - 2.0, 2.0]);
+        truth[24] = None;
+        let (ex, ey) = max_errors_m(&p, &truth).unwrap();
+        assert!((ex - 2.0).abs() < 1e-12 && (ey - 0.1).abs() < 1e-12);
+        assert_eq!(max_errors_m(&p, &[None; 25]), None);
+    }
+}
