@@ -30,6 +30,8 @@ pub enum Command {
     Bench(BenchArgs),
     /// Find car-following or cut-in scenes in recordings.
     Scenes(ScenesArgs),
+    /// Train and score the paper's ablation or feature-study variants; plot a learning curve.
+    Experiment(ExperimentArgs),
     /// Predict every vehicle around an ego at one frame of a recording and assess the risk.
     Assess(AssessArgs),
 }
@@ -239,4 +241,47 @@ pub struct AssessArgs {
     /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Which experiment to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExperimentKind {
+    /// Channels 1, 1+2, 1+3, 1+2+3 (Table II).
+    Ablation,
+    /// The six input feature sets (Table III, Fig. 6).
+    Features,
+    /// Only the learning-curve plot of the run directory given as `--out`.
+    Curve,
+}
+
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// Experiment.
+    #[arg(value_enum)]
+    pub kind: ExperimentKind,
+    /// Sample cache to train on (its train and val splits); needed by `ablation` and `features`.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Sample cache to score on (default: `--data`), e.g. a recording never trained on.
+    #[arg(long)]
+    pub eval_data: Option<PathBuf>,
+    /// Split of the scored cache.
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
+    /// Output directory (one run directory per variant and seed, the tables, the plots); for
+    /// `curve`, the run directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// TOML file with the `[model]` and `[train]` tables every variant starts from.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Seeds per variant (`train.seed`, `train.seed + 1`, ...).
+    #[arg(long, default_value_t = 1)]
+    pub seeds: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No per-epoch lines on stderr.
+    #[arg(long)]
+    pub quiet: bool,
 }

@@ -248,6 +248,159 @@ pub fn diverging(value: f64, vmin: f64, vmax: f64) -> RGBColor {
     }
 }
 
+/// One curve of a line panel: points in data coordinates, drawn as a polyline with markers.
+#[derive(Debug, Clone)]
+pub struct Curve<'a> {
+    /// Legend entry.
+    pub label: String,
+    /// The points, in the order they are joined.
+    pub points: &'a [(f64, f64)],
+    /// Drawn as a thin grey line without markers (for reference curves such as baselines).
+    pub reference: bool,
+}
+
+/// One panel of a [`LineFigure`]: curves on shared axes with a legend.
+#[derive(Debug, Clone)]
+pub struct LinePanel<'a> {
+    /// Panel title.
+    pub title: String,
+    /// x axis label, with unit.
+    pub x_label: String,
+    /// y axis label, with unit.
+    pub y_label: String,
+    /// The curves; the axes span all their finite points.
+    pub curves: Vec<Curve<'a>>,
+}
+
+/// Line plots side by side (learning curves, RMSE over the horizon).
+#[derive(Debug, Clone)]
+pub struct LineFigure<'a> {
+    /// Figure title.
+    pub title: String,
+    /// The panels, left to right.
+    pub panels: Vec<LinePanel<'a>>,
+    /// Size of one panel in pixels (width, height).
+    pub panel_px: (u32, u32),
+}
+
+impl LineFigure<'_> {
+    fn size_px(&self) -> (u32, u32) {
+        let n = self.panels.len().max(1) as u32;
+        (self.panel_px.0 * n, self.panel_px.1 + TITLE_PX)
+    }
+}
+
+/// Writes `figure` as a PNG file.
+pub fn line_plots_png(path: &Path, figure: &LineFigure) -> Result<()> {
+    register_font()?;
+    let root = BitMapBackend::new(path, figure.size_px()).into_drawing_area();
+    draw_lines(&root, figure).with_context(|| format!("drawing {}", path.display()))?;
+    root.present()
+        .map_err(|e| anyhow!("{e}"))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes `figure` as an SVG file.
+pub fn line_plots_svg(path: &Path, figure: &LineFigure) -> Result<()> {
+    register_font()?;
+    let root = SVGBackend::new(path, figure.size_px()).into_drawing_area();
+    draw_lines(&root, figure).with_context(|| format!("drawing {}", path.display()))?;
+    root.present()
+        .map_err(|e| anyhow!("{e}"))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Distinct colours for the curves (Okabe-Ito, colour-blind safe), cycled.
+const LINE_COLOURS: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+];
+
+/// The range of `values` padded by 5 % (a unit span around a single value; 0..1 when empty).
+fn padded_range(values: impl Iterator<Item = f64>) -> Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.5 };
+    (lo - pad)..(hi + pad)
+}
+
+fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &LineFigure) -> Result<()> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
+    root.fill(&WHITE).map_err(err)?;
+    let body = root
+        .titled(&fig.title, (FONT, 22).into_font())
+        .map_err(err)?;
+    let areas = body.split_evenly((1, fig.panels.len().max(1)));
+    for (area, panel) in areas.iter().zip(&fig.panels) {
+        let all = || panel.curves.iter().flat_map(|c| c.points.iter());
+        let xs = padded_range(all().map(|p| p.0));
+        let ys = padded_range(all().map(|p| p.1));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, 18).into_font())
+            .margin(10)
+            .x_label_area_size(45)
+            .y_label_area_size(60)
+            .build_cartesian_2d(xs, ys)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .light_line_style(WHITE)
+            .x_desc(panel.x_label.as_str())
+            .y_desc(panel.y_label.as_str())
+            .label_style((FONT, 13).into_font())
+            .axis_desc_style((FONT, 15).into_font())
+            .draw()
+            .map_err(err)?;
+        let mut coloured = 0;
+        for curve in &panel.curves {
+            let points: Vec<(f64, f64)> = curve
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            let style = if curve.reference {
+                RGBColor(120, 120, 120).stroke_width(1)
+            } else {
+                let c = LINE_COLOURS[coloured % LINE_COLOURS.len()];
+                coloured += 1;
+                c.stroke_width(2)
+            };
+            let marker_style = style.filled();
+            chart
+                .draw_series(std::iter::once(PathElement::new(points.clone(), style)))
+                .map_err(err)?
+                .label(curve.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            if !curve.reference {
+                chart
+                    .draw_series(points.iter().map(|&p| Circle::new(p, 3, marker_style)))
+                    .map_err(err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 13).into_font())
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,5 +418,14 @@ mod tests {
         let (lo, hi, step) = edges((0.0, 5.0), 51);
         assert!((step - 0.1).abs() < 1e-12);
         assert!((lo + 0.05).abs() < 1e-12 && (hi - 5.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn padded_range_spans_finite_values() {
+        let r = padded_range([1.0, f64::NAN, 3.0].into_iter());
+        assert!((r.start - 0.9).abs() < 1e-12 && (r.end - 3.1).abs() < 1e-12);
+        assert_eq!(padded_range(std::iter::empty()), 0.0..1.0);
+        let one = padded_range(std::iter::once(2.0));
+        assert!((one.start - 1.5).abs() < 1e-12 && (one.end - 2.5).abs() < 1e-12);
     }
 }

@@ -5,6 +5,7 @@ mod baseline;
 mod bench;
 mod demo;
 mod eval;
+mod experiment;
 mod prepare;
 mod risk;
 mod scenes;
@@ -23,6 +24,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Scenes(args) => scenes::run(&args),
+        Command::Experiment(args) => experiment::run(&args),
         Command::Assess(args) => assess::run(&args),
     }
 }

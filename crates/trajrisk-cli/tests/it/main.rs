@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod data;
+mod model;
 mod risk;
 
 use std::path::PathBuf;

@@ -1,0 +1,177 @@
+//! `train`, `eval` and `experiment` through the binary, on the embedded sample with a tiny
+//! network and budget (shapes and files, not accuracy).
+
+use std::path::Path;
+
+use crate::{json_of, testdata, trajrisk};
+
+/// 4 history and 5 future steps (a 1 s horizon), t0 every 10 s, split by vehicle id so that
+/// every split has windows.
+const DATA: &str = "[data]\nhistory_s = 0.6\nfuture_s = 1.0\nstride_s = 10.0\n\
+                    [data.split]\nkind = \"legacy\"\n";
+
+/// A tiny network (sizes as `ModelConfig::tiny`) and one epoch per phase on a few samples.
+const MODEL: &str = "[model]\nembedding_size = 4\nencoder_size = 5\ndecoder_size = 6\n\
+    dyn_embedding_size = 3\nconv1_depth = 4\nconv2_depth = 3\nattention_size = 4\n\
+    history_steps = 4\nfuture_steps = 5\ntarget = \"cv_residual\"\n\
+    [train]\nbatch_size = 16\nshard_size = 8\nrmse_epochs = 1\nnll_epochs = 1\n\
+    max_train_samples = 32\nmax_val_samples = 16\n";
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Prepares the embedded sample into `dir/cache` and writes the model config `dir/model.toml`.
+fn prepare(dir: &Path) {
+    std::fs::write(dir.join("data.toml"), DATA).unwrap();
+    std::fs::write(dir.join("model.toml"), MODEL).unwrap();
+    let v = json_of(&trajrisk(&[
+        "prepare",
+        "--format",
+        "highd",
+        "--input",
+        s(&testdata("highd-sample")),
+        "--out",
+        s(&dir.join("cache")),
+        "--config",
+        s(&dir.join("data.toml")),
+        "--json",
+    ]));
+    for split in ["train", "val", "test"] {
+        assert!(v["windows"][split].as_u64().unwrap() > 0, "{v}");
+    }
+}
+
+#[test]
+fn train_then_eval_json_and_learning_curve() {
+    let d = tempfile::tempdir().unwrap();
+    prepare(d.path());
+    let run = d.path().join("run");
+    let out = trajrisk(&[
+        "train",
+        "--data",
+        s(&d.path().join("cache")),
+        "--out",
+        s(&run),
+        "--config",
+        s(&d.path().join("model.toml")),
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for file in ["model.safetensors", "config.toml", "normalization.json"] {
+        assert!(run.join(file).is_file(), "{file} missing");
+    }
+    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    assert_eq!(metrics.lines().count(), 2, "one RMSE and one NLL epoch");
+
+    let v = json_of(&trajrisk(&[
+        "eval",
+        "--run",
+        s(&run),
+        "--data",
+        s(&d.path().join("cache")),
+        "--json",
+    ]));
+    assert!(v["samples"].as_u64().unwrap() > 0);
+    let rmse = v["rmse_m"].as_array().unwrap();
+    assert_eq!(
+        rmse.len(),
+        1,
+        "a 1 s horizon has one whole-second point: {v}"
+    );
+    assert!(rmse[0].as_f64().unwrap().is_finite());
+    assert_eq!(v["nll"].as_array().unwrap().len(), 1);
+
+    let out = trajrisk(&["experiment", "curve", "--out", s(&run)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        std::fs::metadata(run.join("learning_curve.png"))
+            .unwrap()
+            .len()
+            > 1000
+    );
+    let svg = std::fs::read_to_string(run.join("learning_curve.svg")).unwrap();
+    assert!(svg.contains("validation") && svg.contains("Nll phase"));
+}
+
+#[test]
+fn ablation_experiment_writes_table_json_and_plots() {
+    let d = tempfile::tempdir().unwrap();
+    prepare(d.path());
+    let out_dir = d.path().join("ablation");
+    let out = trajrisk(&[
+        "experiment",
+        "ablation",
+        "--data",
+        s(&d.path().join("cache")),
+        "--out",
+        s(&out_dir),
+        "--config",
+        s(&d.path().join("model.toml")),
+        "--seeds",
+        "2",
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let table = std::fs::read_to_string(out_dir.join("ablation.md")).unwrap();
+    let rows: Vec<&str> = table.lines().filter(|l| l.starts_with("| ")).collect();
+    // Header, four channel variants, CV, CA (the rule starts with "|-").
+    assert_eq!(rows.len(), 7, "{table}");
+    assert!(
+        rows[0].starts_with("| Models | 1 s | last / CV |"),
+        "{}",
+        rows[0]
+    );
+    assert!(rows[1].starts_with("| Channel 1 | ") && rows[1].contains(" ± "));
+    assert!(rows[5].starts_with("| Constant velocity | ") && rows[5].ends_with("| 1.00 |"));
+    assert!(rows[6].starts_with("| Constant acceleration | "));
+
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("ablation.json")).unwrap()).unwrap();
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 8, "4 variants x 2 seeds");
+    assert_eq!(runs[0]["variant"], "channels-1");
+    assert_eq!(
+        (runs[0]["seed"].as_u64(), runs[1]["seed"].as_u64()),
+        (Some(0), Some(1))
+    );
+    assert_eq!(runs[7]["metrics"]["rmse_m"].as_array().unwrap().len(), 1);
+    assert_eq!(v["cv"]["samples"], runs[0]["metrics"]["samples"]);
+    for run in runs {
+        let dir = Path::new(run["run"].as_str().unwrap());
+        assert!(dir.join("learning_curve.png").is_file());
+        assert!(dir.join("model.safetensors").is_file());
+    }
+    assert!(out_dir.join("rmse_over_horizon.png").is_file());
+    assert!(out_dir.join("rmse_over_horizon.svg").is_file());
+
+    // Each variant's resolved config carries its channels.
+    let one = std::fs::read_to_string(out_dir.join("channels-1/seed-0/config.toml")).unwrap();
+    let all = std::fs::read_to_string(out_dir.join("channels-1+2+3/seed-0/config.toml")).unwrap();
+    assert!(one.contains("channels = \"1\"") && all.contains("channels = \"1+2+3\""));
+}
+
+#[test]
+fn experiment_without_data_is_an_error() {
+    let d = tempfile::tempdir().unwrap();
+    let out = trajrisk(&["experiment", "features", "--out", s(d.path())]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--data"));
+}
