@@ -255,7 +255,8 @@ pub struct Curve<'a> {
     pub label: String,
     /// The points, in the order they are joined.
     pub points: &'a [(f64, f64)],
-    /// Drawn as a thin grey line without markers (for reference curves such as baselines).
+    /// Drawn as a thin grey line without markers (for reference curves such as baselines;
+    /// successive ones in lighter greys).
     pub reference: bool,
 }
 
@@ -321,6 +322,9 @@ const LINE_COLOURS: [RGBColor; 7] = [
     RGBColor(0, 0, 0),
 ];
 
+/// Grey levels of reference curves, cycled.
+const REFERENCE_GREYS: [u8; 3] = [40, 130, 190];
+
 /// The range of `values` padded by 5 % (a unit span around a single value; 0..1 when empty).
 fn padded_range(values: impl Iterator<Item = f64>) -> Range<f64> {
     let (lo, hi) = values
@@ -362,7 +366,7 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &LineFigur
             .axis_desc_style((FONT, 15).into_font())
             .draw()
             .map_err(err)?;
-        let mut coloured = 0;
+        let (mut coloured, mut greys) = (0, 0);
         for curve in &panel.curves {
             let points: Vec<(f64, f64)> = curve
                 .points
@@ -371,7 +375,9 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &LineFigur
                 .filter(|p| p.0.is_finite() && p.1.is_finite())
                 .collect();
             let style = if curve.reference {
-                RGBColor(120, 120, 120).stroke_width(1)
+                let level = REFERENCE_GREYS[greys % REFERENCE_GREYS.len()];
+                greys += 1;
+                RGBColor(level, level, level).stroke_width(1)
             } else {
                 let c = LINE_COLOURS[coloured % LINE_COLOURS.len()];
                 coloured += 1;

@@ -453,8 +453,8 @@ pub fn write_learning_curve(run: &Path) -> Result<PathBuf> {
     }
     let mut panels_points = Vec::new();
     for (phase, name) in [
-        (LossKind::Rmse, "RMSE loss (m)"),
-        (LossKind::Nll, "NLL loss"),
+        (LossKind::Rmse, "RMSE loss (scaled targets)"),
+        (LossKind::Nll, "NLL loss (scaled targets)"),
     ] {
         let of_phase: Vec<&EpochMetrics> = epochs.iter().filter(|m| m.phase == phase).collect();
         if of_phase.is_empty() {
