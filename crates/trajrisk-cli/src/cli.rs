@@ -20,7 +20,7 @@ pub enum Command {
     Baseline(BaselineArgs),
     /// Assess the collision risk of every ego candidate in a scene file.
     Risk(RiskArgs),
-    /// Prepare the embedded sample recording and score the baselines on it (no downloads).
+    /// The whole system on the embedded sample (no downloads): prepare, train, evaluate, assess.
     Demo(DemoArgs),
     /// Train the CSP-GAN-LSTM predictor on a sample cache.
     Train(TrainArgs),

@@ -98,24 +98,95 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let rec = &unit.recording;
     let proto = data.protocol(rec.frame_rate_hz)?;
     let index = FrameIndex::new(rec);
-
-    let t = Instant::now();
-    let ps = predict_scene(
+    let outcome = assess_to_files(
         rec,
         &index,
         &proto,
         args.ego,
         args.frame,
         &mut predictor,
+        &run_dir,
+        &risk_config,
+        args.samples,
+        args.seed,
+        &args.out,
+    )?;
+    let (result, stem) = (&outcome.json, &outcome.stem);
+    let ps = &outcome.scene;
+    let recommended = &outcome.recommended;
+    let ego_id = rec.tracks[ps.ego].track_id;
+    let (predict_ms, risk_ms, uncertain_ms) = outcome.timing_ms;
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{result}")?;
+    } else {
+        writeln!(
+            out,
+            "recording {} ego {} frame {}: {} vehicles around ({} predicted by the model); predict {predict_ms:.1} ms, risk map {risk_ms:.1} ms, uncertainty ({} samples) {uncertain_ms:.1} ms",
+            rec.recording_id,
+            ego_id,
+            ps.frame,
+            ps.others.len(),
+            ps.predictions.iter().filter(|p| p.is_some()).count(),
+            args.samples
+        )?;
+        writeln!(
+            out,
+            "recommended: {} at a_x = {:+.1} m/s² (max risk {:.3})",
+            recommended.lateral.as_str(),
+            recommended.accel_mps2,
+            recommended.max_risk
+        )?;
+        writeln!(out, "figure: {}", stem.with_extension("png").display())?;
+    }
+    Ok(())
+}
+
+/// What one assessment produced.
+pub struct Outcome {
+    /// The `--json` object (also written next to the figure).
+    pub json: serde_json::Value,
+    /// The figure's path without extension (`.png`, `.svg`, `.json` beside it).
+    pub stem: PathBuf,
+    pub scene: PredictedScene,
+    pub recommended: trajrisk_risk::CandidateRisk,
+    /// Prediction, mean-mode risk and uncertainty-aware risk, ms.
+    pub timing_ms: (f64, f64, f64),
+}
+
+/// Predicts and assesses the scene of `ego_id` at `frame` and writes its figure and JSON into
+/// `out_dir`.
+#[allow(clippy::too_many_arguments)]
+pub fn assess_to_files(
+    rec: &trajrisk_core::Recording,
+    index: &FrameIndex,
+    proto: &trajrisk_data::config::FrameProtocol,
+    ego_id: i64,
+    frame: i64,
+    predictor: &mut Predictor,
+    run_dir: &Path,
+    risk_config: &RiskConfig,
+    samples: usize,
+    seed: u64,
+    out_dir: &Path,
+) -> Result<Outcome> {
+    let t = Instant::now();
+    let ps = predict_scene(
+        rec,
+        index,
+        proto,
+        ego_id,
+        frame,
+        predictor,
         SceneOptions::default(),
     )?;
     let predict_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let mean = assess(&ps.scene, &risk_config).context("assessing the scene")?;
+    let mean = assess(&ps.scene, risk_config).context("assessing the scene")?;
     let risk_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let uncertain = (args.samples > 0)
-        .then(|| assess_uncertain(&ps, &mean, &risk_config, args.samples, args.seed))
+    let uncertain = (samples > 0)
+        .then(|| assess_uncertain(&ps, &mean, risk_config, samples, seed))
         .transpose()?;
     let uncertain_ms = t.elapsed().as_secs_f64() * 1e3;
 
@@ -125,7 +196,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         .iter()
         .zip(&ps.predictions)
         .map(|(&k, p)| {
-            let truth = ground_truth(rec, &proto, k, ps.frame);
+            let truth = ground_truth(rec, proto, k, ps.frame);
             let errors = p.as_ref().and_then(|p| max_errors_m(p, &truth));
             json!({
                 "id": rec.tracks[k].track_id,
@@ -151,18 +222,16 @@ pub fn run(args: &AssessArgs) -> Result<()> {
             })
         })
         .collect();
-    let ego_id = rec.tracks[ps.ego].track_id;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let stem = args.out.join(format!(
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let stem = out_dir.join(format!(
         "assess_{}_{}_{}",
         rec.recording_id, ego_id, ps.frame
     ));
-    let figure = figure(rec, &proto, &ps, &mean, uncertain.as_ref(), &run_dir);
+    let figure = figure(rec, proto, &ps, &mean, uncertain.as_ref(), run_dir);
     write_scene_figure(&stem, &figure)?;
     let result = json!({
         "recording": rec.recording_id,
-        "ego_id": ego_id,
+        "ego_id": rec.tracks[ps.ego].track_id,
         "frame": ps.frame,
         "model": run_dir.display().to_string(),
         "vehicles": vehicles,
@@ -181,30 +250,13 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let json_path = stem.with_extension("json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&result)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
-    let mut out = std::io::stdout().lock();
-    if args.json {
-        writeln!(out, "{result}")?;
-    } else {
-        writeln!(
-            out,
-            "recording {} ego {} frame {}: {} vehicles around ({} predicted by the model); predict {predict_ms:.1} ms, risk map {risk_ms:.1} ms, uncertainty ({} samples) {uncertain_ms:.1} ms",
-            rec.recording_id,
-            ego_id,
-            ps.frame,
-            ps.others.len(),
-            ps.predictions.iter().filter(|p| p.is_some()).count(),
-            args.samples
-        )?;
-        writeln!(
-            out,
-            "recommended: {} at a_x = {:+.1} m/s² (max risk {:.3})",
-            recommended.lateral.as_str(),
-            recommended.accel_mps2,
-            recommended.max_risk
-        )?;
-        writeln!(out, "figure: {}", stem.with_extension("png").display())?;
-    }
-    Ok(())
+    Ok(Outcome {
+        json: result,
+        stem,
+        recommended: recommended.clone(),
+        scene: ps,
+        timing_ms: (predict_ms, risk_ms, uncertain_ms),
+    })
 }
 
 /// The figure's data: positions relative to the ego at t0.

@@ -1,16 +1,28 @@
-//! `trajrisk demo`: the main job end to end on the embedded sample recording, with no
-//! downloads: prepare the sample cache, score the baselines, write a report.
+//! `trajrisk demo`: the whole system end to end on the embedded sample recording, with no
+//! downloads: prepare the sample cache, train a model for a short budget, evaluate it and the
+//! shipped model against constant velocity and constant acceleration, find a car-following and
+//! a cut-in scene, assess both, and write `report.md` and a self-contained `report.html`.
 
-use std::path::Path;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result};
+use base64::Engine as _;
+use trajrisk_core::HorizonMetrics;
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::cache::SampleCache;
 use trajrisk_data::prepare::{Format, prepare};
+use trajrisk_data::samples::FrameIndex;
+use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
+use trajrisk_model::config::{ModelConfig, RunConfig, TargetMode, TrainConfig};
+use trajrisk_risk::RiskConfig;
 
 use crate::cli::DemoArgs;
-use crate::commands::baseline::metrics_table;
+use crate::commands::assess::{assess_to_files, default_run, load_predictor};
+use crate::commands::eval::evaluate_run;
+use crate::commands::train::train_on_cache;
 use crate::progress::Bar;
 
 /// The embedded sample: the first 5 minutes of the simulated highD-format recording 01
@@ -40,42 +52,333 @@ pub fn write_sample(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The demo's short training: the paper's network predicting the residual from a
+/// constant-velocity extrapolation (see the shipped model's README for why), a few epochs.
+fn demo_run_config() -> RunConfig {
+    RunConfig {
+        model: ModelConfig {
+            target: TargetMode::CvResidual,
+            ..ModelConfig::default()
+        },
+        train: TrainConfig {
+            rmse_epochs: 4,
+            nll_epochs: 6,
+            patience: 2,
+            ..TrainConfig::default()
+        },
+    }
+}
+
+struct Row {
+    name: String,
+    metrics: HorizonMetrics,
+}
+
+fn metrics_markdown(rows: &[Row]) -> String {
+    let mut out = String::new();
+    let heads: Vec<String> = rows
+        .first()
+        .map(|r| {
+            r.metrics
+                .horizons_s
+                .iter()
+                .map(|h| format!("{h} s"))
+                .collect()
+        })
+        .unwrap_or_default();
+    let _ = writeln!(
+        out,
+        "| model | samples | {} | ADE | FDE |",
+        heads.join(" | ")
+    );
+    let _ = writeln!(out, "|---|---|{}---|---|", "---|".repeat(heads.len()));
+    for r in rows {
+        let cells: Vec<String> = r.metrics.rmse_m.iter().map(|v| format!("{v:.3}")).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.3} | {:.3} |",
+            r.name,
+            r.metrics.samples,
+            cells.join(" | "),
+            r.metrics.ade_m,
+            r.metrics.fde_m
+        );
+    }
+    out
+}
+
+/// Markdown to a minimal self-contained HTML page: headings, paragraphs, tables, code blocks
+/// and `![alt](file.png)` images inlined as data URIs.
+fn html(markdown: &str, dir: &Path) -> String {
+    let mut out = String::from(
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>trajrisk demo</title><style>\
+         body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222}\
+         table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}\
+         th{background:#eee}pre{background:#f6f6f6;padding:1em;overflow:auto}img{max-width:100%}</style></head><body>\n",
+    );
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
+    let mut in_code = false;
+    let mut in_table = false;
+    for line in markdown.lines() {
+        if line.starts_with("```") {
+            out.push_str(if in_code { "</pre>\n" } else { "<pre>" });
+            in_code = !in_code;
+            continue;
+        }
+        if in_code {
+            out.push_str(&esc(line));
+            out.push('\n');
+            continue;
+        }
+        if line.starts_with('|') {
+            if line.starts_with("|---") {
+                continue;
+            }
+            let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+            let tag = if in_table { "td" } else { "th" };
+            if !in_table {
+                out.push_str("<table>");
+                in_table = true;
+            }
+            out.push_str("<tr>");
+            for c in cells {
+                let _ = write!(out, "<{tag}>{}</{tag}>", esc(c));
+            }
+            out.push_str("</tr>\n");
+            continue;
+        } else if in_table {
+            out.push_str("</table>\n");
+            in_table = false;
+        }
+        if let Some(h) = line.strip_prefix("### ") {
+            let _ = writeln!(out, "<h3>{}</h3>", esc(h));
+        } else if let Some(h) = line.strip_prefix("## ") {
+            let _ = writeln!(out, "<h2>{}</h2>", esc(h));
+        } else if let Some(h) = line.strip_prefix("# ") {
+            let _ = writeln!(out, "<h1>{}</h1>", esc(h));
+        } else if let Some(img) = line.strip_prefix("![") {
+            let (alt, rest) = img.split_once("](").unwrap_or(("", ""));
+            let file = rest.trim_end_matches(')');
+            match std::fs::read(dir.join(file)) {
+                Ok(bytes) => {
+                    let b64 = base64::engine::general_purpose::STANDARD.encode(bytes);
+                    let _ = writeln!(
+                        out,
+                        "<p><img alt=\"{}\" src=\"data:image/png;base64,{b64}\"></p>",
+                        esc(alt)
+                    );
+                }
+                Err(_) => {
+                    let _ = writeln!(out, "<p>(figure {} missing)</p>", esc(file));
+                }
+            }
+        } else if !line.trim().is_empty() {
+            let _ = writeln!(out, "<p>{}</p>", esc(line));
+        }
+    }
+    if in_table {
+        out.push_str("</table>\n");
+    }
+    out.push_str("</body></html>\n");
+    out
+}
+
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let input = args.out.join("input");
-    let cache_dir = args.out.join("cache");
+    let started = Instant::now();
+    let out = &args.out;
+    let input = out.join("input");
+    let cache_dir = out.join("cache");
     write_sample(&input)?;
     eprintln!(
         "demo: embedded highD-format sample written to {}",
         input.display()
     );
+    let mut md = String::from("# trajrisk demo\n\n");
+    md.push_str(
+        "Data: the embedded sample (the first 5 minutes of the simulated highD-format recording \
+         01, SUMO traffic, not real highD; see testdata/README.md), prepared with the paper's \
+         protocol (3 s history, 5 s future, 0.2 s steps, t0 every 1 s for validation and test, \
+         every 0.2 s for training) and the default leak-free time-block split.\n\n",
+    );
 
-    let config = DataConfig::default();
+    // 1. Samples.
+    let config = DataConfig {
+        train_stride_s: Some(0.2),
+        ..DataConfig::default()
+    };
     let bar = Bar::new(false);
-    let summary = prepare(Format::Highd, &[input], &cache_dir, &config, &bar);
+    let summary = prepare(
+        Format::Highd,
+        std::slice::from_ref(&input),
+        &cache_dir,
+        &config,
+        &bar,
+    );
     bar.finish();
     let summary = summary.context("preparing the embedded sample")?;
     let prepare_table = crate::commands::prepare::table(&summary);
     print!("{prepare_table}");
-
+    md.push_str("## Samples\n\n```\n");
+    md.push_str(&prepare_table);
+    md.push_str("```\n\n");
     let cache = SampleCache::open(&cache_dir)?;
-    let mut report = String::from("# trajrisk demo\n\n");
-    report.push_str(
-        "Data: the embedded sample (first 5 minutes of the simulated highD-format recording 01, \
-         see `testdata/README.md`), prepared with the paper's protocol (3 s history, 5 s future, \
-         0.2 s steps, t0 every 1 s) and the default leak-free time-block split.\n\n",
+
+    // 2. A model trained here, for a short budget.
+    let run_dir = out.join("run");
+    let run_config = demo_run_config();
+    eprintln!(
+        "demo: training for at most {} + {} epochs (about 1-3 minutes on 2 cores)",
+        run_config.train.rmse_epochs, run_config.train.nll_epochs
     );
-    report.push_str("## Samples\n\n```\n");
-    report.push_str(&prepare_table);
-    report.push_str("```\n\n## Baselines on the test split (RMSE in metres)\n\n```\n");
-    for (baseline, name) in [(Baseline::Cv, "cv"), (Baseline::Ca, "ca")] {
-        let m = score(&cache, baseline, Some(trajrisk_data::Split::Test))?;
-        let t = metrics_table(name, &m);
-        print!("{t}");
-        report.push_str(&t);
+    let t = Instant::now();
+    let trained = train_on_cache(&cache_dir, &run_dir, &run_config, false, None, false)?;
+    let train_s = t.elapsed().as_secs_f64();
+
+    // 3. Test-split table: baselines, the model trained here, the shipped model.
+    let test = Some(trajrisk_data::Split::Test);
+    let mut rows = vec![
+        Row {
+            name: "constant velocity".into(),
+            metrics: score(&cache, Baseline::Cv, test)?,
+        },
+        Row {
+            name: "constant acceleration".into(),
+            metrics: score(&cache, Baseline::Ca, test)?,
+        },
+        Row {
+            name: format!(
+                "CSP-GAN-LSTM trained here ({} epochs, {train_s:.0} s)",
+                trained.epochs
+            ),
+            metrics: evaluate_run(&run_dir, &cache, test, None)?,
+        },
+    ];
+    let shipped = default_run().ok();
+    if let Some(dir) = &shipped {
+        rows.push(Row {
+            name: format!("CSP-GAN-LSTM shipped ({})", dir.display()),
+            metrics: evaluate_run(dir, &cache, test, None)?,
+        });
     }
-    report.push_str("```\n");
-    let path = args.out.join("report.md");
-    std::fs::write(&path, report).with_context(|| format!("writing {}", path.display()))?;
-    println!("report: {}", path.display());
+    let table = metrics_markdown(&rows);
+    println!("\nTest split, RMSE in metres:\n{table}");
+    md.push_str("## Prediction on the test split (RMSE in metres)\n\n");
+    md.push_str(&table);
+    md.push_str(
+        "\nThe shipped model was trained on all four development recordings; the sample's test \
+         windows are time blocks it may have seen in training (its own README reports held-out \
+         figures), so its row is a check that it loads and predicts, not a generalisation score.\n\n",
+    );
+
+    // 4. Scenes, assessed with the shipped model when there is one.
+    let (assess_run, model_note) = match &shipped {
+        Some(dir) => (
+            dir.clone(),
+            format!("the shipped model ({})", dir.display()),
+        ),
+        None => (run_dir.clone(), "the model trained here".to_owned()),
+    };
+    let mut predictor = load_predictor(&assess_run, 64)?;
+    let (units, _) = trajrisk_data::prepare::read_recordings(
+        Format::Highd,
+        &[input],
+        &DataConfig::default(),
+        &trajrisk_data::prepare::NoProgress,
+        false,
+    )?;
+    let rec = &units[0].recording;
+    let proto = DataConfig::default().protocol(rec.frame_rate_hz)?;
+    let index = FrameIndex::new(rec);
+    let risk_config = RiskConfig::default();
+    md.push_str(&format!(
+        "## Scenes\n\nPredictions by {model_note}; risk maps with the paper's Table IV parameters; \
+         the third row of each figure is the uncertainty-aware expected risk (100 trajectories \
+         per vehicle drawn from the predicted Gaussians) minus the mean-prediction risk.\n\n"
+    ));
+    for kind in [SceneKind::CarFollowing, SceneKind::CutIn] {
+        let name = match kind {
+            SceneKind::CarFollowing => "car-following",
+            SceneKind::CutIn => "cut-in",
+        };
+        let Some(scene) = find_scenes(rec, &proto, kind, &SceneConfig::default())
+            .into_iter()
+            .next()
+        else {
+            md.push_str(&format!("No {name} scene in the sample.\n\n"));
+            continue;
+        };
+        let o = assess_to_files(
+            rec,
+            &index,
+            &proto,
+            scene.ego_id,
+            scene.frame,
+            &mut predictor,
+            &assess_run,
+            &risk_config,
+            100,
+            7,
+            out,
+        )?;
+        let png = o.stem.with_extension("png");
+        let file = png
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let errors: Vec<String> = o.json["vehicles"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|v| v["max_long_error_m"].is_number())
+            .map(|v| {
+                format!(
+                    "{}: {:.2} / {:.2}",
+                    v["id"],
+                    v["max_long_error_m"].as_f64().unwrap_or(f64::NAN),
+                    v["max_lat_error_m"].as_f64().unwrap_or(f64::NAN)
+                )
+            })
+            .collect();
+        println!(
+            "{name}: ego {} at frame {} (other vehicle {}, gap {:.1} m): recommended {} at {:+.1} m/s²; figure {}",
+            scene.ego_id,
+            scene.frame,
+            scene.other_id,
+            scene.gap_m,
+            o.recommended.lateral.as_str(),
+            o.recommended.accel_mps2,
+            png.display()
+        );
+        md.push_str(&format!(
+            "### {name}: ego {} at frame {}\n\nThe {} vehicle is {} ({:.1} m gap). Recommended: {} at a_x = {:+.1} m/s² (max risk {:.3}). Largest longitudinal / lateral prediction errors over the horizon per predicted vehicle (m): {}.\n\n![{name}]({file})\n\n",
+            scene.ego_id,
+            scene.frame,
+            if kind == SceneKind::CutIn { "cutting-in" } else { "leading" },
+            scene.other_id,
+            scene.gap_m,
+            o.recommended.lateral.as_str(),
+            o.recommended.accel_mps2,
+            o.recommended.max_risk,
+            errors.join("; ")
+        ));
+    }
+    md.push_str(&format!(
+        "Demo finished in {:.0} s.\n",
+        started.elapsed().as_secs_f64()
+    ));
+    let md_path = out.join("report.md");
+    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+    let html_path: PathBuf = out.join("report.html");
+    std::fs::write(&html_path, html(&md, out))
+        .with_context(|| format!("writing {}", html_path.display()))?;
+    println!(
+        "report: {} (and {})",
+        html_path.display(),
+        md_path.display()
+    );
     Ok(())
 }

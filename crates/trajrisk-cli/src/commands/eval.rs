@@ -12,14 +12,8 @@ use crate::cli::EvalArgs;
 pub fn run(args: &EvalArgs) -> Result<()> {
     let cache = SampleCache::open(&args.data)
         .with_context(|| format!("opening sample cache {}", args.data.display()))?;
-    let arrays = sample_arrays(&cache)?;
     let split = super::baseline::split_of(args.split);
-    let indices = cache.indices(split)?;
-    let m = with_threads(args.threads, || -> Result<_> {
-        let mut predictor = Predictor::load(&args.run, 256)
-            .with_context(|| format!("loading run {}", args.run.display()))?;
-        Ok(predictor.evaluate(&arrays, &indices)?)
-    })??;
+    let m = evaluate_run(&args.run, &cache, split, args.threads)?;
     let split_name = split.map_or("all", Split::name);
     if args.json {
         let out = json!({
@@ -41,4 +35,20 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Scores the run in `run` on `split` of `cache` (all samples for `None`).
+pub fn evaluate_run(
+    run: &std::path::Path,
+    cache: &SampleCache,
+    split: Option<Split>,
+    threads: Option<usize>,
+) -> Result<trajrisk_core::HorizonMetrics> {
+    let arrays = sample_arrays(cache)?;
+    let indices = cache.indices(split)?;
+    with_threads(threads, || -> Result<_> {
+        let mut predictor =
+            Predictor::load(run, 256).with_context(|| format!("loading run {}", run.display()))?;
+        Ok(predictor.evaluate(&arrays, &indices)?)
+    })?
 }

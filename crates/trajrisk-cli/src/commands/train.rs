@@ -82,15 +82,42 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         model: crate::config::load_table::<ModelConfig>(args.config.as_deref(), "model")?,
         train: crate::config::load_table::<TrainConfig>(args.config.as_deref(), "train")?,
     };
-    let cache = SampleCache::open(&args.data)
-        .with_context(|| format!("opening sample cache {}", args.data.display()))?;
+    let summary = train_on_cache(
+        &args.data,
+        &args.out,
+        &config,
+        args.resume,
+        args.threads,
+        args.quiet,
+    )?;
+    eprintln!(
+        "trained {} epochs; best validation loss {:.4}; weights in {}",
+        summary.epochs,
+        summary.best_val,
+        args.out.join(train::files::WEIGHTS).display()
+    );
+    Ok(())
+}
+
+/// Trains `config` on the train and val splits of the cache in `data` into the run directory
+/// `out`, with a progress bar unless `quiet`.
+pub fn train_on_cache(
+    data: &std::path::Path,
+    out: &std::path::Path,
+    config: &RunConfig,
+    resume: bool,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<train::TrainSummary> {
+    let cache = SampleCache::open(data)
+        .with_context(|| format!("opening sample cache {}", data.display()))?;
     let arrays = sample_arrays(&cache)?;
     let data = TrainData {
         arrays,
         train: cache.indices(Some(Split::Train))?,
         val: cache.indices(Some(Split::Val))?,
     };
-    let bar = if args.quiet {
+    let bar = if quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(0)
@@ -102,19 +129,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     );
     let mut progress = Bar { bar };
     let options = TrainOptions {
-        resume: args.resume,
+        resume,
         abort_after_steps: None,
     };
-    let summary = with_threads(args.threads, || {
-        train::train(&args.out, &config, &data, &options, &mut progress)
+    let summary = with_threads(threads, || {
+        train::train(out, config, &data, &options, &mut progress)
     })?
-    .with_context(|| format!("training into {}", args.out.display()))?;
+    .with_context(|| format!("training into {}", out.display()))?;
     progress.bar.finish_and_clear();
-    eprintln!(
-        "trained {} epochs; best validation loss {:.4}; weights in {}",
-        summary.epochs,
-        summary.best_val,
-        args.out.join(train::files::WEIGHTS).display()
-    );
-    Ok(())
+    Ok(summary)
 }
