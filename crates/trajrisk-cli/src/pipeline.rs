@@ -8,13 +8,13 @@
 //! Gaussian, and each drawn trajectory is as smooth as the mean and the spread (prediction
 //! errors of one vehicle are strongly correlated over the horizon: a wrong speed or a missed
 //! lane change, not per-step jitter, which would make the splines and TTC meaningless). Every
-//! sampled scene is assessed with the same risk function; the expected risk is the mean over
-//! the K scenes, the collision probability of a candidate the fraction of scenes in which its
-//! boxes touch another vehicle within the horizon. Vehicles without a prediction (less than a
-//! full history) keep their constant-velocity motion in every sample.
+//! draw is assessed with the same risk function; vehicles are drawn independently, so the
+//! expected union risk is `1 - Π_i E[1 - risk_i(t)]` and the collision probability of a
+//! candidate `1 - Π_i (1 - P_i)`, `P_i` the fraction of vehicle i's draws that touch the ego
+//! within the horizon (`trajrisk_risk::assess_expected`). Vehicles without a prediction (less
+//! than a full history) keep their constant-velocity motion.
 
 use rand::{RngExt, SeedableRng};
-use rayon::prelude::*;
 use serde::Serialize;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
 use trajrisk_core::{Gaussian2, Prediction, Recording};
@@ -22,7 +22,7 @@ use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::predictor::Predictor;
-use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess};
+use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess_expected};
 
 /// Which vehicles around the ego a scene holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -216,7 +216,7 @@ pub fn sampled_scenes(ps: &PredictedScene, k: usize, seed: u64) -> Vec<Scene> {
         .collect()
 }
 
-/// Assesses `k` sampled scenes and summarises them against the mean mode's layout.
+/// Assesses `k` sampled scenes (see the module docs) in the mean mode's layout.
 pub fn assess_uncertain(
     ps: &PredictedScene,
     mean: &Assessment,
@@ -225,44 +225,21 @@ pub fn assess_uncertain(
     seed: u64,
 ) -> Result<UncertainAssessment, PipelineError> {
     let scenes = sampled_scenes(ps, k, seed);
-    let runs: Vec<Assessment> = scenes
-        .par_iter()
-        .map(|s| assess(s, config))
-        .collect::<Result<_, _>>()?;
-    let n = runs.len().max(1) as f64;
-    let mut expected_maps: Vec<Vec<f64>> =
-        mean.maps.iter().map(|m| vec![0.0; m.risk.len()]).collect();
-    let mut collisions = vec![0usize; mean.candidates.len()];
-    for run in &runs {
-        for (acc, m) in expected_maps.iter_mut().zip(&run.maps) {
-            for (a, r) in acc.iter_mut().zip(&m.risk) {
-                *a += r / n;
-            }
-        }
-        for (c, cand) in collisions.iter_mut().zip(&run.candidates) {
-            *c += usize::from(cand.vehicles.iter().any(|v| v.collides));
-        }
-    }
-    let n_times = mean.time_s.len();
-    let n_accels = mean.accel_mps2.len();
+    let e = assess_expected(&ps.scene, &scenes, config)?;
     let candidates = mean
         .candidates
         .iter()
         .enumerate()
-        .map(|(i, c)| {
-            let (map, a) = (i / n_accels.max(1), i % n_accels.max(1));
-            let row = &expected_maps[map][a * n_times..(a + 1) * n_times];
-            UncertainCandidate {
-                lateral: c.lateral,
-                accel_mps2: c.accel_mps2,
-                expected_max_risk: row.iter().copied().fold(0.0, f64::max),
-                collision_probability: collisions[i] as f64 / n,
-            }
+        .map(|(i, c)| UncertainCandidate {
+            lateral: c.lateral,
+            accel_mps2: c.accel_mps2,
+            expected_max_risk: e.expected_max_risk[i],
+            collision_probability: e.collision_probability[i],
         })
         .collect();
     Ok(UncertainAssessment {
-        samples: runs.len(),
-        expected_maps,
+        samples: e.samples,
+        expected_maps: e.maps.into_iter().map(|m| m.risk).collect(),
         candidates,
     })
 }

@@ -27,7 +27,9 @@ pub mod ttc;
 
 pub use candidate::{Lateral, Longitudinal};
 pub use config::{ConfigError, RiskConfig};
-pub use map::{Assessment, CandidateRisk, RiskMap, VehicleRisk, assess};
+pub use map::{
+    Assessment, CandidateRisk, ExpectedAssessment, RiskMap, VehicleRisk, assess, assess_expected,
+};
 
 /// Why an assessment could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -38,4 +40,7 @@ pub enum RiskError {
     /// The scene is malformed.
     #[error("invalid scene")]
     Scene(#[from] trajrisk_core::scene::SceneError),
+    /// Sampled scenes differ from the scene in more than the other vehicles' predictions.
+    #[error("a sampled scene differs from the scene in more than the other vehicles' predictions")]
+    Samples,
 }

@@ -173,27 +173,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             || (None::<Track<EgoCandidate>>, Scratch::default()),
             |(scratch, buffers), &(m, accel)| {
                 let target = targets[m];
-                let table = &laterals[m];
-                let motion = EgoCandidate::new(ego.x_m, ego.vx_mps, accel, table.quintic);
-                let track = match scratch {
-                    Some(track) => track,
-                    None => scratch.insert(Track::new(
-                        motion,
-                        ego_size.length_m,
-                        ego_size.width_m,
-                        &grid,
-                        config.heading_hold_speed_mps,
-                    )),
-                };
-                track.reset_with(motion, &grid, |j, t| {
-                    let (x, vx) = motion.longitudinal(t);
-                    let ax = if t >= motion.stop_s { 0.0 } else { accel.abs() };
-                    (
-                        [x, table.y_m[j]],
-                        [vx, table.vy_mps[j]],
-                        [ax, table.accel_bound_mps2[j]],
-                    )
-                });
+                let track = ego_track(scratch, ego, accel, &laterals[m], ego_size, &grid, config);
                 let (row, vehicles) = ctx.evaluate(track, buffers);
                 let max_risk = row.iter().copied().fold(0.0, f64::max);
                 let candidate = CandidateRisk {
@@ -234,6 +214,194 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
         maps,
         candidates,
         recommended,
+    })
+}
+
+/// The ego candidate with acceleration `accel` and lateral profile `table`, sampled on the grid
+/// into the reusable `slot`.
+fn ego_track<'t>(
+    slot: &'t mut Option<Track<EgoCandidate>>,
+    ego: &trajrisk_core::scene::SceneEgo,
+    accel: f64,
+    table: &LateralTable,
+    ego_size: trajrisk_core::VehicleSize,
+    grid: &TimeGrid,
+    config: &RiskConfig,
+) -> &'t Track<EgoCandidate> {
+    let motion = EgoCandidate::new(ego.x_m, ego.vx_mps, accel, table.quintic);
+    let track = match slot {
+        Some(track) => track,
+        None => slot.insert(Track::new(
+            motion,
+            ego_size.length_m,
+            ego_size.width_m,
+            grid,
+            config.heading_hold_speed_mps,
+        )),
+    };
+    track.reset_with(motion, grid, |j, t| {
+        let (x, vx) = motion.longitudinal(t);
+        let ax = if t >= motion.stop_s { 0.0 } else { accel.abs() };
+        (
+            [x, table.y_m[j]],
+            [vx, table.vy_mps[j]],
+            [ax, table.accel_bound_mps2[j]],
+        )
+    });
+    track
+}
+
+/// The uncertainty-aware assessment (beyond the paper): the risk of every candidate averaged
+/// over sampled predictions of the other vehicles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpectedAssessment {
+    /// Number of sampled predictions per vehicle.
+    pub samples: usize,
+    /// E[Risk(t)] per lateral behaviour, in the layout of [`Assessment::maps`].
+    pub maps: Vec<RiskMap>,
+    /// Per candidate, in the order of [`Assessment::candidates`]: max over t of E[Risk(t)].
+    pub expected_max_risk: Vec<f64>,
+    /// Per candidate: the probability that the ego's box touches another vehicle's within the
+    /// horizon.
+    pub collision_probability: Vec<f64>,
+}
+
+/// Assesses every candidate of `scene` against `samples`: scenes identical to `scene` except for
+/// the other vehicles' `predicted` positions, each a draw of every vehicle's trajectory (a
+/// vehicle without a prediction in `scene` keeps its constant velocity and is evaluated once).
+///
+/// The vehicles' draws are taken as independent, so the union of eq. 21 averages vehicle by
+/// vehicle: E[Risk(t)] = 1 - Π_i E[1 - risk_i(t)], and the collision probability is
+/// 1 - Π_i (1 - P_i) with P_i the fraction of draws of vehicle i that touch the ego. This uses
+/// every draw of every vehicle against every draw of the others (K^N combinations for the cost
+/// of K N pair evaluations), and each candidate's track is built once for all draws.
+pub fn assess_expected(
+    scene: &Scene,
+    samples: &[Scene],
+    config: &RiskConfig,
+) -> Result<ExpectedAssessment, RiskError> {
+    config.validate()?;
+    scene.validate()?;
+    for s in samples {
+        s.validate()?;
+        let same = s.others.len() == scene.others.len()
+            && s.others
+                .iter()
+                .zip(&scene.others)
+                .all(|(a, b)| a.id == b.id);
+        if !same || s.ego != scene.ego {
+            return Err(RiskError::Samples);
+        }
+    }
+    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+    let base = PreparedOthers::new(scene, config, &grid);
+    let drawn: Vec<PreparedOthers> = samples
+        .iter()
+        .map(|s| PreparedOthers::new(s, config, &grid))
+        .collect();
+    // Per vehicle: its draws, or the scene's own motion once.
+    let per_vehicle: Vec<Vec<&Track<OtherMotion>>> = (0..scene.others.len())
+        .map(|i| {
+            if scene.others[i].predicted.is_some() && !drawn.is_empty() {
+                drawn.iter().map(|d| &d.tracks[i]).collect()
+            } else {
+                vec![&base.tracks[i]]
+            }
+        })
+        .collect();
+    let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
+    let targets = lateral_targets(scene.ego.y_m, lanes, config.max_lane_change_m);
+    let accels = config.accel_grid_mps2();
+    let ego_size = scene.ego.size_or(config.default_size);
+    let ctx = Context::new(grid, config, &base);
+    let ego = &scene.ego;
+    let laterals: Vec<LateralTable> = targets
+        .iter()
+        .map(|t| {
+            let q = Quintic::new(
+                ego.y_m,
+                ego.vy_mps,
+                ego.ay_mps2,
+                t.target_y_m,
+                scene.horizon_s,
+            );
+            LateralTable::new(q, &grid)
+        })
+        .collect();
+    let jobs: Vec<(usize, f64)> = (0..targets.len())
+        .flat_map(|m| accels.iter().map(move |&a| (m, a)))
+        .collect();
+    let n = grid.len();
+    let results: Vec<(Vec<f64>, f64)> = jobs
+        .par_iter()
+        .map_init(
+            || {
+                (
+                    None::<Track<EgoCandidate>>,
+                    vec![0f32; n],
+                    vec![0f32; n],
+                    vec![0f32; n],
+                    Vec::new(),
+                )
+            },
+            |(slot, keep_one, mean_keep, lb_sq, temporal), &(m, accel)| {
+                let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
+                let mut keep_all = vec![1.0f64; n];
+                let mut no_collision = 1.0;
+                for draws in &per_vehicle {
+                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
+                    let mut hits = 0usize;
+                    for other in draws {
+                        let hit = time_to_collision(&grid, track, other, &ctx.ttc);
+                        hits += usize::from(hit.is_some());
+                        let temporal: &[f32] = match hit {
+                            None => &ctx.temporal_no_contact,
+                            Some(t) => {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
+                                temporal
+                            }
+                        };
+                        keep_one.iter_mut().for_each(|v| *v = 1.0);
+                        accumulate_pair(&ctx.weights, track, other, temporal, keep_one, lb_sq);
+                        for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {
+                            *a += k;
+                        }
+                    }
+                    let k = draws.len() as f64;
+                    for (a, &s) in keep_all.iter_mut().zip(mean_keep.iter()) {
+                        *a *= f64::from(s) / k;
+                    }
+                    no_collision *= 1.0 - hits as f64 / k;
+                }
+                let row: Vec<f64> = keep_all
+                    .iter()
+                    .map(|&k| (1.0 - k).clamp(0.0, 1.0))
+                    .collect();
+                (row, 1.0 - no_collision)
+            },
+        )
+        .collect();
+    let mut maps: Vec<RiskMap> = targets
+        .iter()
+        .map(|t| RiskMap {
+            lateral: t.lateral,
+            target_y_m: t.target_y_m,
+            risk: Vec::with_capacity(accels.len() * n),
+            n_times: n,
+        })
+        .collect();
+    let mut expected_max_risk = Vec::with_capacity(results.len());
+    let mut collision_probability = Vec::with_capacity(results.len());
+    for ((m, _), (row, p)) in jobs.iter().zip(results) {
+        expected_max_risk.push(row.iter().copied().fold(0.0, f64::max));
+        maps[*m].risk.extend_from_slice(&row);
+        collision_probability.push(p);
+    }
+    Ok(ExpectedAssessment {
+        samples: samples.len(),
+        maps,
+        expected_max_risk,
+        collision_probability,
     })
 }
 

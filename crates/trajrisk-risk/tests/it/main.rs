@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod analytic;
+mod expected;
 mod geometry;
 mod maps;
 #[path = "../../benches/scene12.rs"]

@@ -1,0 +1,69 @@
+//! The uncertainty-aware assessment: it reduces to the mean mode when every draw is the mean,
+//! and counts colliding draws.
+
+use trajrisk_risk::{RiskConfig, RiskError, assess, assess_expected};
+
+use crate::scene12::scene12;
+
+#[test]
+fn draws_equal_to_the_mean_give_the_mean_mode() {
+    let scene = scene12();
+    let config = RiskConfig::default();
+    let mean = assess(&scene, &config).unwrap();
+    for samples in [vec![], vec![scene.clone(); 3]] {
+        let e = assess_expected(&scene, &samples, &config).unwrap();
+        assert_eq!(e.samples, samples.len());
+        assert_eq!(e.maps.len(), mean.maps.len());
+        for (a, b) in e.maps.iter().zip(&mean.maps) {
+            assert_eq!(a.lateral, b.lateral);
+            for (x, y) in a.risk.iter().zip(&b.risk) {
+                assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+            }
+        }
+        for (k, c) in mean.candidates.iter().enumerate() {
+            let collides = c.vehicles.iter().any(|v| v.collides);
+            assert_eq!(e.collision_probability[k], if collides { 1.0 } else { 0.0 });
+            assert!((e.expected_max_risk[k] - c.max_risk).abs() < 1e-5);
+        }
+    }
+}
+
+#[test]
+fn collision_probability_counts_the_colliding_draws() {
+    let mut scene = scene12();
+    scene.others.truncate(1);
+    scene.lanes_y_m = Some(vec![scene.ego.y_m]);
+    let config = RiskConfig::default();
+    let (ex, ey, v) = (scene.ego.x_m, scene.ego.y_m, scene.ego.vx_mps);
+    let n = (scene.horizon_s / scene.dt_s).round() as usize;
+    let other = &mut scene.others[0];
+    (other.x_m, other.y_m, other.vx_mps, other.vy_mps) = (ex + 30.0, ey, v, 0.0);
+    (other.ax_mps2, other.ay_mps2) = (0.0, 0.0);
+    let draw = |speed: f64| {
+        let mut s = scene.clone();
+        s.others[0].predicted = Some(
+            (1..=n)
+                .map(|k| [ex + 30.0 + speed * k as f64 * scene.dt_s, ey])
+                .collect(),
+        );
+        s
+    };
+    let base = draw(v);
+    // One draw keeps the ego's speed, the other is 10 m/s slower: the 30 m gap closes within
+    // 3 s for an ego keeping its speed, never for one braking at 5 m/s² (closest 20 m).
+    let e = assess_expected(&base, &[draw(v), draw(v - 10.0)], &config).unwrap();
+    let accels = config.accel_grid_mps2();
+    let at = |a: f64| {
+        let k = accels.iter().position(|&x| (x - a).abs() < 1e-9).unwrap();
+        e.collision_probability[k]
+    };
+    assert_eq!(at(0.0), 0.5);
+    assert_eq!(at(-5.0), 0.0);
+    // A draw with another ego is refused.
+    let mut other_ego = draw(v);
+    other_ego.ego.vx_mps += 1.0;
+    assert_eq!(
+        assess_expected(&base, &[other_ego], &config),
+        Err(RiskError::Samples)
+    );
+}
