@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use trajrisk_core::{Gaussian2, Prediction};
 
-use crate::plot::{FONT, colour, colour_bar, diverging, edges, register_font};
+use crate::plot::{FONT, LINE_COLOURS, colour, colour_bar, diverging, edges, register_font};
 
 /// One vehicle's series, positions relative to the ego's position at t0.
 #[derive(Debug, Clone)]
@@ -49,19 +49,6 @@ pub struct SceneFigure<'a> {
     /// (e) and (f): expected minus mean risk, when the uncertainty-aware mode ran.
     pub difference: Option<[MapPanel; 2]>,
 }
-
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
 
 const ROW_PX: u32 = 440;
 const BAR_PX: u32 = 130;
@@ -129,7 +116,8 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) ->
 }
 
 fn series_style(k: usize) -> RGBColor {
-    PALETTE[k % PALETTE.len()]
+    // The palette's last colour is black, the ego's: skip it for the others.
+    LINE_COLOURS[k % (LINE_COLOURS.len() - 1)]
 }
 
 fn velocity_panel<DB: DrawingBackend>(

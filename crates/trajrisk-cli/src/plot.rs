@@ -312,7 +312,7 @@ pub fn line_plots_svg(path: &Path, figure: &LineFigure) -> Result<()> {
 }
 
 /// Distinct colours for the curves (Okabe-Ito, colour-blind safe), cycled.
-const LINE_COLOURS: [RGBColor; 7] = [
+pub(crate) const LINE_COLOURS: [RGBColor; 7] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),

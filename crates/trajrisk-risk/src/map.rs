@@ -148,24 +148,8 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let accels = config.accel_grid_mps2();
     let ego_size = scene.ego.size_or(config.default_size);
     let ctx = Context::new(grid, config, &others);
-    let jobs: Vec<(usize, f64)> = (0..targets.len())
-        .flat_map(|m| accels.iter().map(move |&a| (m, a)))
-        .collect();
+    let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
     let ego = &scene.ego;
-    // The lateral profiles are shared by every a_x: sample them once per target.
-    let laterals: Vec<LateralTable> = targets
-        .iter()
-        .map(|t| {
-            let q = Quintic::new(
-                ego.y_m,
-                ego.vy_mps,
-                ego.ay_mps2,
-                t.target_y_m,
-                scene.horizon_s,
-            );
-            LateralTable::new(q, &grid)
-        })
-        .collect();
     let results: Vec<(Vec<f64>, CandidateRisk)> = jobs
         .par_iter()
         .with_min_len(8)
@@ -215,6 +199,34 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
         candidates,
         recommended,
     })
+}
+
+/// The lateral profiles (shared by every a_x, so sampled once per target) and the candidate
+/// list `(target index, a_x)`, map by map and a_x ascending.
+fn candidate_grid(
+    scene: &Scene,
+    targets: &[crate::candidate::LateralTarget],
+    accels: &[f64],
+    grid: &TimeGrid,
+) -> (Vec<LateralTable>, Vec<(usize, f64)>) {
+    let ego = &scene.ego;
+    let laterals = targets
+        .iter()
+        .map(|t| {
+            let q = Quintic::new(
+                ego.y_m,
+                ego.vy_mps,
+                ego.ay_mps2,
+                t.target_y_m,
+                scene.horizon_s,
+            );
+            LateralTable::new(q, grid)
+        })
+        .collect();
+    let jobs = (0..targets.len())
+        .flat_map(|m| accels.iter().map(move |&a| (m, a)))
+        .collect();
+    (laterals, jobs)
 }
 
 /// The ego candidate with acceleration `accel` and lateral profile `table`, sampled on the grid
@@ -314,23 +326,8 @@ pub fn assess_expected(
     let accels = config.accel_grid_mps2();
     let ego_size = scene.ego.size_or(config.default_size);
     let ctx = Context::new(grid, config, &base);
+    let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
     let ego = &scene.ego;
-    let laterals: Vec<LateralTable> = targets
-        .iter()
-        .map(|t| {
-            let q = Quintic::new(
-                ego.y_m,
-                ego.vy_mps,
-                ego.ay_mps2,
-                t.target_y_m,
-                scene.horizon_s,
-            );
-            LateralTable::new(q, &grid)
-        })
-        .collect();
-    let jobs: Vec<(usize, f64)> = (0..targets.len())
-        .flat_map(|m| accels.iter().map(move |&a| (m, a)))
-        .collect();
     let n = grid.len();
     let results: Vec<(Vec<f64>, f64)> = jobs
         .par_iter()
