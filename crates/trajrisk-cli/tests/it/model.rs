@@ -1,7 +1,8 @@
 //! `train`, `eval` and `experiment` through the binary, on the embedded sample with a tiny
 //! network and budget (shapes and files, not accuracy).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use crate::{json_of, testdata, trajrisk};
 
@@ -21,40 +22,47 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// Prepares the embedded sample into `dir/cache` and writes the model config `dir/model.toml`.
-fn prepare(dir: &Path) {
-    std::fs::write(dir.join("data.toml"), DATA).unwrap();
-    std::fs::write(dir.join("model.toml"), MODEL).unwrap();
-    let v = json_of(&trajrisk(&[
-        "prepare",
-        "--format",
-        "highd",
-        "--input",
-        s(&testdata("highd-sample")),
-        "--out",
-        s(&dir.join("cache")),
-        "--config",
-        s(&dir.join("data.toml")),
-        "--json",
-    ]));
-    for split in ["train", "val", "test"] {
-        assert!(v["windows"][split].as_u64().unwrap() > 0, "{v}");
-    }
+/// The embedded sample prepared once per test process (under cargo's per-target scratch
+/// directory; `prepare` replaces an earlier run's cache), with the model config beside it.
+fn prepared() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("model-it");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("data.toml"), DATA).unwrap();
+        std::fs::write(dir.join("model.toml"), MODEL).unwrap();
+        let v = json_of(&trajrisk(&[
+            "prepare",
+            "--format",
+            "highd",
+            "--input",
+            s(&testdata("highd-sample")),
+            "--out",
+            s(&dir.join("cache")),
+            "--config",
+            s(&dir.join("data.toml")),
+            "--json",
+        ]));
+        for split in ["train", "val", "test"] {
+            assert!(v["windows"][split].as_u64().unwrap() > 0, "{v}");
+        }
+        dir
+    })
 }
 
 #[test]
 fn train_then_eval_json_and_learning_curve() {
     let d = tempfile::tempdir().unwrap();
-    prepare(d.path());
+    let data = prepared();
     let run = d.path().join("run");
     let out = trajrisk(&[
         "train",
         "--data",
-        s(&d.path().join("cache")),
+        s(&data.join("cache")),
         "--out",
         s(&run),
         "--config",
-        s(&d.path().join("model.toml")),
+        s(&data.join("model.toml")),
         "--threads",
         "1",
         "--quiet",
@@ -75,7 +83,7 @@ fn train_then_eval_json_and_learning_curve() {
         "--run",
         s(&run),
         "--data",
-        s(&d.path().join("cache")),
+        s(&data.join("cache")),
         "--json",
     ]));
     assert!(v["samples"].as_u64().unwrap() > 0);
@@ -107,17 +115,17 @@ fn train_then_eval_json_and_learning_curve() {
 #[test]
 fn ablation_experiment_writes_table_json_and_plots() {
     let d = tempfile::tempdir().unwrap();
-    prepare(d.path());
+    let data = prepared();
     let out_dir = d.path().join("ablation");
     let out = trajrisk(&[
         "experiment",
         "ablation",
         "--data",
-        s(&d.path().join("cache")),
+        s(&data.join("cache")),
         "--out",
         s(&out_dir),
         "--config",
-        s(&d.path().join("model.toml")),
+        s(&data.join("model.toml")),
         "--seeds",
         "2",
         "--threads",
