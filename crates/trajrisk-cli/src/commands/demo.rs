@@ -231,7 +231,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let run_dir = out.join("run");
     let run_config = demo_run_config();
     eprintln!(
-        "demo: training for at most {} + {} epochs (about 1-3 minutes on 2 cores)",
+        "demo: training for at most {} + {} epochs (under a minute on 2 cores)",
         run_config.train.rmse_epochs, run_config.train.nll_epochs
     );
     let t = Instant::now();
