@@ -90,6 +90,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         args.threads,
         args.quiet,
     )?;
+    super::experiment::write_learning_curve(&args.out)?;
     eprintln!(
         "trained {} epochs; best validation loss {:.4}; weights in {}",
         summary.epochs,
