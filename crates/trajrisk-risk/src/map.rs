@@ -577,6 +577,7 @@ fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: &mut Vec<f3
 /// spatial term from the margins on the ego's axes (the arithmetic of [`margins_obb_obb`],
 /// written over arrays so that it vectorises) and `temporal[j]` the temporal term; also stores
 /// the squared margin norm, a lower bound of the squared box distance.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
 fn accumulate_pair(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
