@@ -62,18 +62,7 @@ impl Progress for EpochLog {
         if self.quiet {
             return;
         }
-        let rmse: Vec<String> = m.val_rmse_m.iter().map(|r| format!("{r:.2}")).collect();
-        eprintln!(
-            "{}: epoch {:>2} {:?}: train {:.4}  val {:.4}{}  val RMSE [{}] m  {:.0} samples/s",
-            self.name,
-            m.epoch,
-            m.phase,
-            m.train_loss,
-            m.val_loss,
-            if m.improved { " (best)" } else { "" },
-            rmse.join(", "),
-            m.samples_per_s
-        );
+        eprintln!("{}: {}", self.name, super::train::epoch_line(m));
     }
 }
 

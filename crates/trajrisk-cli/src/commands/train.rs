@@ -63,18 +63,23 @@ impl Progress for Bar {
     }
 
     fn epoch_end(&mut self, m: &EpochMetrics) {
-        let rmse: Vec<String> = m.val_rmse_m.iter().map(|r| format!("{r:.2}")).collect();
-        self.bar.println(format!(
-            "epoch {:>2} {:?}: train {:.4}  val {:.4}{}  val RMSE [{}] m  {:.0} samples/s",
-            m.epoch,
-            m.phase,
-            m.train_loss,
-            m.val_loss,
-            if m.improved { " (best)" } else { "" },
-            rmse.join(", "),
-            m.samples_per_s
-        ));
+        self.bar.println(epoch_line(m));
     }
+}
+
+/// One line per finished epoch: losses, validation RMSE per horizon, throughput.
+pub fn epoch_line(m: &EpochMetrics) -> String {
+    let rmse: Vec<String> = m.val_rmse_m.iter().map(|r| format!("{r:.2}")).collect();
+    format!(
+        "epoch {:>2} {:?}: train {:.4}  val {:.4}{}  val RMSE [{}] m  {:.0} samples/s",
+        m.epoch,
+        m.phase,
+        m.train_loss,
+        m.val_loss,
+        if m.improved { " (best)" } else { "" },
+        rmse.join(", "),
+        m.samples_per_s
+    )
 }
 
 pub fn run(args: &TrainArgs) -> Result<()> {
