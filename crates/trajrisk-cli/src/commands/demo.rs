@@ -229,6 +229,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 
     // 2. A model trained here, for a short budget.
     let run_dir = out.join("run");
+    // A demo run again starts its training afresh: the run directory of an earlier demo (it
+    // holds a checkpoint) is replaced; anything else there is refused by `train`.
+    if run_dir
+        .join(trajrisk_model::train::files::CHECKPOINT)
+        .is_file()
+    {
+        std::fs::remove_dir_all(&run_dir)
+            .with_context(|| format!("removing the previous demo run {}", run_dir.display()))?;
+    }
     let run_config = demo_run_config();
     eprintln!(
         "demo: training for at most {} + {} epochs (under a minute on 2 cores)",
