@@ -115,6 +115,40 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) ->
     Ok(())
 }
 
+/// A chart over plain f64 axes.
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A captioned chart on `area` with labelled axes (`descs`: x, y), with or without grid lines.
+fn panel_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    descs: (&str, &str),
+    grid: bool,
+) -> Result<Chart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 17).into_font())
+        .margin(10)
+        .x_label_area_size(42)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x, y)?;
+    let mut mesh = chart.configure_mesh();
+    if !grid {
+        mesh.disable_mesh();
+    }
+    mesh.x_desc(descs.0)
+        .y_desc(descs.1)
+        .label_style((FONT, 13).into_font())
+        .axis_desc_style((FONT, 15).into_font())
+        .draw()?;
+    Ok(chart)
+}
+
 fn series_style(k: usize) -> RGBColor {
     // The palette's last colour is black, the ego's: skip it for the others.
     LINE_COLOURS[k % (LINE_COLOURS.len() - 1)]
@@ -140,22 +174,14 @@ fn velocity_panel<DB: DrawingBackend>(
         (0.0, 1.0)
     };
     let t0 = fig.history_t_s.first().copied().unwrap_or(-3.0);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "(a) longitudinal velocity over the history",
-            (FONT, 17).into_font(),
-        )
-        .margin(10)
-        .x_label_area_size(42)
-        .y_label_area_size(55)
-        .build_cartesian_2d(t0..0.0, lo..hi)?;
-    chart
-        .configure_mesh()
-        .x_desc("time relative to t0 (s)")
-        .y_desc("v_x (m/s)")
-        .label_style((FONT, 13).into_font())
-        .axis_desc_style((FONT, 15).into_font())
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        "(a) longitudinal velocity over the history",
+        t0..0.0,
+        lo..hi,
+        ("time relative to t0 (s)", "v_x (m/s)"),
+        true,
+    )?;
     for (k, s) in all.enumerate() {
         let colour = if k == 0 { BLACK } else { series_style(k - 1) };
         let points: Vec<(f64, f64)> = fig
@@ -227,23 +253,14 @@ fn trajectory_panel<DB: DrawingBackend>(
     };
     let (x0, x1) = bounds(&xs, 5.0);
     let (y0, y1) = bounds(&ys, 1.0);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "(b) predictions (solid, 1σ ellipses at 1-5 s) vs truth (dashed)",
-            (FONT, 17).into_font(),
-        )
-        .margin(10)
-        .x_label_area_size(42)
-        .y_label_area_size(55)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("x relative to the ego at t0 (m)")
-        .y_desc("y (m, left positive)")
-        .label_style((FONT, 13).into_font())
-        .axis_desc_style((FONT, 15).into_font())
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        "(b) predictions (solid, 1σ ellipses at 1-5 s) vs truth (dashed)",
+        x0..x1,
+        y0..y1,
+        ("x relative to the ego at t0 (m)", "y (m, left positive)"),
+        false,
+    )?;
     for &y in &fig.markings_y_m {
         chart.draw_series(LineSeries::new(
             vec![(x0, y), (x1, y)],
@@ -311,20 +328,14 @@ fn heat_panel<DB: DrawingBackend>(
     let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
     let (x0, x1, dx) = edges((first(fig.time_s), last(fig.time_s)), nt);
     let (y0, y1, dy) = edges((first(fig.accel_mps2), last(fig.accel_mps2)), na);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 17).into_font())
-        .margin(10)
-        .x_label_area_size(42)
-        .y_label_area_size(55)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("time since t0 (s)")
-        .y_desc("a_x (m/s²)")
-        .label_style((FONT, 13).into_font())
-        .axis_desc_style((FONT, 15).into_font())
-        .draw()?;
+    let mut chart = panel_chart(
+        area,
+        &panel.title,
+        x0..x1,
+        y0..y1,
+        ("time since t0 (s)", "a_x (m/s²)"),
+        false,
+    )?;
     chart.draw_series(
         (0..na)
             .flat_map(|a| (0..nt).map(move |t| (a, t)))

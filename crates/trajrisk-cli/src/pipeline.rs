@@ -17,7 +17,7 @@
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
-use trajrisk_core::{Gaussian2, Prediction, Recording};
+use trajrisk_core::{Prediction, Recording};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
@@ -97,18 +97,8 @@ pub fn predict_scene(
             continue;
         };
         // Predictions are in the target's frame at t0: shift them to the road frame.
-        let prediction = if has { predicted.next() } else { None }.map(|p| Prediction {
-            step_s: p.step_s,
-            steps: p
-                .steps
-                .iter()
-                .map(|g| Gaussian2 {
-                    mu_x_m: g.mu_x_m + s.x_m,
-                    mu_y_m: g.mu_y_m + s.y_m,
-                    ..*g
-                })
-                .collect(),
-        });
+        let prediction =
+            if has { predicted.next() } else { None }.map(|p| p.translated(s.x_m, s.y_m));
         others.push(SceneVehicle {
             id: track.track_id.max(0) as u64,
             x_m: s.x_m,
@@ -277,6 +267,7 @@ pub fn max_errors_m(p: &Prediction, truth: &[Option<[f64; 2]>]) -> Option<(f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use trajrisk_core::Gaussian2;
 
     fn prediction() -> Prediction {
         Prediction {

@@ -81,6 +81,23 @@ impl Prediction {
         self.step_s * self.steps.len() as f64
     }
 
+    /// The same prediction with every mean moved by `(dx_m, dy_m)`, e.g. from a target's frame
+    /// at t0 to the road frame; spreads and correlations are unchanged.
+    pub fn translated(&self, dx_m: f64, dy_m: f64) -> Self {
+        Self {
+            step_s: self.step_s,
+            steps: self
+                .steps
+                .iter()
+                .map(|g| Gaussian2 {
+                    mu_x_m: g.mu_x_m + dx_m,
+                    mu_y_m: g.mu_y_m + dy_m,
+                    ..*g
+                })
+                .collect(),
+        }
+    }
+
     /// The predicted mean positions `[x_m, y_m]`, one per step.
     pub fn means_m(&self) -> Vec<[f64; 2]> {
         self.steps.iter().map(|g| [g.mu_x_m, g.mu_y_m]).collect()
@@ -112,6 +129,23 @@ mod tests {
             + d[1] * (inv[1][0] * d[0] + inv[1][1] * d[1]);
         let expected = (2.0 * std::f64::consts::PI).ln() + 0.5 * det.ln() + 0.5 * q;
         assert!((g.nll(2.5, -1.0) - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn translation_moves_means_only() {
+        let p = Prediction {
+            step_s: 0.2,
+            steps: vec![Gaussian2 {
+                mu_x_m: 1.0,
+                mu_y_m: 2.0,
+                sigma_x_m: 0.5,
+                sigma_y_m: 0.1,
+                rho: 0.3,
+            }],
+        };
+        let q = p.translated(10.0, -1.0);
+        assert_eq!(q.means_m(), vec![[11.0, 1.0]]);
+        assert_eq!((q.steps[0].sigma_x_m, q.steps[0].rho), (0.5, 0.3));
     }
 
     #[test]

@@ -290,17 +290,7 @@ fn figure<'a>(
                 .into_iter()
                 .map(|p| p.map(|p| [p[0] - x0, p[1]]))
                 .collect(),
-            prediction: prediction.map(|p| trajrisk_core::Prediction {
-                step_s: p.step_s,
-                steps: p
-                    .steps
-                    .iter()
-                    .map(|g| trajrisk_core::Gaussian2 {
-                        mu_x_m: g.mu_x_m - x0,
-                        ..*g
-                    })
-                    .collect(),
-            }),
+            prediction: prediction.map(|p| p.translated(-x0, 0.0)),
         }
     };
     let ego = series(ps.ego, None, format!("ego {}", ego_track.track_id));
