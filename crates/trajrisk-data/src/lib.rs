@@ -17,6 +17,7 @@ pub mod io;
 pub mod neighbours;
 pub mod ngsim;
 pub mod prepare;
+pub mod read;
 pub mod samples;
 pub mod scenes;
 pub mod split;

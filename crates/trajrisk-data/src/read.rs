@@ -1,0 +1,161 @@
+//! Reading recordings: resolving input paths into per-recording jobs and reading them in
+//! parallel into [`Recording`]s in the road frame. Used by `prepare` (building the cache) and by
+//! everything that works on recorded scenes (`scenes`, `assess`, the demo).
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use trajrisk_core::Recording;
+
+use crate::cache::InputFile;
+use crate::config::DataConfig;
+use crate::error::{DataError, Result};
+use crate::highd::{self, ReadStats};
+use crate::ngsim;
+
+/// Dataset format of the inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    Highd,
+    Ngsim,
+}
+
+/// Receives progress of a long job (the CLI draws a bar; tests ignore it).
+pub trait Progress: Sync {
+    /// A new stage with `total` units of work.
+    fn stage(&self, name: &str, total: u64);
+    /// `n` more units of the current stage are done.
+    fn advance(&self, n: u64);
+}
+
+/// Progress that goes nowhere.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn stage(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+}
+
+/// One recording as read, with what reading found and the files it came from.
+#[derive(Debug)]
+pub struct ReadUnit {
+    pub recording: Recording,
+    pub stats: ReadStats,
+    pub files: Vec<PathBuf>,
+}
+
+/// Resolves the input paths into read jobs: one per highD recording or NGSIM file.
+fn resolve(format: Format, inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
+    let mut jobs: Vec<Vec<PathBuf>> = Vec::new();
+    for input in inputs {
+        if !input.exists() {
+            return Err(DataError::io(
+                input,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "input not found"),
+            ));
+        }
+        match format {
+            Format::Highd => {
+                for f in highd::discover(input)? {
+                    jobs.push(f.all().iter().map(|p| p.to_path_buf()).collect());
+                }
+            }
+            Format::Ngsim => jobs.extend(ngsim::discover(input)?.into_iter().map(|p| vec![p])),
+        }
+    }
+    jobs.sort();
+    jobs.dedup();
+    Ok(jobs)
+}
+
+fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Vec<ReadUnit>> {
+    let cutoff = config.smoothing.cutoff_hz;
+    match format {
+        Format::Highd => {
+            let hf = highd::HighdFiles {
+                recording_meta: files[0].clone(),
+                tracks_meta: files[1].clone(),
+                tracks: files[2].clone(),
+            };
+            let (recording, stats) =
+                highd::read_recording(&hf, config.smoothing.highd.then_some(cutoff))?;
+            Ok(vec![ReadUnit {
+                recording,
+                stats,
+                files: files.to_vec(),
+            }])
+        }
+        Format::Ngsim => {
+            let recs = ngsim::read_file(&files[0], 0, config.smoothing.ngsim.then_some(cutoff))?;
+            Ok(recs
+                .into_iter()
+                .map(|(recording, stats)| ReadUnit {
+                    recording,
+                    stats,
+                    files: files.to_vec(),
+                })
+                .collect())
+        }
+    }
+}
+
+/// Reads every recording under `inputs` in parallel (a highD recording or an NGSIM file per
+/// task), checking that recording ids are unique; with `hash`, also the size and SHA-256 of
+/// every input file.
+pub fn read_recordings(
+    format: Format,
+    inputs: &[PathBuf],
+    config: &DataConfig,
+    progress: &dyn Progress,
+    hash: bool,
+) -> Result<(Vec<ReadUnit>, Vec<InputFile>)> {
+    let jobs = resolve(format, inputs)?;
+    progress.stage("reading", jobs.len() as u64);
+    let read: Vec<(Vec<ReadUnit>, Vec<InputFile>)> = jobs
+        .par_iter()
+        .map(|files| {
+            let units = read_job(format, files, config)?;
+            let hashes = if hash {
+                files
+                    .iter()
+                    .map(|f| InputFile::hash(f))
+                    .collect::<Result<Vec<_>>>()?
+            } else {
+                Vec::new()
+            };
+            progress.advance(1);
+            Ok((units, hashes))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut units = Vec::new();
+    let mut input_files = Vec::new();
+    for (u, h) in read {
+        units.extend(u);
+        input_files.extend(h);
+    }
+    if format == Format::Ngsim {
+        // NGSIM has no recording ids: number recordings in input order.
+        for (k, u) in units.iter_mut().enumerate() {
+            u.recording.recording_id = k as i64 + 1;
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for u in &units {
+        if !seen.insert(u.recording.recording_id) {
+            return Err(DataError::InvalidValue {
+                path: u.files[0].clone(),
+                line: 2,
+                field: "id".to_owned(),
+                message: format!(
+                    "recording id {} appears twice among the inputs",
+                    u.recording.recording_id
+                ),
+            });
+        }
+    }
+
+    Ok((units, input_files))
+}
