@@ -1,8 +1,13 @@
-//! Command-line types (clap), kept apart from the command logic in [`crate::commands`].
+//! Command-line types (clap), kept apart from the command logic in [`crate::commands`], and
+//! their conversion into the libraries' types, in one place.
 
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use trajrisk_data::Split;
+use trajrisk_data::baseline::Baseline;
+use trajrisk_data::prepare::Format;
+use trajrisk_data::scenes::SceneKind;
 
 /// Trajectory prediction and predictive collision risk for highway driving.
 #[derive(Debug, Parser)]
@@ -284,4 +289,46 @@ pub struct ExperimentArgs {
     /// No per-epoch lines on stderr.
     #[arg(long)]
     pub quiet: bool,
+}
+
+impl DatasetFormat {
+    /// The data crate's format.
+    pub fn format(self) -> Format {
+        match self {
+            Self::Highd => Format::Highd,
+            Self::Ngsim => Format::Ngsim,
+        }
+    }
+}
+
+impl SplitArg {
+    /// The cache split (`None` = all).
+    pub fn split(self) -> Option<Split> {
+        match self {
+            Self::Train => Some(Split::Train),
+            Self::Val => Some(Split::Val),
+            Self::Test => Some(Split::Test),
+            Self::All => None,
+        }
+    }
+}
+
+impl BaselineModel {
+    /// The data crate's baseline and its name in reports.
+    pub fn baseline(self) -> (Baseline, &'static str) {
+        match self {
+            Self::Cv => (Baseline::Cv, "cv"),
+            Self::Ca => (Baseline::Ca, "ca"),
+        }
+    }
+}
+
+impl SceneKindArg {
+    /// The data crate's scene kind.
+    pub fn kind(self) -> SceneKind {
+        match self {
+            Self::CarFollowing => SceneKind::CarFollowing,
+            Self::CutIn => SceneKind::CutIn,
+        }
+    }
 }

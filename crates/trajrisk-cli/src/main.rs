@@ -1,11 +1,8 @@
-//! The `trajrisk` binary: parse, run, map the result to an exit code.
+//! The `trajrisk` binary: parse, run, map the result to an exit code. What the subcommands
+//! share lives in the library half (`trajrisk_cli`).
 
 mod cli;
 mod commands;
-mod config;
-mod figures;
-mod plot;
-mod progress;
 
 use std::process::ExitCode;
 

@@ -2,10 +2,10 @@
 //! batches of the paper's shapes.
 
 use anyhow::Result;
+use trajrisk_cli::runs::with_threads;
 use trajrisk_model::bench::{self, BenchOptions};
 use trajrisk_model::config::{ModelConfig, TrainConfig};
 
-use super::train::with_threads;
 use crate::cli::BenchArgs;
 
 pub fn run(args: &BenchArgs) -> Result<()> {

@@ -3,16 +3,16 @@
 //! shipped model against constant velocity and constant acceleration, find a car-following and
 //! a cut-in scene, assess both, and write `report.md` and a self-contained `report.html`.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use base64::Engine as _;
-use trajrisk_core::HorizonMetrics;
+use trajrisk_cli::assessment::assess_to_files;
+use trajrisk_cli::progress::Bar;
+use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table};
+use trajrisk_cli::runs::{default_run, evaluate_run, load_predictor, open_cache, train_on_cache};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
-use trajrisk_data::cache::SampleCache;
 use trajrisk_data::prepare::{Format, prepare};
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
@@ -20,10 +20,6 @@ use trajrisk_model::config::{ModelConfig, RunConfig, TargetMode, TrainConfig};
 use trajrisk_risk::RiskConfig;
 
 use crate::cli::DemoArgs;
-use crate::commands::assess::{assess_to_files, default_run, load_predictor};
-use crate::commands::eval::evaluate_run;
-use crate::commands::train::train_on_cache;
-use crate::progress::Bar;
 
 /// The embedded sample: the first 5 minutes of the simulated highD-format recording 01
 /// (provenance in `testdata/README.md`).
@@ -69,124 +65,6 @@ fn demo_run_config() -> RunConfig {
     }
 }
 
-struct Row {
-    name: String,
-    metrics: HorizonMetrics,
-}
-
-fn metrics_markdown(rows: &[Row]) -> String {
-    let mut out = String::new();
-    let heads: Vec<String> = rows
-        .first()
-        .map(|r| {
-            r.metrics
-                .horizons_s
-                .iter()
-                .map(|h| format!("{h} s"))
-                .collect()
-        })
-        .unwrap_or_default();
-    let _ = writeln!(
-        out,
-        "| model | samples | {} | ADE | FDE |",
-        heads.join(" | ")
-    );
-    let _ = writeln!(out, "|---|---|{}---|---|", "---|".repeat(heads.len()));
-    for r in rows {
-        let cells: Vec<String> = r.metrics.rmse_m.iter().map(|v| format!("{v:.3}")).collect();
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {:.3} | {:.3} |",
-            r.name,
-            r.metrics.samples,
-            cells.join(" | "),
-            r.metrics.ade_m,
-            r.metrics.fde_m
-        );
-    }
-    out
-}
-
-/// Markdown to a minimal self-contained HTML page: headings, paragraphs, tables, code blocks
-/// and `![alt](file.png)` images inlined as data URIs.
-fn html(markdown: &str, dir: &Path) -> String {
-    let mut out = String::from(
-        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>trajrisk demo</title><style>\
-         body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;color:#222}\
-         table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}\
-         th{background:#eee}pre{background:#f6f6f6;padding:1em;overflow:auto}img{max-width:100%}</style></head><body>\n",
-    );
-    let esc = |s: &str| {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-    };
-    let mut in_code = false;
-    let mut in_table = false;
-    for line in markdown.lines() {
-        if line.starts_with("```") {
-            out.push_str(if in_code { "</pre>\n" } else { "<pre>" });
-            in_code = !in_code;
-            continue;
-        }
-        if in_code {
-            out.push_str(&esc(line));
-            out.push('\n');
-            continue;
-        }
-        if line.starts_with('|') {
-            if line.starts_with("|---") {
-                continue;
-            }
-            let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
-            let tag = if in_table { "td" } else { "th" };
-            if !in_table {
-                out.push_str("<table>");
-                in_table = true;
-            }
-            out.push_str("<tr>");
-            for c in cells {
-                let _ = write!(out, "<{tag}>{}</{tag}>", esc(c));
-            }
-            out.push_str("</tr>\n");
-            continue;
-        } else if in_table {
-            out.push_str("</table>\n");
-            in_table = false;
-        }
-        if let Some(h) = line.strip_prefix("### ") {
-            let _ = writeln!(out, "<h3>{}</h3>", esc(h));
-        } else if let Some(h) = line.strip_prefix("## ") {
-            let _ = writeln!(out, "<h2>{}</h2>", esc(h));
-        } else if let Some(h) = line.strip_prefix("# ") {
-            let _ = writeln!(out, "<h1>{}</h1>", esc(h));
-        } else if let Some(img) = line.strip_prefix("![") {
-            let (alt, rest) = img.split_once("](").unwrap_or(("", ""));
-            let file = rest.trim_end_matches(')');
-            match std::fs::read(dir.join(file)) {
-                Ok(bytes) => {
-                    let b64 = base64::engine::general_purpose::STANDARD.encode(bytes);
-                    let _ = writeln!(
-                        out,
-                        "<p><img alt=\"{}\" src=\"data:image/png;base64,{b64}\"></p>",
-                        esc(alt)
-                    );
-                }
-                Err(_) => {
-                    let _ = writeln!(out, "<p>(figure {} missing)</p>", esc(file));
-                }
-            }
-        } else if !line.trim().is_empty() {
-            let _ = writeln!(out, "<p>{}</p>", esc(line));
-        }
-    }
-    if in_table {
-        out.push_str("</table>\n");
-    }
-    out.push_str("</body></html>\n");
-    out
-}
-
 pub fn run(args: &DemoArgs) -> Result<()> {
     let started = Instant::now();
     let out = &args.out;
@@ -220,12 +98,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     );
     bar.finish();
     let summary = summary.context("preparing the embedded sample")?;
-    let prepare_table = crate::commands::prepare::table(&summary);
+    let prepare_table = prepare_table(&summary);
     print!("{prepare_table}");
     md.push_str("## Samples\n\n```\n");
     md.push_str(&prepare_table);
     md.push_str("```\n\n");
-    let cache = SampleCache::open(&cache_dir)?;
+    let cache = open_cache(&cache_dir)?;
 
     // 2. A model trained here, for a short budget.
     let run_dir = out.join("run");
@@ -250,15 +128,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     // 3. Test-split table: baselines, the model trained here, the shipped model.
     let test = Some(trajrisk_data::Split::Test);
     let mut rows = vec![
-        Row {
+        MetricsRow {
             name: "constant velocity".into(),
             metrics: score(&cache, Baseline::Cv, test)?,
         },
-        Row {
+        MetricsRow {
             name: "constant acceleration".into(),
             metrics: score(&cache, Baseline::Ca, test)?,
         },
-        Row {
+        MetricsRow {
             name: format!(
                 "CSP-GAN-LSTM trained here ({} epochs, {train_s:.0} s)",
                 trained.epochs
@@ -268,7 +146,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     ];
     let shipped = default_run().ok();
     if let Some(dir) = &shipped {
-        rows.push(Row {
+        rows.push(MetricsRow {
             name: format!("CSP-GAN-LSTM shipped ({})", dir.display()),
             metrics: evaluate_run(dir, &cache, test, None)?,
         });

@@ -9,9 +9,11 @@ use serde::Serialize;
 use trajrisk_core::scene::Scene;
 use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
 
+use trajrisk_cli::config::load_table;
+use trajrisk_cli::figures::write_risk_maps;
+use trajrisk_cli::report::risk_summary;
+
 use crate::cli::RiskArgs;
-use crate::config::load_table;
-use crate::plot::{HeatFigure, HeatPanel, heat_maps_png, heat_maps_svg};
 
 /// Runs the command.
 pub fn run(args: &RiskArgs) -> Result<()> {
@@ -28,7 +30,7 @@ pub fn run(args: &RiskArgs) -> Result<()> {
     if args.json {
         writeln!(out, "{}", serde_json::to_string(&summary)?)?;
     } else {
-        print_summary(&mut out, &args.scene, &scene, &result)?;
+        write!(out, "{}", risk_summary(&args.scene, &scene, &result))?;
         if let Some(dir) = &args.out {
             writeln!(out, "wrote {}", dir.display())?;
         }
@@ -180,106 +182,7 @@ fn write_outputs(
     let name = scene_path
         .file_stem()
         .map_or_else(|| "scene".to_owned(), |s| s.to_string_lossy().into_owned());
-    let panels = result
-        .maps
-        .iter()
-        .map(|m| HeatPanel {
-            title: format!(
-                "{} (target y = {} m)",
-                lateral_title(m.lateral),
-                m.target_y_m
-            ),
-            values: &m.risk,
-            n_cols: n_times,
-            n_rows: result.accel_mps2.len(),
-        })
-        .collect();
-    let first = |v: &[f64]| v.first().copied().unwrap_or(0.0);
-    let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
-    let figure = HeatFigure {
-        title: format!(
-            "Predictive collision risk, {name}: {} other vehicles, horizon {} s",
-            scene.others.len(),
-            scene.horizon_s
-        ),
-        panels,
-        x_centres: (first(&result.time_s), last(&result.time_s)),
-        y_centres: (first(&result.accel_mps2), last(&result.accel_mps2)),
-        x_label: "time since t0 (s)".into(),
-        y_label: "longitudinal acceleration a_x (m/s²)".into(),
-        value_label: "collision risk Risk(t) (-)".into(),
-        value_range: (0.0, 1.0),
-        panel_px: (480, 460),
-    };
-    heat_maps_png(&dir.join("risk_maps.png"), &figure)?;
-    heat_maps_svg(&dir.join("risk_maps.svg"), &figure)?;
-    Ok(())
-}
-
-fn lateral_title(lateral: Lateral) -> &'static str {
-    match lateral {
-        Lateral::Keep => "Lane keeping",
-        Lateral::Left => "Left lane change",
-        Lateral::Right => "Right lane change",
-    }
-}
-
-fn print_summary(
-    out: &mut impl Write,
-    path: &Path,
-    scene: &Scene,
-    result: &Assessment,
-) -> Result<()> {
-    writeln!(
-        out,
-        "scene {}: {} other vehicles, horizon {} s, {} candidates ({} lateral x {} a_x)",
-        path.display(),
-        scene.others.len(),
-        scene.horizon_s,
-        result.candidates.len(),
-        result.maps.len(),
-        result.accel_mps2.len()
-    )?;
-    writeln!(
-        out,
-        "lateral  target_y_m  lowest_max_risk  at_a_x_mps2  colliding_candidates"
-    )?;
-    for map in &result.maps {
-        let of_map: Vec<&CandidateRisk> = result
-            .candidates
-            .iter()
-            .filter(|c| c.lateral == map.lateral)
-            .collect();
-        let best = of_map
-            .iter()
-            .min_by(|a, b| a.max_risk.total_cmp(&b.max_risk));
-        let colliding = of_map
-            .iter()
-            .filter(|c| c.vehicles.iter().any(|v| v.collides))
-            .count();
-        if let Some(best) = best {
-            writeln!(
-                out,
-                "{:<8} {:>10.2} {:>16.4} {:>12.1} {:>21}",
-                map.lateral.as_str(),
-                map.target_y_m,
-                best.max_risk,
-                best.accel_mps2,
-                format!("{colliding} of {}", of_map.len())
-            )?;
-        }
-    }
-    let r = result.recommended();
-    writeln!(
-        out,
-        "recommended: {} (target y = {} m), a_x = {:.1} m/s² ({}), max risk {:.4}",
-        r.lateral.as_str(),
-        r.target_y_m,
-        r.accel_mps2,
-        r.longitudinal.as_str(),
-        r.max_risk
-    )?;
-    Ok(())
+    write_risk_maps(dir, &name, scene, result)
 }
 
 #[cfg(test)]

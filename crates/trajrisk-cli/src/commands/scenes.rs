@@ -2,22 +2,19 @@
 
 use anyhow::{Context, Result};
 use serde_json::json;
+use trajrisk_cli::config::load_table;
+use trajrisk_cli::report::scenes_table;
 use trajrisk_data::DataConfig;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
-use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
+use trajrisk_data::scenes::{SceneConfig, find_scenes};
 
-use crate::cli::{SceneKindArg, ScenesArgs};
-use crate::commands::prepare::format_of;
-use crate::config::load_table;
+use crate::cli::ScenesArgs;
 
 pub fn run(args: &ScenesArgs) -> Result<()> {
     let config: DataConfig = load_table(args.config.as_deref(), "data")?;
-    let kind = match args.kind {
-        SceneKindArg::CarFollowing => SceneKind::CarFollowing,
-        SceneKindArg::CutIn => SceneKind::CutIn,
-    };
+    let kind = args.kind.kind();
     let (units, _) = read_recordings(
-        format_of(args.format),
+        args.format.format(),
         &args.input,
         &config,
         &NoProgress,
@@ -48,26 +45,7 @@ pub fn run(args: &ScenesArgs) -> Result<()> {
             .collect();
         println!("{}", json!({ "scenes": list }));
     } else {
-        println!(
-            "{:>9} {:>7} {:>8} {:<14} {:>8} {:>7} {:>8}",
-            "recording", "ego_id", "frame", "kind", "other_id", "gap_m", "dv_mps"
-        );
-        for s in &scenes {
-            let kind = serde_json::to_value(s.kind)?;
-            println!(
-                "{:>9} {:>7} {:>8} {:<14} {:>8} {:>7.1} {:>8.2}",
-                s.recording,
-                s.ego_id,
-                s.frame,
-                kind.as_str().unwrap_or_default(),
-                s.other_id,
-                s.gap_m,
-                s.dv_mps
-            );
-        }
-        if scenes.is_empty() {
-            println!("no scene of this kind found");
-        }
+        print!("{}", scenes_table(&scenes)?);
     }
     Ok(())
 }

@@ -10,6 +10,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use trajrisk_core::{Gaussian2, Prediction};
 
+use trajrisk_data::config::FrameProtocol;
+use trajrisk_risk::{Assessment, Lateral};
+
+use crate::pipeline::{PredictedScene, UncertainAssessment, ground_truth};
 use crate::plot::{FONT, LINE_COLOURS, colour, colour_bar, diverging, edges, register_font};
 
 /// One vehicle's series, positions relative to the ego's position at t0.
@@ -352,4 +356,136 @@ fn heat_panel<DB: DrawingBackend>(
             }),
     )?;
     Ok(())
+}
+
+/// The figure's data: positions relative to the ego at t0.
+pub fn scene_figure<'a>(
+    rec: &trajrisk_core::Recording,
+    proto: &FrameProtocol,
+    ps: &PredictedScene,
+    mean: &'a Assessment,
+    uncertain: Option<&'a UncertainAssessment>,
+    run_dir: &Path,
+) -> SceneFigure<'a> {
+    let ego_track = &rec.tracks[ps.ego];
+    let x0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.x_m);
+    let hist_frames: Vec<i64> = (0..proto.history_len())
+        .map(|h| ps.frame - (proto.history_steps - h) as i64 * proto.step_frames)
+        .collect();
+    let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
+    let series = |k: usize, prediction: Option<&trajrisk_core::Prediction>, label: String| {
+        let t = &rec.tracks[k];
+        VehicleSeries {
+            label,
+            history_vx_mps: hist_frames
+                .iter()
+                .map(|&f| t.state_at(f).map(|s| s.vx_mps))
+                .collect(),
+            history_xy_m: hist_frames
+                .iter()
+                .map(|&f| t.state_at(f).map(|s| [s.x_m - x0, s.y_m]))
+                .collect(),
+            truth_xy_m: ground_truth(rec, proto, k, ps.frame)
+                .into_iter()
+                .map(|p| p.map(|p| [p[0] - x0, p[1]]))
+                .collect(),
+            prediction: prediction.map(|p| p.translated(-x0, 0.0)),
+        }
+    };
+    let ego = series(ps.ego, None, format!("ego {}", ego_track.track_id));
+    let others = ps
+        .others
+        .iter()
+        .zip(&ps.predictions)
+        .filter(|(k, _)| {
+            // Keep the trajectory panel readable: vehicles within 120 m of the ego.
+            rec.tracks[**k]
+                .state_at(ps.frame)
+                .is_some_and(|s| (s.x_m - x0).abs() <= 120.0)
+        })
+        .map(|(&k, p)| {
+            let tag = if p.is_some() { "" } else { " (CV)" };
+            series(k, p.as_ref(), format!("{}{tag}", rec.tracks[k].track_id))
+        })
+        .collect();
+    // (c) lane keeping; (d) the lane change whose best candidate is safest.
+    let keep = mean
+        .maps
+        .iter()
+        .position(|m| m.lateral == Lateral::Keep)
+        .unwrap_or(0);
+    let best_of = |m: usize| {
+        mean.candidates
+            .iter()
+            .filter(|c| c.lateral == mean.maps[m].lateral)
+            .map(|c| c.max_risk)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let change = (0..mean.maps.len())
+        .filter(|&m| m != keep)
+        .min_by(|&a, &b| best_of(a).total_cmp(&best_of(b)))
+        .unwrap_or(keep);
+    let title = |m: usize, what: &str| {
+        let map = &mean.maps[m];
+        let name = match map.lateral {
+            Lateral::Keep => "lane keeping",
+            Lateral::Left => "left lane change",
+            Lateral::Right => "right lane change",
+        };
+        format!("{what} under {name} (y → {:.1} m)", map.target_y_m)
+    };
+    let difference = uncertain.map(|u| {
+        [keep, change].map(|m| MapPanel {
+            title: title(
+                m,
+                if m == keep {
+                    "(e) E[risk] − mean risk"
+                } else {
+                    "(f) E[risk] − mean risk"
+                },
+            ),
+            values: u.expected_maps[m]
+                .iter()
+                .zip(&mean.maps[m].risk)
+                .map(|(e, r)| e - r)
+                .collect(),
+        })
+    });
+    let carriageway = rec.carriageways.get(ego_track.carriageway);
+    SceneFigure {
+        title: format!(
+            "Recording {}, ego {}, t0 = frame {} ({} s step; model: {}; recommended: {} at {:+.1} m/s²)",
+            rec.recording_id,
+            ego_track.track_id,
+            ps.frame,
+            step_s,
+            run_dir.display(),
+            mean.recommended().lateral.as_str(),
+            mean.recommended().accel_mps2
+        ),
+        history_t_s: (0..proto.history_len())
+            .map(|h| -((proto.history_steps - h) as f64) * step_s)
+            .collect(),
+        ego,
+        others,
+        markings_y_m: carriageway
+            .map(|c| c.markings_y_m.clone())
+            .unwrap_or_default(),
+        lane_centres_y_m: carriageway
+            .map(|c| c.lane_centres_y_m.clone())
+            .unwrap_or_default(),
+        time_s: &mean.time_s,
+        accel_mps2: &mean.accel_mps2,
+        risk: [
+            MapPanel {
+                title: title(keep, "(c) risk"),
+                values: mean.maps[keep].risk.clone(),
+            },
+            MapPanel {
+                title: title(change, "(d) risk"),
+                values: mean.maps[change].risk.clone(),
+            },
+        ],
+        difference,
+    }
 }

@@ -1,0 +1,136 @@
+//! One recorded scene predicted, assessed and written (figure and JSON): what `assess` does
+//! for its one scene and `demo` for each scene it finds.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::json;
+use trajrisk_data::samples::FrameIndex;
+use trajrisk_model::predictor::Predictor;
+use trajrisk_risk::{RiskConfig, assess};
+
+use crate::figures::scene::{scene_figure, write_scene_figure};
+use crate::pipeline::{
+    PredictedScene, SceneOptions, assess_uncertain, ground_truth, max_errors_m, predict_scene,
+};
+
+/// What one assessment produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The `--json` object (also written next to the figure).
+    pub json: serde_json::Value,
+    /// The figure's path without extension (`.png`, `.svg`, `.json` beside it).
+    pub stem: PathBuf,
+    /// The predicted scene.
+    pub scene: PredictedScene,
+    /// The recommended candidate of the mean mode.
+    pub recommended: trajrisk_risk::CandidateRisk,
+    /// Prediction, mean-mode risk and uncertainty-aware risk, ms.
+    pub timing_ms: (f64, f64, f64),
+}
+
+/// Predicts and assesses the scene of `ego_id` at `frame` and writes its figure and JSON into
+/// `out_dir`.
+#[allow(clippy::too_many_arguments)]
+pub fn assess_to_files(
+    rec: &trajrisk_core::Recording,
+    index: &FrameIndex,
+    proto: &trajrisk_data::config::FrameProtocol,
+    ego_id: i64,
+    frame: i64,
+    predictor: &mut Predictor,
+    run_dir: &Path,
+    risk_config: &RiskConfig,
+    samples: usize,
+    seed: u64,
+    out_dir: &Path,
+) -> Result<Outcome> {
+    let t = Instant::now();
+    let ps = predict_scene(
+        rec,
+        index,
+        proto,
+        ego_id,
+        frame,
+        predictor,
+        SceneOptions::default(),
+    )?;
+    let predict_ms = t.elapsed().as_secs_f64() * 1e3;
+    let t = Instant::now();
+    let mean = assess(&ps.scene, risk_config).context("assessing the scene")?;
+    let risk_ms = t.elapsed().as_secs_f64() * 1e3;
+    let t = Instant::now();
+    let uncertain = (samples > 0)
+        .then(|| assess_uncertain(&ps, &mean, risk_config, samples, seed))
+        .transpose()?;
+    let uncertain_ms = t.elapsed().as_secs_f64() * 1e3;
+
+    // Prediction errors against the ground truth.
+    let vehicles: Vec<serde_json::Value> = ps
+        .others
+        .iter()
+        .zip(&ps.predictions)
+        .map(|(&k, p)| {
+            let truth = ground_truth(rec, proto, k, ps.frame);
+            let errors = p.as_ref().and_then(|p| max_errors_m(p, &truth));
+            json!({
+                "id": rec.tracks[k].track_id,
+                "predicted_by": if p.is_some() { "model" } else { "constant_velocity" },
+                "max_long_error_m": errors.map(|e| e.0),
+                "max_lat_error_m": errors.map(|e| e.1),
+            })
+        })
+        .collect();
+    let recommended = mean.recommended();
+    let candidates: Vec<serde_json::Value> = mean
+        .candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let u = uncertain.as_ref().map(|u| &u.candidates[i]);
+            json!({
+                "lateral": c.lateral,
+                "accel_mps2": (c.accel_mps2 * 1e9).round() / 1e9,
+                "max_risk": c.max_risk,
+                "expected_max_risk": u.map(|u| u.expected_max_risk),
+                "collision_probability": u.map(|u| u.collision_probability),
+            })
+        })
+        .collect();
+    std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let stem = out_dir.join(format!(
+        "assess_{}_{}_{}",
+        rec.recording_id, ego_id, ps.frame
+    ));
+    let figure = scene_figure(rec, proto, &ps, &mean, uncertain.as_ref(), run_dir);
+    write_scene_figure(&stem, &figure)?;
+    let result = json!({
+        "recording": rec.recording_id,
+        "ego_id": rec.tracks[ps.ego].track_id,
+        "frame": ps.frame,
+        "model": run_dir.display().to_string(),
+        "vehicles": vehicles,
+        "risk": {
+            "recommended": {
+                "lateral": recommended.lateral,
+                "accel_mps2": (recommended.accel_mps2 * 1e9).round() / 1e9,
+                "max_risk": recommended.max_risk,
+            },
+            "samples": uncertain.as_ref().map_or(0, |u| u.samples),
+            "candidates": candidates,
+        },
+        "figure": stem.with_extension("png").display().to_string(),
+        "timing_ms": { "predict": predict_ms, "risk_mean": risk_ms, "risk_uncertain": uncertain_ms },
+    });
+    let json_path = stem.with_extension("json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&result)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    Ok(Outcome {
+        json: result,
+        stem,
+        recommended: recommended.clone(),
+        scene: ps,
+        timing_ms: (predict_ms, risk_ms, uncertain_ms),
+    })
+}

@@ -1,0 +1,182 @@
+//! Caches and runs as every command meets them: the thread pool, opening a sample cache and
+//! its model view, loading a run's configuration and predictor, the one training call (used
+//! by `train`, `experiment` and `demo`) and the one scoring call (`eval`, `experiment`,
+//! `demo`), and where the shipped model lives.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use trajrisk_core::HorizonMetrics;
+use trajrisk_data::Split;
+use trajrisk_data::cache::SampleCache;
+use trajrisk_model::config::{ModelConfig, RunConfig, SV_SLOTS, TrainConfig};
+use trajrisk_model::inputs::SampleArrays;
+use trajrisk_model::predictor::Predictor;
+use trajrisk_model::train::{self, Progress, TrainData, TrainOptions, TrainSummary};
+
+use crate::config::load_table;
+use crate::progress::TrainBar;
+
+/// Batch size of the predictor that scores a cache.
+const EVAL_BATCH: usize = 256;
+
+/// Runs `f` on a rayon pool of `threads` threads (all cores when `None`).
+pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        builder = builder.num_threads(n);
+    }
+    Ok(builder
+        .build()
+        .context("starting the thread pool")?
+        .install(f))
+}
+
+/// Opens the sample cache in `dir`; the error names the directory.
+pub fn open_cache(dir: &Path) -> Result<SampleCache> {
+    SampleCache::open(dir).with_context(|| format!("opening sample cache {}", dir.display()))
+}
+
+/// The model's view of a sample cache (borrowed, memory-mapped).
+pub fn sample_arrays(cache: &SampleCache) -> Result<SampleArrays<'_>> {
+    let n = cache.len();
+    if n == 0 {
+        bail!("sample cache {} is empty", cache.dir().display());
+    }
+    let sv_hist_valid = cache.sv_hist_valid()?;
+    let fut = cache.fut()?;
+    let arrays = SampleArrays {
+        n,
+        history_steps: sv_hist_valid.len() / (n * SV_SLOTS),
+        future_steps: fut.len() / (n * 2),
+        ov_hist: cache.ov_hist()?,
+        sv_hist: cache.sv_hist()?,
+        sv_mask: cache.sv_mask()?,
+        sv_hist_valid,
+        fut: Some(fut),
+    };
+    arrays.validate()?;
+    Ok(arrays)
+}
+
+/// The training and validation splits of a cache, ready for [`train`].
+pub fn train_data(cache: &SampleCache) -> Result<TrainData<'_>> {
+    Ok(TrainData {
+        arrays: sample_arrays(cache)?,
+        train: cache.indices(Some(Split::Train))?,
+        val: cache.indices(Some(Split::Val))?,
+    })
+}
+
+/// The `[model]` and `[train]` tables of the configuration at `path` (defaults without one).
+pub fn load_run_config(path: Option<&Path>) -> Result<RunConfig> {
+    Ok(RunConfig {
+        model: load_table::<ModelConfig>(path, "model")?,
+        train: load_table::<TrainConfig>(path, "train")?,
+    })
+}
+
+/// The one training call: trains `config` on `data` into the run directory `out` (continuing
+/// from its checkpoint when `resume`), on `threads` threads, reporting to `progress`.
+pub fn train(
+    out: &Path,
+    config: &RunConfig,
+    data: &TrainData<'_>,
+    resume: bool,
+    threads: Option<usize>,
+    progress: &mut (dyn Progress + Send),
+) -> Result<TrainSummary> {
+    let options = TrainOptions {
+        resume,
+        abort_after_steps: None,
+    };
+    with_threads(threads, || {
+        train::train(out, config, data, &options, progress)
+    })?
+    .with_context(|| format!("training into {}", out.display()))
+}
+
+/// Trains `config` on the train and val splits of the cache in `data` into the run directory
+/// `out`, with a progress bar unless `quiet`.
+pub fn train_on_cache(
+    data: &Path,
+    out: &Path,
+    config: &RunConfig,
+    resume: bool,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<TrainSummary> {
+    let cache = open_cache(data)?;
+    let data = train_data(&cache)?;
+    let mut bar = TrainBar::new(quiet);
+    let summary = train(out, config, &data, resume, threads, &mut bar);
+    bar.finish();
+    summary
+}
+
+/// Loads the predictor of a run directory, checking first that it has weights so that the
+/// error says what is missing.
+pub fn load_predictor(run: &Path, max_batch: usize) -> Result<Predictor> {
+    if !run.is_dir() {
+        bail!("run directory {} does not exist", run.display());
+    }
+    if !run.join(train::files::WEIGHTS).is_file() {
+        bail!(
+            "run directory {} has no {} (is training finished? `trajrisk train --out {}`)",
+            run.display(),
+            train::files::WEIGHTS,
+            run.display()
+        );
+    }
+    Predictor::load(run, max_batch)
+        .with_context(|| format!("loading the model in {}", run.display()))
+}
+
+/// Scores the run in `run` on the samples `indices` of `arrays`.
+pub fn evaluate(
+    run: &Path,
+    arrays: &SampleArrays<'_>,
+    indices: &[usize],
+    threads: Option<usize>,
+) -> Result<HorizonMetrics> {
+    with_threads(threads, || -> Result<_> {
+        let mut predictor = load_predictor(run, EVAL_BATCH)?;
+        Ok(predictor.evaluate(arrays, indices)?)
+    })?
+}
+
+/// Scores the run in `run` on `split` of `cache` (all samples for `None`).
+pub fn evaluate_run(
+    run: &Path,
+    cache: &SampleCache,
+    split: Option<Split>,
+    threads: Option<usize>,
+) -> Result<HorizonMetrics> {
+    let arrays = sample_arrays(cache)?;
+    let indices = cache.indices(split)?;
+    evaluate(run, &arrays, &indices, threads)
+}
+
+/// The model shipped in the repository (issue 5), used when `--run` is not given.
+pub const SHIPPED_MODEL: &str = "models/csp-gan-lstm-highd-sim";
+
+/// The shipped model's directory: relative to the working directory, else to the repository
+/// this binary was built from.
+pub fn default_run() -> Result<PathBuf> {
+    let candidates = [
+        PathBuf::from(SHIPPED_MODEL),
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(SHIPPED_MODEL),
+    ];
+    candidates
+        .iter()
+        .find(|p| p.join(train::files::WEIGHTS).is_file())
+        .cloned()
+        .with_context(|| {
+            format!(
+                "no --run given and no shipped model at {} (pass --run DIR of a `trajrisk train` run)",
+                candidates[1].display()
+            )
+        })
+}
