@@ -55,6 +55,9 @@ pub struct SmoothingConfig {
     pub ngsim: bool,
     /// Smooth highD positions (off: highD is already RTS-smoothed).
     pub highd: bool,
+    /// Smooth CommonRoad positions (real tracks carry tracking noise; off: the recorded
+    /// velocities and accelerations are projected on the road frame).
+    pub commonroad: bool,
     /// Cut-off frequency of the first-order Butterworth filter, Hz.
     pub cutoff_hz: f64,
 }
@@ -64,6 +67,7 @@ impl Default for SmoothingConfig {
         Self {
             ngsim: true,
             highd: false,
+            commonroad: true,
             cutoff_hz: 1.0,
         }
     }

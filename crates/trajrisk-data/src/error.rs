@@ -88,6 +88,15 @@ pub enum DataError {
         field: String,
         message: String,
     },
+    /// An XML file is malformed or an element is missing, invalid or unsupported.
+    #[error("{path}: line {line}, column {column}: element `<{element}>`: {message}")]
+    Xml {
+        path: PathBuf,
+        line: u64,
+        column: u64,
+        element: String,
+        message: String,
+    },
     /// A configuration value is unusable.
     #[error("invalid configuration: `{field}`: {message}")]
     Config { field: String, message: String },

@@ -254,6 +254,11 @@ pub struct ReadStats {
     pub vehicles: u64,
     /// Vehicles whose frames have gaps (their tracks are split at the gaps).
     pub vehicles_with_gaps: u64,
+    /// Set-based obstacles (occupancy sets instead of a trajectory), skipped (CommonRoad).
+    pub set_based_skipped: u64,
+    /// Other obstacles skipped: static ones, shapes other than a rectangle, vehicles driving
+    /// against the road's direction (CommonRoad).
+    pub other_skipped: u64,
 }
 
 /// Reads one highD recording into the road frame. `smoothing_cutoff_hz` smooths positions
@@ -323,6 +328,7 @@ pub fn read_recording(
         rows,
         vehicles: asm.tracks.len() as u64,
         vehicles_with_gaps: 0,
+        ..ReadStats::default()
     };
     let mut tracks = Vec::with_capacity(asm.tracks.len());
     for t in &asm.tracks {

@@ -8,6 +8,7 @@
 mod assemble;
 pub mod baseline;
 pub mod cache;
+pub mod commonroad;
 pub mod config;
 pub mod context;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod neighbours;
 pub mod ngsim;
 pub mod prepare;
 pub mod read;
+pub mod roadframe;
 pub mod samples;
 pub mod scenes;
 pub mod split;

@@ -300,6 +300,7 @@ fn build_recording(
         rows: group.rows,
         vehicles: group.asm.tracks.len() as u64,
         vehicles_with_gaps: 0,
+        ..ReadStats::default()
     };
     let mut tracks = Vec::new();
     let mut lane_sum: BTreeMap<i16, (f64, usize)> = BTreeMap::new();

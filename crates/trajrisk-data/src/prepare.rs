@@ -52,6 +52,13 @@ pub struct SkippedTracks {
     pub too_short: u64,
     /// Vehicles whose frames have gaps (split into pieces at the gaps).
     pub with_gaps: u64,
+    /// Set-based obstacles skipped (CommonRoad occupancy sets).
+    #[serde(default)]
+    pub set_based: u64,
+    /// Other obstacles skipped (CommonRoad: static, not a rectangle, not a vehicle, driving
+    /// against the road).
+    #[serde(default)]
+    pub other_obstacles: u64,
 }
 
 /// What `prepare` did for one recording.
@@ -108,6 +115,8 @@ pub fn prepare(
                 skipped_tracks: SkippedTracks {
                     too_short: s.tracks_without_windows,
                     with_gaps: u.stats.vehicles_with_gaps,
+                    set_based: u.stats.set_based_skipped,
+                    other_obstacles: u.stats.other_skipped,
                 },
             };
             (summary, s.samples)
@@ -131,6 +140,8 @@ pub fn prepare(
         summary.dropped.add(&r.dropped);
         summary.skipped_tracks.too_short += r.skipped_tracks.too_short;
         summary.skipped_tracks.with_gaps += r.skipped_tracks.with_gaps;
+        summary.skipped_tracks.set_based += r.skipped_tracks.set_based;
+        summary.skipped_tracks.other_obstacles += r.skipped_tracks.other_obstacles;
     }
     summary.recordings = built.iter().map(|(r, _)| r.clone()).collect();
 
@@ -140,11 +151,7 @@ pub fn prepare(
         format: cache::FORMAT.to_owned(),
         version: cache::FORMAT_VERSION,
         created_by: format!("trajrisk {}", env!("CARGO_PKG_VERSION")),
-        dataset: match format {
-            Format::Highd => "highd",
-            Format::Ngsim => "ngsim",
-        }
-        .to_owned(),
+        dataset: format.name().to_owned(),
         config: config.clone(),
         samples: summary.windows.total() as usize,
         history_len: config.history_len(),

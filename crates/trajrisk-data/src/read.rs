@@ -12,7 +12,7 @@ use crate::cache::InputFile;
 use crate::config::DataConfig;
 use crate::error::{DataError, Result};
 use crate::highd::{self, ReadStats};
-use crate::ngsim;
+use crate::{commonroad, ngsim};
 
 /// Dataset format of the inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,6 +20,19 @@ use crate::ngsim;
 pub enum Format {
     Highd,
     Ngsim,
+    /// CommonRoad XML scenarios (2017a/2018a and 2020a+ layouts), one recording per file.
+    Commonroad,
+}
+
+impl Format {
+    /// The dataset name recorded in a cache's manifest.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Highd => "highd",
+            Format::Ngsim => "ngsim",
+            Format::Commonroad => "commonroad",
+        }
+    }
 }
 
 /// Receives progress of a long job (the CLI draws a bar; tests ignore it).
@@ -64,6 +77,9 @@ fn resolve(format: Format, inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
                 }
             }
             Format::Ngsim => jobs.extend(ngsim::discover(input)?.into_iter().map(|p| vec![p])),
+            Format::Commonroad => {
+                jobs.extend(commonroad::discover(input)?.into_iter().map(|p| vec![p]))
+            }
         }
     }
     jobs.sort();
@@ -98,6 +114,19 @@ fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Ve
                     files: files.to_vec(),
                 })
                 .collect())
+        }
+        Format::Commonroad => {
+            let (recording, stats) = commonroad::read_file(
+                &files[0],
+                0,
+                config.smoothing.commonroad.then_some(cutoff),
+                config.step_s,
+            )?;
+            Ok(vec![ReadUnit {
+                recording,
+                stats,
+                files: files.to_vec(),
+            }])
         }
     }
 }
@@ -136,8 +165,8 @@ pub fn read_recordings(
         units.extend(u);
         input_files.extend(h);
     }
-    if format == Format::Ngsim {
-        // NGSIM has no recording ids: number recordings in input order.
+    if matches!(format, Format::Ngsim | Format::Commonroad) {
+        // NGSIM and CommonRoad have no recording ids: number recordings in input order.
         for (k, u) in units.iter_mut().enumerate() {
             u.recording.recording_id = k as i64 + 1;
         }

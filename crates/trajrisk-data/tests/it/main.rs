@@ -4,6 +4,8 @@
 
 mod bad_input;
 mod cache_roundtrip;
+mod commonroad;
+mod commonroad_full;
 mod full_dataset;
 mod readers;
 mod scenes;
