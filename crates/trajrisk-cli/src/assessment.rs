@@ -91,7 +91,7 @@ pub fn assess_to_files(
             let u = uncertain.as_ref().map(|u| &u.candidates[i]);
             json!({
                 "lateral": c.lateral,
-                "accel_mps2": (c.accel_mps2 * 1e9).round() / 1e9,
+                "accel_mps2": c.accel_mps2,
                 "max_risk": c.max_risk,
                 "expected_max_risk": u.map(|u| u.expected_max_risk),
                 "collision_probability": u.map(|u| u.collision_probability),
@@ -114,7 +114,7 @@ pub fn assess_to_files(
         "risk": {
             "recommended": {
                 "lateral": recommended.lateral,
-                "accel_mps2": (recommended.accel_mps2 * 1e9).round() / 1e9,
+                "accel_mps2": recommended.accel_mps2,
                 "max_risk": recommended.max_risk,
             },
             "samples": uncertain.as_ref().map_or(0, |u| u.samples),

@@ -148,7 +148,9 @@ impl RiskConfig {
     }
 
     /// The a_x grid: `accel_min_mps2` to `accel_max_mps2` in (about) `accel_step_mps2` steps,
-    /// both ends included; spaced evenly so that 0 is hit exactly on the default grid.
+    /// both ends included; spaced evenly so that 0 is hit exactly on the default grid. Values
+    /// are rounded to 1e-9 m/s², so that they are the decimals a user reads (-4.9, not
+    /// -4.8999999999999995) wherever they are printed.
     pub fn accel_grid_mps2(&self) -> Vec<f64> {
         let span = self.accel_max_mps2 - self.accel_min_mps2;
         let n = (span / self.accel_step_mps2 - 1e-9).ceil().max(0.0) as usize;
@@ -156,7 +158,10 @@ impl RiskConfig {
             return vec![self.accel_min_mps2];
         }
         (0..=n)
-            .map(|k| self.accel_min_mps2 + span * k as f64 / n as f64)
+            .map(|k| {
+                let a = self.accel_min_mps2 + span * k as f64 / n as f64;
+                (a * 1e9).round() / 1e9
+            })
             .collect()
     }
 }
@@ -178,6 +183,11 @@ mod tests {
         assert_eq!(grid[0], -5.0);
         assert_eq!(grid[50], 0.0);
         assert_eq!(grid[100], 5.0);
+        // Every value is the double nearest to its one-decimal reading.
+        for (k, a) in grid.iter().enumerate() {
+            let reading: f64 = format!("{:.1}", -5.0 + 0.1 * k as f64).parse().unwrap();
+            assert_eq!(*a, reading, "{k}");
+        }
     }
 
     #[test]

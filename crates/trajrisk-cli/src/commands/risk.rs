@@ -97,7 +97,7 @@ impl Summary {
             .map(|c: &CandidateRisk| CandidateJson {
                 lateral: c.lateral,
                 target_y_m: c.target_y_m,
-                accel_mps2: round(c.accel_mps2, 1e-9),
+                accel_mps2: c.accel_mps2,
                 max_risk: c.max_risk,
                 vehicles: c
                     .vehicles
@@ -115,18 +115,10 @@ impl Summary {
             candidates,
             recommended: RecommendedJson {
                 lateral: r.lateral,
-                accel_mps2: round(r.accel_mps2, 1e-9),
+                accel_mps2: r.accel_mps2,
             },
         }
     }
-}
-
-/// `x` rounded to a multiple of `quantum`, so that grid values print as `-4.9`, not
-/// `-4.8999999999999995`.
-fn round(x: f64, quantum: f64) -> f64 {
-    let r = (x / quantum).round() * quantum;
-    // Back through the shortest decimal representation at 9 digits.
-    format!("{r:.9}").parse().unwrap_or(r)
 }
 
 /// The result file of `--out`: the `--json` object plus the maps, grids and resolved config.
@@ -135,7 +127,7 @@ struct ResultFile<'a> {
     scene: String,
     config: &'a RiskConfig,
     time_s: &'a [f64],
-    accel_mps2: Vec<f64>,
+    accel_mps2: &'a [f64],
     maps: Vec<MapJson>,
     #[serde(flatten)]
     summary: &'a Summary,
@@ -163,7 +155,7 @@ fn write_outputs(
         scene: scene_path.display().to_string(),
         config,
         time_s: &result.time_s,
-        accel_mps2: result.accel_mps2.iter().map(|&a| round(a, 1e-9)).collect(),
+        accel_mps2: &result.accel_mps2,
         maps: result
             .maps
             .iter()
@@ -183,15 +175,4 @@ fn write_outputs(
         .file_stem()
         .map_or_else(|| "scene".to_owned(), |s| s.to_string_lossy().into_owned());
     write_risk_maps(dir, &name, scene, result)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn grid_values_print_short() {
-        assert_eq!(round(-4.8999999999999995, 1e-9).to_string(), "-4.9");
-        assert_eq!(round(0.30000000000000004, 1e-9).to_string(), "0.3");
-    }
 }
