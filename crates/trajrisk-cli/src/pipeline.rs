@@ -81,6 +81,7 @@ pub fn predict_scene(
 ) -> Result<PredictedScene, PipelineError> {
     let mut ctx = local_context(rec, index, ego_id, frame, options.radius_m)?;
     ctx.others.truncate(options.max_others);
+    ctx.slots.truncate(options.max_others);
     let (buffers, has) = target_samples(rec, index, proto, &ctx.others, frame);
     let mut predicted = if buffers.is_empty() {
         Vec::new()
@@ -91,7 +92,7 @@ pub fn predict_scene(
     let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
     let mut predictions = Vec::with_capacity(ctx.others.len());
     let mut others = Vec::with_capacity(ctx.others.len());
-    for (&k, &has) in ctx.others.iter().zip(&has) {
+    for ((&k, &has), &slot) in ctx.others.iter().zip(&has).zip(&ctx.slots) {
         let track = &rec.tracks[k];
         let Some(s) = track.state_at(frame) else {
             continue;
@@ -109,6 +110,7 @@ pub fn predict_scene(
             ay_mps2: s.ay_mps2,
             length_m: Some(track.size.length_m),
             width_m: Some(track.size.width_m),
+            slot: slot.map(str::to_owned),
             predicted: prediction.as_ref().map(Prediction::means_m),
         });
         predictions.push(prediction);

@@ -21,6 +21,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::state::{VehicleSize, VehicleState};
 
+/// The names of the 11 lane-adjacency slots around a vehicle (the paper's social tensor, in
+/// storage order): own lane ahead, second ahead, behind; left lane ahead, second ahead,
+/// alongside, behind; the same on the right.
+pub const CONTEXT_SLOTS: [&str; 11] = [
+    "ef", "eff", "eb", "lf", "lff", "la", "lb", "rf", "rff", "ra", "rb",
+];
+
 /// Relative tolerance when checking that `horizon_s` is a whole number of `dt_s` steps.
 const STEP_TOLERANCE: f64 = 1e-6;
 
@@ -47,6 +54,11 @@ pub enum SceneError {
     /// `lanes_y_m` is present but empty.
     #[error("lanes_y_m must list at least one lane centre when present")]
     NoLanes,
+    /// A slot name that is not one of [`CONTEXT_SLOTS`], or a slot used twice.
+    #[error(
+        "{field} = {slot:?} is not a free slot name (one of {CONTEXT_SLOTS:?}, each used once)"
+    )]
+    Slot { field: String, slot: String },
     /// Two vehicles share an id.
     #[error("{field} = {id} is already used by another vehicle")]
     DuplicateId { field: String, id: u64 },
@@ -100,6 +112,12 @@ pub struct SceneVehicle {
     /// Box width across the heading, m (> 0); the consumer's default when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub width_m: Option<f64>,
+    /// The lane-adjacency slot the vehicle occupies around the ego at t0 (one of
+    /// [`CONTEXT_SLOTS`]: the paper's local traffic context), when the scene's producer knows
+    /// it; a risk engine always counts such a vehicle, and may leave out others that cannot
+    /// reach the ego.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slot: Option<String>,
     /// Predicted centre positions `[x_m, y_m]` at `t0 + dt_s, t0 + 2 dt_s, ..., t0 + horizon_s`
     /// (for example the means of a [`crate::Prediction`]); absent means "no prediction".
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -199,12 +217,21 @@ impl Scene {
         check_size("ego", ego.length_m, ego.width_m)?;
         let n_steps = self.n_steps();
         let mut ids = std::collections::HashSet::with_capacity(self.others.len());
+        let mut slots = std::collections::HashSet::new();
         for (i, other) in self.others.iter().enumerate() {
             let prefix = format!("others[{i}]");
             if !ids.insert(other.id) {
                 return Err(SceneError::DuplicateId {
                     field: format!("{prefix}.id"),
                     id: other.id,
+                });
+            }
+            if let Some(slot) = &other.slot
+                && (!CONTEXT_SLOTS.contains(&slot.as_str()) || !slots.insert(slot.as_str()))
+            {
+                return Err(SceneError::Slot {
+                    field: format!("{prefix}.slot"),
+                    slot: slot.clone(),
                 });
             }
             check_state(&prefix, &other.state())?;
@@ -297,6 +324,7 @@ mod tests {
                 ay_mps2: 0.0,
                 length_m: Some(5.21),
                 width_m: Some(2.04),
+                slot: Some("ef".into()),
                 predicted: Some((1..=5).map(|k| [40.0 + 4.0 * k as f64, 2.0]).collect()),
             }],
         }
@@ -359,6 +387,19 @@ mod tests {
             s.validate(),
             Err(SceneError::DuplicateId { id: 7, .. })
         ));
+
+        let mut s = scene();
+        s.others[0].slot = Some("front".into());
+        assert!(
+            matches!(s.validate(), Err(SceneError::Slot { field, .. }) if field == "others[0].slot")
+        );
+        let mut s = scene();
+        let mut second = s.others[0].clone();
+        second.id = 8;
+        s.others.push(second);
+        assert!(
+            matches!(s.validate(), Err(SceneError::Slot { field, .. }) if field == "others[1].slot")
+        );
 
         let mut s = scene();
         s.lanes_y_m = Some(vec![]);

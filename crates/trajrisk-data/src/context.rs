@@ -42,6 +42,9 @@ pub struct LocalContext {
     /// The occupants of the ego's 11 lane-adjacency slots, then every other vehicle of the
     /// carriageway within `radius_m` longitudinally, nearest first.
     pub others: Vec<usize>,
+    /// Per entry of `others`: the name of its slot ([`neighbours::SLOTS`]), `None` for the
+    /// vehicles that are only near.
+    pub slots: Vec<Option<&'static str>>,
 }
 
 /// Finds the ego's local context.
@@ -108,13 +111,17 @@ pub fn local_context(
         .filter_map(|&i| placed(i))
         .collect();
     let mut others: Vec<usize> = Vec::new();
+    let mut slots: Vec<Option<&'static str>> = Vec::new();
     if let Some(target) = placed(ego as u32) {
-        others.extend(
-            neighbours::select(&target, &present)
-                .iter()
-                .flatten()
-                .map(|&k| k as usize),
-        );
+        for (name, k) in neighbours::SLOTS
+            .iter()
+            .zip(neighbours::select(&target, &present))
+        {
+            if let Some(k) = k {
+                others.push(k as usize);
+                slots.push(Some(*name));
+            }
+        }
         let mut near: Vec<(f64, usize)> = present
             .iter()
             .filter(|p| p.key as usize != ego && (p.x_m - target.x_m).abs() <= radius_m)
@@ -124,10 +131,16 @@ pub fn local_context(
         for (_, k) in near {
             if !others.contains(&k) {
                 others.push(k);
+                slots.push(None);
             }
         }
     }
-    Ok(LocalContext { frame, ego, others })
+    Ok(LocalContext {
+        frame,
+        ego,
+        others,
+        slots,
+    })
 }
 
 /// Model inputs of `targets` at `t0`: those with a full history become samples (in order);

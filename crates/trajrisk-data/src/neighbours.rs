@@ -9,10 +9,9 @@
 //! of it (`lf`, `lff`), the nearest behind (`lb`). Positions are box centres; "ahead" means a
 //! larger road x.
 
-/// Slot names in storage order (the second axis of `sv_hist`).
-pub const SLOTS: [&str; 11] = [
-    "ef", "eff", "eb", "lf", "lff", "la", "lb", "rf", "rff", "ra", "rb",
-];
+/// Slot names in storage order (the second axis of `sv_hist`); defined once in core, where
+/// scenes name the slot of each context vehicle.
+pub const SLOTS: [&str; 11] = trajrisk_core::scene::CONTEXT_SLOTS;
 
 /// Number of surrounding-vehicle slots.
 pub const N_SLOTS: usize = 11;

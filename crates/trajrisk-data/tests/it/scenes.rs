@@ -112,6 +112,7 @@ fn local_context_and_its_errors() {
     // At frame 250 vehicle 3 has entered, 180 m behind in the left lane: slot lb.
     let ctx = local_context(&rec, &index, 1, 250, 100.0).unwrap();
     assert_eq!(ctx.others, vec![1, 3, 2]);
+    assert_eq!(ctx.slots, vec![Some("ef"), Some("eff"), Some("lb")]);
 
     assert_eq!(
         local_context(&rec, &index, 1, 5000, 100.0),
