@@ -20,6 +20,23 @@ const OTHERS: [(f64, f64, f64, f64, f64); 12] = [
     (15.0, 10.0, 29.0, 0.0, 6.0),
 ];
 
+/// The lane-adjacency slot of each vehicle around the ego (as `trajrisk_data::neighbours`
+/// would fill them; vehicles 1, 4 and 8 are in none).
+const SLOTS: [Option<&str>; 12] = [
+    None,
+    Some("lb"),
+    Some("lff"),
+    None,
+    Some("eb"),
+    Some("ef"),
+    Some("eff"),
+    None,
+    Some("rb"),
+    Some("rf"),
+    Some("rff"),
+    Some("lf"),
+];
+
 /// The 12-vehicle scene (horizon 5 s, predictions every 0.2 s).
 pub fn scene12() -> Scene {
     let dt = 0.2;
@@ -47,6 +64,7 @@ pub fn scene12() -> Scene {
                 ay_mps2: 0.0,
                 length_m: Some(5.21),
                 width_m: Some(2.04),
+                slot: SLOTS[i].map(str::to_owned),
                 predicted: Some(predicted),
             }
         })

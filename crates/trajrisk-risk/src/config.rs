@@ -3,6 +3,10 @@
 use serde::{Deserialize, Serialize};
 use trajrisk_core::VehicleSize;
 
+/// Default of [`RiskConfig::admissible_rise`]; see the README's risk section for how it was
+/// chosen.
+pub const DEFAULT_ADMISSIBLE_RISE: f64 = 0.03;
+
 /// Configuration of [`crate::assess`]. Every field has a default, so a TOML file only needs the
 /// fields it changes; unknown fields are errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,10 +48,29 @@ pub struct RiskConfig {
     pub weight_ttc: f64,
     /// w_MDM: weight of the spatial term (dimensionless; w_TTC + w_MDM ≤ 1 keeps risk in [0, 1]).
     pub weight_mdm: f64,
-    /// Candidates whose maximum risk is within this of the lowest are tied, and the tie is
-    /// broken towards keeping the lane and the speed (dimensionless; the maximum risks of
-    /// neighbouring a_x often differ by only 1e-5, which no planner should act on).
+    /// When no candidate is admissible, candidates whose first contacts are equally late
+    /// (within `ttc_tolerance_s`) and whose maximum risks are within this of each other are
+    /// tied, and the tie is broken towards the least change (dimensionless).
     pub tie_tolerance: f64,
+    /// The temporal term of a pair whose boxes do not touch within the horizon: `"none"` (no
+    /// temporal term, the default) or `"horizon"` (eq. 17 read literally: TTC = t_f, which
+    /// gives every such pair a bump of w_TTC exp(-t_f²/(2σ1²)) peaking at t_f, however far
+    /// away the vehicle is).
+    pub no_contact_ttc: NoContactTtc,
+    /// A candidate is admissible when it touches nobody within the horizon and its union risk
+    /// never rises more than this above Risk(t0) (dimensionless, in [0, 1]).
+    pub admissible_rise: f64,
+}
+
+/// What eq. 17's TTC is for a pair that does not touch within the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum NoContactTtc {
+    /// No temporal term: only a contact makes the risk's temporal part.
+    #[default]
+    None,
+    /// TTC = t_f (the paper's literal eq. 17).
+    Horizon,
 }
 
 impl Default for RiskConfig {
@@ -71,6 +94,8 @@ impl Default for RiskConfig {
             weight_ttc: 0.6,
             weight_mdm: 0.4,
             tie_tolerance: 1e-3,
+            no_contact_ttc: NoContactTtc::None,
+            admissible_rise: DEFAULT_ADMISSIBLE_RISE,
         }
     }
 }
@@ -87,6 +112,14 @@ pub enum ConfigError {
     /// The acceleration range is empty or not finite.
     #[error("accel_min_mps2 ({min}) must be finite and <= accel_max_mps2 ({max})")]
     AccelRange { min: f64, max: f64 },
+    /// A value must lie in a closed interval.
+    #[error("{field} must be a finite number in [{min}, {max}], got {value}")]
+    OutOfRange {
+        field: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
     /// The weights would let a risk exceed 1.
     #[error("weight_ttc + weight_mdm must be <= 1, got {sum}")]
     WeightSum { sum: f64 },
@@ -130,6 +163,15 @@ impl RiskConfig {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ConfigError::Negative { field, value });
             }
+        }
+        let rise = self.admissible_rise;
+        if !(rise.is_finite() && (0.0..=1.0).contains(&rise)) {
+            return Err(ConfigError::OutOfRange {
+                field: "admissible_rise",
+                value: rise,
+                min: 0.0,
+                max: 1.0,
+            });
         }
         let (min, max) = (self.accel_min_mps2, self.accel_max_mps2);
         if !(min.is_finite() && max.is_finite() && min <= max) {
@@ -214,5 +256,33 @@ mod tests {
             ..RiskConfig::default()
         };
         assert!(matches!(c.validate(), Err(ConfigError::AccelRange { .. })));
+        for rise in [f64::NAN, -0.01, 1.5, f64::INFINITY] {
+            let c = RiskConfig {
+                admissible_rise: rise,
+                ..RiskConfig::default()
+            };
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.starts_with("admissible_rise must be"), "{err}");
+        }
+    }
+
+    #[test]
+    fn new_keys_parse_and_unknown_values_are_refused() {
+        let c: RiskConfig =
+            toml::from_str("no_contact_ttc = \"horizon\"\nadmissible_rise = 0.1\n").unwrap();
+        assert_eq!(c.no_contact_ttc, NoContactTtc::Horizon);
+        assert_eq!(c.admissible_rise, 0.1);
+        let err = toml::from_str::<RiskConfig>("no_contact_ttc = \"never\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("no_contact_ttc") || err.contains("unknown variant"),
+            "{err}"
+        );
+        assert!(err.contains("none") && err.contains("horizon"), "{err}");
+        let err = toml::from_str::<RiskConfig>("admissible_raise = 0.1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("admissible_raise"), "{err}");
     }
 }

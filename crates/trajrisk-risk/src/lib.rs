@@ -15,21 +15,35 @@
 //! between the boxes ([`obb::distance_obb_obb`], 0 when they intersect), and uses as
 //! MDM_x(t), MDM_y(t) in eq. 20 the gaps between the boxes' projections on the ego's own
 //! heading and lateral axes (0 where they overlap, [`obb::margins_obb_obb`]).
+//!
+//! No-contact TTC: eq. 17 gives a pair that never touches TTC = t_f, so eq. 20 gives it a
+//! temporal bump w_TTC exp(-t_f²/(2σ1²)) peaking at t_f (about 0.03 with Table IV) however far
+//! away the vehicle is; summed over a dozen such vehicles by eq. 21 it decides where the
+//! maximum risk lies. By default such a pair has no temporal term
+//! ([`config::NoContactTtc::None`]); `no_contact_ttc = "horizon"` restores the literal reading.
+//!
+//! The union of eq. 21 runs over the vehicles a scene marks with a lane-adjacency slot and over
+//! every other vehicle that some candidate could reach ([`reach`]); the rest are reported in
+//! [`Assessment::out_of_reach`]. The decision is in [`decision`].
 
+pub mod assessment;
 pub mod candidate;
 pub mod config;
-pub mod map;
+pub mod decision;
+pub(crate) mod kernel;
 pub mod obb;
+pub mod reach;
 pub mod risk;
 pub mod spline;
 pub mod track;
 pub mod ttc;
 
-pub use candidate::{Lateral, Longitudinal};
-pub use config::{ConfigError, RiskConfig};
-pub use map::{
+pub use assessment::{
     Assessment, CandidateRisk, ExpectedAssessment, RiskMap, VehicleRisk, assess, assess_expected,
 };
+pub use candidate::{Lateral, Longitudinal};
+pub use config::{ConfigError, NoContactTtc, RiskConfig};
+pub use decision::{OptionalBehaviour, Recommendation};
 
 /// Why an assessment could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

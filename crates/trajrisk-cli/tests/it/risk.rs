@@ -68,16 +68,14 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         .collect();
     keys.sort_unstable();
     assert_eq!(keys, ["accel_mps2", "lateral"]);
-    // The recommendation is within the tie tolerance (1e-3) of the lowest maximum risk.
-    let lowest = candidates
-        .iter()
-        .map(|c| c["max_risk"].as_f64().unwrap())
-        .fold(f64::INFINITY, f64::min);
+    // A contact-free candidate exists (braking hard), so the recommendation touches nobody.
     let chosen = candidates
         .iter()
         .find(|c| c["lateral"] == rec["lateral"] && c["accel_mps2"] == rec["accel_mps2"])
         .unwrap();
-    assert!(chosen["max_risk"].as_f64().unwrap() <= lowest + 1e-3);
+    for v in chosen["vehicles"].as_array().unwrap() {
+        assert!(v["min_distance_m"].as_f64().unwrap() > 0.0, "{chosen}");
+    }
     // Accelerating into the cut-in collides with it; braking hard does not.
     let keep_at = |a: f64| {
         candidates

@@ -160,17 +160,17 @@ fn no_other_vehicles_recommends_keeping_lane_and_speed() {
 
 #[test]
 fn a_slow_car_ahead_recommends_leaving_or_braking() {
+    // Closing at 15 m/s on a 24.79 m bumper gap: keeping the lane needs b >= 15²/(2 x 24.79)
+    // = 4.54 m/s²; the left lane is free.
     let scene = scene_with(
         r#"{ "id": 7, "x_m": 30, "y_m": 2, "vx_mps": 15, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0 }"#,
     );
     let result = assess(&scene, &RiskConfig::default()).unwrap();
     let r = result.recommended();
-    let lowest = result
-        .candidates
-        .iter()
-        .map(|c| c.max_risk)
-        .fold(1.0, f64::min);
-    assert!(r.max_risk <= lowest + RiskConfig::default().tie_tolerance);
+    assert!(result.recommendation.admissible && r.admissible);
     assert!(!r.vehicles[0].collides);
+    assert!(r.lateral == Lateral::Left || r.accel_mps2 <= -4.5, "{r:?}");
     assert!(candidate(&result, Lateral::Keep, 0.0).vehicles[0].collides);
+    assert!(candidate(&result, Lateral::Keep, -4.4).vehicles[0].collides);
+    assert!(!candidate(&result, Lateral::Keep, -4.6).vehicles[0].collides);
 }

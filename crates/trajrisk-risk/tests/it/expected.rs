@@ -24,6 +24,7 @@ fn draws_equal_to_the_mean_give_the_mean_mode() {
             let collides = c.vehicles.iter().any(|v| v.collides);
             assert_eq!(e.collision_probability[k], if collides { 1.0 } else { 0.0 });
             assert!((e.expected_max_risk[k] - c.max_risk).abs() < 1e-5);
+            assert!((e.max_expected_risk[k] - c.max_risk).abs() < 1e-5);
         }
     }
 }
@@ -59,6 +60,16 @@ fn collision_probability_counts_the_colliding_draws() {
     };
     assert_eq!(at(0.0), 0.5);
     assert_eq!(at(-5.0), 0.0);
+    // The mean of the maxima is at least the maximum of the mean (equal here, where one
+    // draw's risk is flat).
+    for (k, (&em, &me)) in e
+        .expected_max_risk
+        .iter()
+        .zip(&e.max_expected_risk)
+        .enumerate()
+    {
+        assert!(em >= me - 1e-9, "{k}: {em} < {me}");
+    }
     // A draw with another ego is refused.
     let mut other_ego = draw(v);
     other_ego.ego.vx_mps += 1.0;

@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod analytic;
+mod decisions;
 mod expected;
 mod geometry;
 mod maps;

@@ -2,8 +2,8 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
-use trajrisk_risk::map::recommend;
-use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, RiskConfig, assess};
+use trajrisk_risk::decision::recommend;
+use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, NoContactTtc, RiskConfig, assess};
 
 use crate::analytic::scene_with;
 use crate::scene12::scene12;
@@ -14,6 +14,11 @@ fn busy_scene_has_three_maps_of_101_by_51_in_range() {
     assert_eq!(result.maps.len(), 3);
     assert_eq!(result.time_s.len(), 51);
     assert_eq!(result.accel_mps2.len(), 101);
+    // Vehicles 4 (70 m ahead at 31 m/s) and 8 (50 m behind at 26 m/s, right lane) stay out
+    // of reach: even at +5 m/s² the ego is 12.5 m behind 4's rear at 5 s, and even at
+    // -5 m/s² it stays ahead of 8 (87.5 m against 80 m covered).
+    assert_eq!(result.out_of_reach, [4, 8]);
+    assert_eq!(result.in_union.len(), 10);
     let laterals: Vec<Lateral> = result.maps.iter().map(|m| m.lateral).collect();
     assert_eq!(laterals, [Lateral::Keep, Lateral::Left, Lateral::Right]);
     for map in &result.maps {
@@ -24,7 +29,7 @@ fn busy_scene_has_three_maps_of_101_by_51_in_range() {
         let map = &result.maps[k / 101];
         let row_max = map.row(k % 101).iter().copied().fold(0.0, f64::max);
         assert_eq!(c.max_risk, row_max);
-        assert_eq!(c.vehicles.len(), 12);
+        assert_eq!(c.vehicles.len(), result.in_union.len());
         for v in &c.vehicles {
             assert!(v.ttc_s >= 0.0 && v.ttc_s <= 5.0);
             assert!(v.min_distance_m >= 0.0);
@@ -52,37 +57,74 @@ fn results_do_not_depend_on_the_thread_count() {
     assert_eq!(parallel, serial);
 }
 
-fn cand(lateral: Lateral, accel_mps2: f64, max_risk: f64) -> CandidateRisk {
+fn cand(
+    lateral: Lateral,
+    accel_mps2: f64,
+    admissible: bool,
+    contact: Option<f64>,
+) -> CandidateRisk {
     CandidateRisk {
         lateral,
         target_y_m: 0.0,
         accel_mps2,
         longitudinal: Longitudinal::classify(accel_mps2, 0.5),
-        max_risk,
+        max_risk: 0.3,
+        risk_rise: 0.0,
+        first_contact_s: contact,
+        first_contact_id: contact.map(|_| 9),
+        admissible,
         vehicles: Vec::new(),
     }
 }
 
 #[test]
-fn ties_prefer_keeping_the_lane_then_the_speed_then_braking() {
+fn the_admissible_candidate_that_changes_least_is_recommended() {
+    let config = RiskConfig::default();
     let list = [
-        cand(Lateral::Left, 0.0, 0.2),
-        cand(Lateral::Keep, 1.0, 0.2),
-        cand(Lateral::Keep, -1.0, 0.2),
-        cand(Lateral::Keep, 0.5, 0.3),
+        cand(Lateral::Left, 0.0, true, None),
+        cand(Lateral::Keep, 1.0, true, None),
+        cand(Lateral::Keep, -1.0, true, None),
+        cand(Lateral::Keep, 0.0, false, None),
     ];
-    assert_eq!(recommend(&list, 1e-9), 2);
+    // Keeping the lane first; equally far from a_now = 0, the lower a_x.
+    let r = recommend(&list, 0.0, &config);
+    assert_eq!((r.index, r.admissible), (2, true));
+    // Nearest the current acceleration.
+    assert_eq!(recommend(&list, 0.8, &config).index, 1);
     let list = [
-        cand(Lateral::Right, 0.0, 0.2),
-        cand(Lateral::Left, 0.0, 0.2),
+        cand(Lateral::Right, 0.0, true, None),
+        cand(Lateral::Left, 0.0, true, None),
     ];
-    assert_eq!(recommend(&list, 1e-9), 1);
-    // Lowest risk wins over the tie-breaks.
+    assert_eq!(recommend(&list, 0.0, &config).index, 1);
+}
+
+#[test]
+fn without_an_admissible_candidate_the_latest_contact_is_recommended_and_flagged() {
+    let config = RiskConfig::default();
     let list = [
-        cand(Lateral::Keep, 0.0, 0.2),
-        cand(Lateral::Right, 3.0, 0.1),
+        cand(Lateral::Keep, 0.0, false, Some(1.0)),
+        cand(Lateral::Keep, -5.0, false, Some(3.0)),
+        cand(Lateral::Left, 0.0, false, Some(2.0)),
     ];
-    assert_eq!(recommend(&list, 1e-9), 1);
+    let r = recommend(&list, 0.0, &config);
+    assert_eq!((r.index, r.admissible), (1, false));
+    assert!(r.reason.contains("3.00 s"), "{}", r.reason);
+    // A contact-free candidate beats every contact, even when its risk rises too much.
+    let mut list = list.to_vec();
+    list.push(cand(Lateral::Right, 2.0, false, None));
+    assert_eq!(recommend(&list, 0.0, &config).index, 3);
+    // Overlapping at t0: every contact is at 0, and the reason says so.
+    let list = [
+        cand(Lateral::Keep, 0.0, false, Some(0.0)),
+        cand(Lateral::Keep, -5.0, false, Some(0.0)),
+    ];
+    let r = recommend(&list, 0.0, &config);
+    assert!(
+        !r.admissible && r.reason.contains("overlaps vehicle 9 at t0"),
+        "{}",
+        r.reason
+    );
+    assert_eq!(r.index, 0);
 }
 
 proptest! {
@@ -126,66 +168,89 @@ fn maps_match_the_formula_evaluated_directly() {
     use trajrisk_risk::ttc::{TtcParams, time_to_collision};
 
     let scene = scene12();
-    let config = RiskConfig::default();
-    let result = assess(&scene, &config).unwrap();
-    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
-    let others: Vec<Track<OtherMotion>> = scene
-        .others
-        .iter()
-        .map(|o| {
-            let mut knots = vec![[o.x_m, o.y_m]];
-            knots.extend_from_slice(o.predicted.as_ref().unwrap());
-            let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
-            Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5)
-        })
-        .collect();
-    let (s1, s2, s3, s4) = (2.04f64, 2.04f64, 45.0f64, 1.6f64);
     let mut checked = 0;
-    for (m, map) in result.maps.iter().enumerate() {
-        for a in [0, 13, 50, 77, 100] {
-            let accel = result.accel_mps2[a];
-            let ego = &scene.ego;
-            let lat = Quintic::new(ego.y_m, ego.vy_mps, ego.ay_mps2, map.target_y_m, 5.0);
-            let track = Track::new(
-                EgoCandidate::new(ego.x_m, ego.vx_mps, accel, lat),
-                5.21,
-                2.04,
-                &grid,
-                0.5,
-            );
-            let ttcs: Vec<f64> = others
-                .iter()
-                .map(|o| time_to_collision(&grid, &track, o, &TtcParams::default()).unwrap_or(5.0))
-                .collect();
-            for j in 0..grid.len() {
-                let t = grid.time_s(j);
-                let keep: f64 = others
-                    .iter()
-                    .zip(&ttcs)
-                    .map(|(o, &ttc)| {
-                        let mg = margins_obb_obb(&track.obb_at_sample(j), &o.obb_at_sample(j));
-                        let (x, y) = (mg.longitudinal_m, mg.lateral_m);
-                        let r = 0.6
-                            * (-ttc * ttc / (2.0 * s1 * s1)).exp()
-                            * (-(t - ttc) * (t - ttc) / (2.0 * s2 * s2)).exp()
-                            + 0.4
-                                * (-x * x / (2.0 * s3 * s3)).exp()
-                                * (-y * y / (2.0 * s4 * s4)).exp();
-                        1.0 - r
-                    })
-                    .product();
-                let expected = 1.0 - keep;
-                let got = map.at(a, j);
-                // The engine evaluates the per-sample arithmetic in f32.
-                assert!(
-                    (got - expected).abs() < 1e-5,
-                    "map {m} a {a} t {t}: {got} vs {expected}"
+    for literal in [false, true] {
+        let config = RiskConfig {
+            no_contact_ttc: if literal {
+                NoContactTtc::Horizon
+            } else {
+                NoContactTtc::None
+            },
+            ..RiskConfig::default()
+        };
+        let result = assess(&scene, &config).unwrap();
+        let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+        let others: Vec<Track<OtherMotion>> = scene
+            .others
+            .iter()
+            .map(|o| {
+                let mut knots = vec![[o.x_m, o.y_m]];
+                knots.extend_from_slice(o.predicted.as_ref().unwrap());
+                let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
+                Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5)
+            })
+            .collect();
+        let (s1, s2, s3, s4) = (2.04f64, 2.04f64, 45.0f64, 1.6f64);
+        for (m, map) in result.maps.iter().enumerate() {
+            for a in [0, 13, 50, 77, 100] {
+                let accel = result.accel_mps2[a];
+                let ego = &scene.ego;
+                let lat = Quintic::new(ego.y_m, ego.vy_mps, ego.ay_mps2, map.target_y_m, 5.0);
+                let track = Track::new(
+                    EgoCandidate::new(ego.x_m, ego.vx_mps, accel, lat),
+                    5.21,
+                    2.04,
+                    &grid,
+                    0.5,
                 );
-                checked += 1;
+                let ttcs: Vec<Option<f64>> = others
+                    .iter()
+                    .map(|o| time_to_collision(&grid, &track, o, &TtcParams::default()))
+                    .collect();
+                // A vehicle left out of the union never touches the candidate.
+                for (o, ttc) in scene.others.iter().zip(&ttcs) {
+                    if result.out_of_reach.contains(&o.id) {
+                        assert!(ttc.is_none() && o.slot.is_none(), "vehicle {}", o.id);
+                    }
+                }
+                for j in 0..grid.len() {
+                    let t = grid.time_s(j);
+                    let keep: f64 = others
+                        .iter()
+                        .zip(&ttcs)
+                        .zip(&scene.others)
+                        .filter(|(_, v)| result.in_union.contains(&v.id))
+                        .map(|((o, &ttc), _)| {
+                            // No contact: no temporal term, or eq. 17's TTC = t_f read literally.
+                            let (w_ttc, ttc) = match ttc {
+                                Some(t) => (0.6, t),
+                                None if literal => (0.6, 5.0),
+                                None => (0.0, 5.0),
+                            };
+                            let mg = margins_obb_obb(&track.obb_at_sample(j), &o.obb_at_sample(j));
+                            let (x, y) = (mg.longitudinal_m, mg.lateral_m);
+                            let r = w_ttc
+                                * (-ttc * ttc / (2.0 * s1 * s1)).exp()
+                                * (-(t - ttc) * (t - ttc) / (2.0 * s2 * s2)).exp()
+                                + 0.4
+                                    * (-x * x / (2.0 * s3 * s3)).exp()
+                                    * (-y * y / (2.0 * s4 * s4)).exp();
+                            1.0 - r
+                        })
+                        .product();
+                    let expected = 1.0 - keep;
+                    let got = map.at(a, j);
+                    // The engine evaluates the per-sample arithmetic in f32.
+                    assert!(
+                        (got - expected).abs() < 1e-5,
+                        "map {m} a {a} t {t}: {got} vs {expected}"
+                    );
+                    checked += 1;
+                }
             }
         }
     }
-    assert_eq!(checked, 3 * 5 * 51);
+    assert_eq!(checked, 2 * 3 * 5 * 51);
 }
 
 /// Not a check: repeats the benchmark map `N` times (default 200) on one thread, for CPU-time

@@ -1,0 +1,417 @@
+//! Assessments and their result types: risk maps over (t, a_x) per lateral behaviour,
+//! per-candidate summaries, the relevance filter's verdict, and the decision (admissible
+//! candidates, optional behaviours, the recommended candidate). The per-pair arithmetic is in
+//! [`crate::kernel`].
+
+use rayon::prelude::*;
+use trajrisk_core::scene::Scene;
+
+use crate::RiskError;
+use crate::candidate::{EgoCandidate, Lateral, Longitudinal, lateral_targets};
+use crate::config::RiskConfig;
+use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
+use crate::kernel::{
+    Context, PreparedOthers, Scratch, accumulate_pair, candidate_grid, ego_envelope, ego_track,
+    relevant_vehicles, temporal_terms,
+};
+use crate::track::{OtherMotion, TimeGrid, Track};
+use crate::ttc::time_to_collision;
+
+/// What one candidate risks with one other vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleRisk {
+    /// The vehicle's scene id.
+    pub id: u64,
+    /// TTC of eq. 17, s: the first contact time, or t_f when there is none.
+    pub ttc_s: f64,
+    /// Whether the boxes touch within `[t0, t0 + t_f]` (a contact at exactly t_f counts).
+    pub collides: bool,
+    /// Smallest box distance over the time grid, m (0 when they collide).
+    pub min_distance_m: f64,
+}
+
+/// Summary of one candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidateRisk {
+    /// Lateral behaviour.
+    pub lateral: Lateral,
+    /// Lane centre the candidate ends in, m.
+    pub target_y_m: f64,
+    /// Longitudinal acceleration a_x, m/s².
+    pub accel_mps2: f64,
+    /// Longitudinal class of a_x.
+    pub longitudinal: Longitudinal,
+    /// Maximum of the union risk over the time grid.
+    pub max_risk: f64,
+    /// max_t Risk(t) - Risk(t0): how far the risk rises above the present one.
+    pub risk_rise: f64,
+    /// Earliest contact with any vehicle, s since t0; `None` when the candidate touches nobody
+    /// within the horizon.
+    pub first_contact_s: Option<f64>,
+    /// The vehicle of that first contact.
+    pub first_contact_id: Option<u64>,
+    /// No contact, and a peak risk at most `admissible_rise` above the lowest peak risk of
+    /// any contact-free candidate (see [`crate::decision`]).
+    pub admissible: bool,
+    /// Per vehicle in the union (see [`Assessment::in_union`]), in scene order.
+    pub vehicles: Vec<VehicleRisk>,
+}
+
+/// Union risk Risk(t) of one lateral behaviour over the (a_x, t) grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiskMap {
+    /// Lateral behaviour.
+    pub lateral: Lateral,
+    /// Its lane centre, m.
+    pub target_y_m: f64,
+    /// Row-major `[accel index][time index]`.
+    pub risk: Vec<f64>,
+    /// Number of time samples (row length).
+    pub n_times: usize,
+}
+
+impl RiskMap {
+    /// Risk at a_x index `a` and time index `t`.
+    pub fn at(&self, a: usize, t: usize) -> f64 {
+        self.risk[a * self.n_times + t]
+    }
+
+    /// The row of a_x index `a` (Risk over time).
+    pub fn row(&self, a: usize) -> &[f64] {
+        &self.risk[a * self.n_times..(a + 1) * self.n_times]
+    }
+}
+
+/// Result of [`assess`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assessment {
+    /// Time grid of the maps, s since t0.
+    pub time_s: Vec<f64>,
+    /// The a_x grid, m/s².
+    pub accel_mps2: Vec<f64>,
+    /// One map per lateral behaviour: keep, then left and right where they exist.
+    pub maps: Vec<RiskMap>,
+    /// All candidates, map by map and a_x ascending within a map.
+    pub candidates: Vec<CandidateRisk>,
+    /// Index into `candidates` of the recommended behaviour.
+    pub recommended: usize,
+    /// Whether it is admissible, and why it was chosen.
+    pub recommendation: Recommendation,
+    /// Per lateral behaviour, the admissible a_x intervals.
+    pub optional: Vec<OptionalBehaviour>,
+    /// The lowest peak risk max_t Risk(t) of any contact-free candidate (the reference of
+    /// `admissible_rise`); `None` when every candidate touches a vehicle.
+    pub lowest_peak_risk: Option<f64>,
+    /// Scene ids of the vehicles in the union of eq. 21: every vehicle in a slot, and every
+    /// other one that some candidate could reach (see [`crate::reach`]).
+    pub in_union: Vec<u64>,
+    /// Scene ids of the vehicles left out: in no slot, and out of every candidate's reach.
+    pub out_of_reach: Vec<u64>,
+}
+
+impl Assessment {
+    /// The recommended candidate.
+    pub fn recommended(&self) -> &CandidateRisk {
+        &self.candidates[self.recommended]
+    }
+}
+
+/// Max, rise above the first sample and first contact of one candidate's row.
+fn summarise(row: &[f64], vehicles: &[VehicleRisk]) -> (f64, f64, Option<f64>, Option<u64>) {
+    let max_risk = row.iter().copied().fold(0.0, f64::max);
+    let risk_rise = max_risk - row.first().copied().unwrap_or(0.0);
+    let first = vehicles
+        .iter()
+        .filter(|v| v.collides)
+        .min_by(|a, b| a.ttc_s.total_cmp(&b.ttc_s).then(a.id.cmp(&b.id)));
+    let (first_contact_s, first_contact_id) = (first.map(|v| v.ttc_s), first.map(|v| v.id));
+    (max_risk, risk_rise, first_contact_s, first_contact_id)
+}
+
+/// Marks the admissible candidates (see [`crate::decision`]); returns the lowest peak risk of
+/// a contact-free candidate, if there is one.
+fn mark_admissible(candidates: &mut [CandidateRisk], config: &RiskConfig) -> Option<f64> {
+    let best = candidates
+        .iter()
+        .filter(|c| c.first_contact_s.is_none())
+        .map(|c| c.max_risk)
+        .min_by(f64::total_cmp);
+    for c in candidates.iter_mut() {
+        // Risks are computed in f32 arithmetic; 1e-6 keeps equal peaks equal.
+        c.admissible = best.is_some_and(|best| {
+            c.first_contact_s.is_none() && c.max_risk <= best + config.admissible_rise + 1e-6
+        });
+    }
+    best
+}
+
+/// Assesses every ego candidate of a scene: risk maps, per-candidate summaries, the optional
+/// behaviours and the recommended behaviour (see [`crate::decision`]). Candidates are
+/// evaluated in parallel (rayon).
+pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskError> {
+    config.validate()?;
+    scene.validate()?;
+    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+    let others = PreparedOthers::new(scene, config, &grid);
+    let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
+    let targets = lateral_targets(scene.ego.y_m, lanes, config.max_lane_change_m);
+    let accels = config.accel_grid_mps2();
+    let ego_size = scene.ego.size_or(config.default_size);
+    let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
+    let envelope = ego_envelope(scene, config, &laterals, &grid);
+    let (relevant, left_out) = relevant_vehicles(&envelope, &[&others], &grid, config);
+    let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
+    let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
+    let ctx = Context::new(grid, config, &others, relevant);
+    let ego = &scene.ego;
+    let results: Vec<(Vec<f64>, CandidateRisk)> = jobs
+        .par_iter()
+        .with_min_len(8)
+        .map_init(
+            || (None::<Track<EgoCandidate>>, Scratch::default()),
+            |(scratch, buffers), &(m, accel)| {
+                let target = targets[m];
+                let track = ego_track(scratch, ego, accel, &laterals[m], ego_size, &grid, config);
+                let (row, vehicles) = ctx.evaluate(track, buffers);
+                let (max_risk, risk_rise, first_contact_s, first_contact_id) =
+                    summarise(&row, &vehicles);
+                let candidate = CandidateRisk {
+                    lateral: target.lateral,
+                    target_y_m: target.target_y_m,
+                    accel_mps2: accel,
+                    longitudinal: Longitudinal::classify(
+                        accel,
+                        config.constant_speed_threshold_mps2,
+                    ),
+                    max_risk,
+                    risk_rise,
+                    first_contact_s,
+                    first_contact_id,
+                    admissible: false,
+                    vehicles,
+                };
+                (row, candidate)
+            },
+        )
+        .collect();
+
+    let n_times = grid.len();
+    let mut maps: Vec<RiskMap> = targets
+        .iter()
+        .map(|t| RiskMap {
+            lateral: t.lateral,
+            target_y_m: t.target_y_m,
+            risk: Vec::with_capacity(accels.len() * n_times),
+            n_times,
+        })
+        .collect();
+    let mut candidates = Vec::with_capacity(results.len());
+    for ((m, _), (row, candidate)) in jobs.iter().zip(results) {
+        maps[*m].risk.extend_from_slice(&row);
+        candidates.push(candidate);
+    }
+    let lowest_peak_risk = mark_admissible(&mut candidates, config);
+    let recommendation = recommend(&candidates, scene.ego.ax_mps2, config);
+    let optional = optional_behaviours(&maps, &candidates);
+    Ok(Assessment {
+        time_s: grid.times_s(),
+        accel_mps2: accels,
+        maps,
+        candidates,
+        recommended: recommendation.index,
+        recommendation,
+        optional,
+        lowest_peak_risk,
+        in_union,
+        out_of_reach,
+    })
+}
+
+/// The uncertainty-aware assessment (beyond the paper): the risk of every candidate over
+/// sampled predictions of the other vehicles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpectedAssessment {
+    /// Number of sampled predictions per vehicle.
+    pub samples: usize,
+    /// E[Risk(t)] per lateral behaviour, in the layout of [`Assessment::maps`].
+    pub maps: Vec<RiskMap>,
+    /// Per candidate, in the order of [`Assessment::candidates`]: max over t of E[Risk(t)]
+    /// (the peak of the expected risk; not an expected maximum).
+    pub max_expected_risk: Vec<f64>,
+    /// Per candidate: E[max_t Risk(t)], the mean over the sampled scenes (draw k of every
+    /// vehicle together) of each scene's maximum risk; at least `max_expected_risk`.
+    pub expected_max_risk: Vec<f64>,
+    /// Per candidate: the probability that the ego's box touches another vehicle's within the
+    /// horizon, under the sampling model of the draws (see ARCHITECTURE.md: with one draw per
+    /// trajectory it is near the lower end of what the per-step marginals allow).
+    pub collision_probability: Vec<f64>,
+    /// Scene ids of the vehicles in the union (in a slot, or reachable in the scene or in
+    /// any draw).
+    pub in_union: Vec<u64>,
+    /// Scene ids of the vehicles out of every candidate's reach in the scene and every draw.
+    pub out_of_reach: Vec<u64>,
+}
+
+/// Assesses every candidate of `scene` against `samples`: scenes identical to `scene` except for
+/// the other vehicles' `predicted` positions, each a draw of every vehicle's trajectory (a
+/// vehicle without a prediction in `scene` keeps its constant velocity and is evaluated once).
+///
+/// The vehicles' draws are taken as independent, so the union of eq. 21 averages vehicle by
+/// vehicle: E[Risk(t)] = 1 - Π_i E[1 - risk_i(t)], and the collision probability is
+/// 1 - Π_i (1 - P_i) with P_i the fraction of draws of vehicle i that touch the ego. This uses
+/// every draw of every vehicle against every draw of the others (K^N combinations for the cost
+/// of K N pair evaluations), and each candidate's track is built once for all draws.
+/// E[max_t Risk(t)] has no such product form; it is the mean over the K sampled scenes.
+pub fn assess_expected(
+    scene: &Scene,
+    samples: &[Scene],
+    config: &RiskConfig,
+) -> Result<ExpectedAssessment, RiskError> {
+    config.validate()?;
+    scene.validate()?;
+    for s in samples {
+        s.validate()?;
+        let same = s.others.len() == scene.others.len()
+            && s.others
+                .iter()
+                .zip(&scene.others)
+                .all(|(a, b)| a.id == b.id);
+        if !same || s.ego != scene.ego {
+            return Err(RiskError::Samples);
+        }
+    }
+    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+    let base = PreparedOthers::new(scene, config, &grid);
+    let drawn: Vec<PreparedOthers> = samples
+        .iter()
+        .map(|s| PreparedOthers::new(s, config, &grid))
+        .collect();
+    let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
+    let targets = lateral_targets(scene.ego.y_m, lanes, config.max_lane_change_m);
+    let accels = config.accel_grid_mps2();
+    let ego_size = scene.ego.size_or(config.default_size);
+    let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
+    let envelope = ego_envelope(scene, config, &laterals, &grid);
+    let mut motions: Vec<&PreparedOthers> = vec![&base];
+    motions.extend(drawn.iter());
+    let (relevant, left_out) = relevant_vehicles(&envelope, &motions, &grid, config);
+    let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
+    let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
+    // Per vehicle in the union: its draws, or the scene's own motion once.
+    let per_vehicle: Vec<Vec<&Track<OtherMotion>>> = relevant
+        .iter()
+        .map(|&i| {
+            if scene.others[i].predicted.is_some() && !drawn.is_empty() {
+                drawn.iter().map(|d| &d.tracks[i]).collect()
+            } else {
+                vec![&base.tracks[i]]
+            }
+        })
+        .collect();
+    let n_scenes = samples.len().max(1);
+    let ctx = Context::new(grid, config, &base, relevant);
+    let ego = &scene.ego;
+    let n = grid.len();
+    let results: Vec<(Vec<f64>, f64, f64)> = jobs
+        .par_iter()
+        .map_init(
+            || {
+                (
+                    None::<Track<EgoCandidate>>,
+                    vec![0f32; n],
+                    vec![0f32; n],
+                    vec![0f32; n],
+                    Vec::new(),
+                    vec![1f32; n * n_scenes],
+                )
+            },
+            |(slot, keep_one, mean_keep, lb_sq, temporal, scene_keep), &(m, accel)| {
+                let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
+                let mut keep_all = vec![1.0f64; n];
+                let mut no_collision = 1.0;
+                scene_keep.iter_mut().for_each(|v| *v = 1.0);
+                for draws in &per_vehicle {
+                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
+                    let mut hits = 0usize;
+                    for (k, other) in draws.iter().enumerate() {
+                        let hit = time_to_collision(&ctx.grid, track, other, &ctx.ttc);
+                        hits += usize::from(hit.is_some());
+                        let temporal: &[f32] = match hit {
+                            None => &ctx.temporal_no_contact,
+                            Some(t) => {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
+                                temporal
+                            }
+                        };
+                        keep_one.iter_mut().for_each(|v| *v = 1.0);
+                        accumulate_pair(&ctx.weights, track, other, temporal, keep_one, lb_sq);
+                        for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {
+                            *a += k;
+                        }
+                        // Scene k holds draw k of every vehicle; a vehicle drawn once is in
+                        // every scene.
+                        let scenes = if draws.len() == 1 {
+                            0..n_scenes
+                        } else {
+                            k..k + 1
+                        };
+                        for s in scenes {
+                            for (a, &k) in scene_keep[s * n..(s + 1) * n]
+                                .iter_mut()
+                                .zip(keep_one.iter())
+                            {
+                                *a *= k;
+                            }
+                        }
+                    }
+                    let k = draws.len() as f64;
+                    for (a, &s) in keep_all.iter_mut().zip(mean_keep.iter()) {
+                        *a *= f64::from(s) / k;
+                    }
+                    no_collision *= 1.0 - hits as f64 / k;
+                }
+                let row: Vec<f64> = keep_all
+                    .iter()
+                    .map(|&k| (1.0 - k).clamp(0.0, 1.0))
+                    .collect();
+                let expected_max = scene_keep
+                    .chunks_exact(n)
+                    .map(|keep| {
+                        keep.iter()
+                            .map(|&k| (1.0 - f64::from(k)).clamp(0.0, 1.0))
+                            .fold(0.0, f64::max)
+                    })
+                    .sum::<f64>()
+                    / n_scenes as f64;
+                (row, expected_max, 1.0 - no_collision)
+            },
+        )
+        .collect();
+    let mut maps: Vec<RiskMap> = targets
+        .iter()
+        .map(|t| RiskMap {
+            lateral: t.lateral,
+            target_y_m: t.target_y_m,
+            risk: Vec::with_capacity(accels.len() * n),
+            n_times: n,
+        })
+        .collect();
+    let mut max_expected_risk = Vec::with_capacity(results.len());
+    let mut expected_max_risk = Vec::with_capacity(results.len());
+    let mut collision_probability = Vec::with_capacity(results.len());
+    for ((m, _), (row, expected_max, p)) in jobs.iter().zip(results) {
+        max_expected_risk.push(row.iter().copied().fold(0.0, f64::max));
+        expected_max_risk.push(expected_max);
+        maps[*m].risk.extend_from_slice(&row);
+        collision_probability.push(p);
+    }
+    Ok(ExpectedAssessment {
+        samples: samples.len(),
+        maps,
+        max_expected_risk,
+        expected_max_risk,
+        collision_probability,
+        in_union,
+        out_of_reach,
+    })
+}

@@ -1,0 +1,435 @@
+//! The per-pair kernel of the risk engine: the other vehicles prepared once per scene, the
+//! ego's lateral profiles sampled once per target, and, per candidate and vehicle, the TTC
+//! search, the temporal term, one vectorised f32 loop over the samples (margins on the ego's
+//! axes, spatial term, union `keep *= 1 - risk_i`) and the minimum distance.
+
+use trajrisk_core::scene::Scene;
+
+use crate::VehicleRisk;
+use crate::candidate::{EgoCandidate, Quintic};
+use crate::config::{NoContactTtc, RiskConfig};
+use crate::obb::{distance_disjoint_obb_obb, margins_obb_obb};
+use crate::reach::EgoEnvelope;
+use crate::risk::{RiskWeights, exp_neg, exp_neg_f32};
+use crate::spline::CubicSpline2;
+use crate::track::{OtherMotion, TimeGrid, Track};
+use crate::ttc::{TtcParams, time_to_collision};
+
+/// The other vehicles of a scene, prepared once and shared by every candidate.
+#[derive(Debug, Clone)]
+pub struct PreparedOthers {
+    pub(crate) ids: Vec<u64>,
+    /// Whether the scene marks the vehicle as occupying a lane-adjacency slot.
+    pub(crate) in_slot: Vec<bool>,
+    pub(crate) tracks: Vec<Track<OtherMotion>>,
+}
+
+impl PreparedOthers {
+    /// Splines (or constant velocity) through every vehicle's predictions, sampled on `grid`.
+    pub fn new(scene: &Scene, config: &RiskConfig, grid: &TimeGrid) -> Self {
+        let mut ids = Vec::with_capacity(scene.others.len());
+        let mut in_slot = Vec::with_capacity(scene.others.len());
+        let mut tracks = Vec::with_capacity(scene.others.len());
+        for other in &scene.others {
+            let p0 = [other.x_m, other.y_m];
+            let v0 = [other.vx_mps, other.vy_mps];
+            let spline = other.predicted.as_ref().and_then(|pts| {
+                let mut knots = Vec::with_capacity(pts.len() + 1);
+                knots.push(p0);
+                knots.extend_from_slice(pts);
+                CubicSpline2::new(scene.dt_s, &knots, v0)
+            });
+            let motion = match spline {
+                Some(s) => OtherMotion::Spline(s),
+                None => OtherMotion::ConstantVelocity {
+                    position_m: p0,
+                    velocity_mps: v0,
+                },
+            };
+            let size = other.size_or(config.default_size);
+            ids.push(other.id);
+            in_slot.push(other.slot.is_some());
+            tracks.push(Track::new(
+                motion,
+                size.length_m,
+                size.width_m,
+                grid,
+                config.heading_hold_speed_mps,
+            ));
+        }
+        Self {
+            ids,
+            in_slot,
+            tracks,
+        }
+    }
+}
+
+/// The lateral profiles (shared by every a_x, so sampled once per target) and the candidate
+/// list `(target index, a_x)`, map by map and a_x ascending.
+pub(crate) fn candidate_grid(
+    scene: &Scene,
+    targets: &[crate::candidate::LateralTarget],
+    accels: &[f64],
+    grid: &TimeGrid,
+) -> (Vec<LateralTable>, Vec<(usize, f64)>) {
+    let ego = &scene.ego;
+    let laterals = targets
+        .iter()
+        .map(|t| {
+            let q = Quintic::new(
+                ego.y_m,
+                ego.vy_mps,
+                ego.ay_mps2,
+                t.target_y_m,
+                scene.horizon_s,
+            );
+            LateralTable::new(q, grid)
+        })
+        .collect();
+    let jobs = (0..targets.len())
+        .flat_map(|m| accels.iter().map(move |&a| (m, a)))
+        .collect();
+    (laterals, jobs)
+}
+
+/// The ego candidate with acceleration `accel` and lateral profile `table`, sampled on the grid
+/// into the reusable `slot`.
+pub(crate) fn ego_track<'t>(
+    slot: &'t mut Option<Track<EgoCandidate>>,
+    ego: &trajrisk_core::scene::SceneEgo,
+    accel: f64,
+    table: &LateralTable,
+    ego_size: trajrisk_core::VehicleSize,
+    grid: &TimeGrid,
+    config: &RiskConfig,
+) -> &'t Track<EgoCandidate> {
+    let motion = EgoCandidate::new(ego.x_m, ego.vx_mps, accel, table.quintic);
+    let track = match slot {
+        Some(track) => track,
+        None => slot.insert(Track::new(
+            motion,
+            ego_size.length_m,
+            ego_size.width_m,
+            grid,
+            config.heading_hold_speed_mps,
+        )),
+    };
+    track.reset_with(motion, grid, |j, t| {
+        let (x, vx) = motion.longitudinal(t);
+        let ax = if t >= motion.stop_s { 0.0 } else { accel.abs() };
+        (
+            [x, table.y_m[j]],
+            [vx, table.vy_mps[j]],
+            [ax, table.accel_bound_mps2[j]],
+        )
+    });
+    track
+}
+
+/// A lateral quintic sampled on the time grid.
+pub(crate) struct LateralTable {
+    quintic: Quintic,
+    y_m: Vec<f64>,
+    vy_mps: Vec<f64>,
+    /// |lateral acceleration| bound over each sub-step (0 after the last sample), m/s².
+    accel_bound_mps2: Vec<f64>,
+}
+
+impl LateralTable {
+    fn new(quintic: Quintic, grid: &TimeGrid) -> Self {
+        let n = grid.len();
+        let (mut y_m, mut vy_mps, mut accel_bound_mps2) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for j in 0..n {
+            let t = grid.time_s(j);
+            let (y, vy, _) = quintic.eval(t);
+            y_m.push(y);
+            vy_mps.push(vy);
+            accel_bound_mps2.push(if j + 1 < n {
+                quintic.accel_bound_mps2(t, grid.time_s(j + 1))
+            } else {
+                0.0
+            });
+        }
+        Self {
+            quintic,
+            y_m,
+            vy_mps,
+            accel_bound_mps2,
+        }
+    }
+}
+
+pub(crate) struct Context<'a> {
+    pub(crate) grid: TimeGrid,
+    pub(crate) times_s: Vec<f64>,
+    pub(crate) weights: RiskWeights,
+    pub(crate) ttc: TtcParams,
+    others: &'a PreparedOthers,
+    /// Indices into `others` of the vehicles in the union (the relevance filter).
+    pub(crate) relevant: Vec<usize>,
+    /// The temporal term over the grid for a vehicle that does not collide: zero, or with
+    /// `no_contact_ttc = "horizon"` eq. 20 at TTC = t_f; most pairs share it.
+    pub(crate) temporal_no_contact: Vec<f32>,
+}
+
+/// Per-thread buffers of [`Context::evaluate`], one value per grid sample. The per-sample
+/// risk arithmetic runs in f32 (four lanes per SSE register): risks are in [0, 1] and need
+/// about 1e-6, not 1e-16 (`maps_match_the_formula_evaluated_directly` checks 1e-5 against an
+/// f64 evaluation with libm).
+#[derive(Default)]
+pub(crate) struct Scratch {
+    keep: Vec<f32>,
+    temporal: Vec<f32>,
+    lb_sq_m2: Vec<f32>,
+    candidates: Vec<usize>,
+}
+
+impl<'a> Context<'a> {
+    pub(crate) fn new(
+        grid: TimeGrid,
+        config: &RiskConfig,
+        others: &'a PreparedOthers,
+        relevant: Vec<usize>,
+    ) -> Self {
+        let weights = RiskWeights::new(config);
+        let times_s = grid.times_s();
+        let mut temporal_no_contact = Vec::new();
+        match config.no_contact_ttc {
+            NoContactTtc::Horizon => temporal_terms(
+                &weights,
+                grid.horizon_s(),
+                &times_s,
+                &mut temporal_no_contact,
+            ),
+            NoContactTtc::None => temporal_no_contact.resize(times_s.len(), 0.0),
+        }
+        Self {
+            grid,
+            times_s,
+            weights,
+            ttc: TtcParams {
+                tolerance_s: config.ttc_tolerance_s,
+                contact_tolerance_m: config.contact_tolerance_m,
+            },
+            others,
+            relevant,
+            temporal_no_contact,
+        }
+    }
+
+    /// Union risk over the time grid and the per-vehicle summaries (the vehicles in the
+    /// union, in scene order) of one candidate.
+    pub(crate) fn evaluate(
+        &self,
+        ego: &Track<EgoCandidate>,
+        scratch: &mut Scratch,
+    ) -> (Vec<f64>, Vec<VehicleRisk>) {
+        let grid = &self.grid;
+        let n = grid.len();
+        let w = &self.weights;
+        let Scratch {
+            keep,
+            temporal,
+            lb_sq_m2,
+            candidates,
+        } = scratch;
+        // Π (1 - risk_i(t_j)), accumulated vehicle by vehicle.
+        keep.clear();
+        keep.resize(n, 1.0);
+        lb_sq_m2.resize(n, 0.0);
+        let mut vehicles = Vec::with_capacity(self.relevant.len());
+        for &i in &self.relevant {
+            let (other, id) = (&self.others.tracks[i], self.others.ids[i]);
+            let hit = time_to_collision(grid, ego, other, &self.ttc);
+            let ttc_s = hit.unwrap_or(grid.horizon_s());
+            let temporal: &[f32] = match hit {
+                None => &self.temporal_no_contact,
+                Some(t) => {
+                    temporal_terms(w, t, &self.times_s, temporal);
+                    temporal
+                }
+            };
+            // Exponents of the spatial term, and the squared margin norm (a lower bound of
+            // the squared distance) at each sample.
+            accumulate_pair(w, ego, other, temporal, keep, lb_sq_m2);
+            let min_distance_m = if hit.is_some() {
+                0.0
+            } else {
+                min_distance(ego, other, lb_sq_m2, candidates)
+            };
+            vehicles.push(VehicleRisk {
+                id,
+                ttc_s,
+                collides: hit.is_some(),
+                min_distance_m,
+            });
+        }
+        let row = keep.iter().map(|&k| 1.0 - f64::from(k)).collect();
+        (row, vehicles)
+    }
+}
+
+/// The ego's envelope over every candidate (see [`crate::reach`]).
+pub(crate) fn ego_envelope(
+    scene: &Scene,
+    config: &RiskConfig,
+    laterals: &[LateralTable],
+    grid: &TimeGrid,
+) -> EgoEnvelope {
+    let ego = &scene.ego;
+    let size = ego.size_or(config.default_size);
+    let x_at = |a: f64, t: f64| {
+        let q = laterals.first().map_or(
+            Quintic::new(ego.y_m, 0.0, 0.0, ego.y_m, scene.horizon_s),
+            |l| l.quintic,
+        );
+        EgoCandidate::new(ego.x_m, ego.vx_mps, a, q)
+            .longitudinal(t)
+            .0
+    };
+    let lateral: Vec<(&[f64], &[f64])> = laterals
+        .iter()
+        .map(|l| (l.y_m.as_slice(), l.accel_bound_mps2.as_slice()))
+        .collect();
+    EgoEnvelope::new(
+        grid,
+        (config.accel_min_mps2, config.accel_max_mps2),
+        x_at,
+        &lateral,
+        0.5 * size.length_m.hypot(size.width_m),
+    )
+}
+
+/// Indices of the vehicles in the union: every vehicle in a slot, and every other one that
+/// some candidate could reach in any of `motions` (the scene's own, or its draws).
+pub(crate) fn relevant_vehicles(
+    envelope: &EgoEnvelope,
+    motions: &[&PreparedOthers],
+    grid: &TimeGrid,
+    config: &RiskConfig,
+) -> (Vec<usize>, Vec<usize>) {
+    let Some(first) = motions.first() else {
+        return (Vec::new(), Vec::new());
+    };
+    (0..first.tracks.len()).partition(|&i| {
+        first.in_slot[i]
+            || motions
+                .iter()
+                .any(|m| envelope.can_reach(&m.tracks[i], grid, config.contact_tolerance_m))
+    })
+}
+
+/// `w_ttc exp(-TTC²/(2σ1²)) exp(-(t_j - TTC)²/(2σ2²))` for every grid time into `out`.
+pub(crate) fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: &mut Vec<f32>) {
+    let factor = w.ttc_factor(ttc_s);
+    out.clear();
+    out.extend(times_s.iter().map(|t| {
+        let dt = t - ttc_s;
+        (factor * exp_neg(-dt * dt * w.inv_2s2_sq)) as f32
+    }));
+}
+
+/// One vehicle's contribution at every sample: `keep[j] *= 1 - risk_i(t_j)`, with the
+/// spatial term from the margins on the ego's axes (the arithmetic of [`margins_obb_obb`],
+/// written over arrays so that it vectorises) and `temporal[j]` the temporal term; also stores
+/// the squared margin norm, a lower bound of the squared box distance.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn accumulate_pair(
+    w: &RiskWeights,
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    temporal: &[f32],
+    keep: &mut [f32],
+    lb_sq_m2: &mut [f32],
+) {
+    let n = keep.len();
+    let (ex, ey, eux, euy) = (
+        &ego.soa.x_m[..n],
+        &ego.soa.y_m[..n],
+        &ego.soa.ux[..n],
+        &ego.soa.uy[..n],
+    );
+    let (ox, oy, oux, ouy) = (
+        &other.soa.x_m[..n],
+        &other.soa.y_m[..n],
+        &other.soa.ux[..n],
+        &other.soa.uy[..n],
+    );
+    let (temporal, lb_sq_m2) = (&temporal[..n], &mut lb_sq_m2[..n]);
+    // The arrays are relative to each track's origin; the offset between the origins is
+    // taken once, in f64.
+    let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
+    let off_y = (other.soa.origin_m[1] - ego.soa.origin_m[1]) as f32;
+    let (le, we) = (ego.half_length_m as f32, ego.half_width_m as f32);
+    let (lo, wo) = (other.half_length_m as f32, other.half_width_m as f32);
+    let (k3, k4) = (w.inv_2s3_sq as f32, w.inv_2s4_sq as f32);
+    let w_mdm = w.weight_mdm as f32;
+    for j in 0..n {
+        let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
+        let c = (ca * cb + sa * sb).abs();
+        let s = (ca * sb - sa * cb).abs();
+        let dx = (ox[j] - ex[j]) + off_x;
+        let dy = (oy[j] - ey[j]) + off_y;
+        let tx = ca * dx + sa * dy;
+        let ty = ca * dy - sa * dx;
+        let mx = (tx.abs() - (le + lo * c + wo * s)).max(0.0);
+        let my = (ty.abs() - (we + lo * s + wo * c)).max(0.0);
+        let (mx2, my2) = (mx * mx, my * my);
+        let spatial = exp_neg_f32(-(mx2 * k3 + my2 * k4));
+        // Clamped so that rounding can never push a factor below 0 (a risk above 1).
+        keep[j] *= (1.0 - (temporal[j] + w_mdm * spatial)).max(0.0);
+        lb_sq_m2[j] = mx2 + my2;
+    }
+}
+
+/// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
+/// with the smallest lower bound (`lb_sq_m2`: squared margin norms) and visiting only samples
+/// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
+/// touch.
+fn min_distance(
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    lb_sq_m2: &[f32],
+    candidates: &mut Vec<usize>,
+) -> f64 {
+    let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
+    let (mut start, mut min_lb_sq) = (0, f32::INFINITY);
+    for (j, &v) in lb_sq_m2.iter().enumerate() {
+        if v < min_lb_sq {
+            (start, min_lb_sq) = (j, v);
+        }
+    }
+    // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
+    // the distance itself; evaluated again in f64.
+    let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);
+    if (ua[0] * ub[1] - ua[1] * ub[0]).abs() <= 1e-12 {
+        let m = margins_obb_obb(&ego.obb_at_sample(start), &other.obb_at_sample(start));
+        let (x, y) = (m.longitudinal_m, m.lateral_m);
+        return (x * x + y * y).sqrt();
+    }
+    let mut best = dist(start);
+    // The single-precision bounds are deflated by 1e-5 so that rounding cannot make them
+    // exceed the distance. When the bound (nearly) meets the distance found, no other sample
+    // can be closer by more than that, and the scan is skipped.
+    let deflate = 1.0 - 1e-5;
+    let best_sq = best * best;
+    if best_sq <= f64::from(min_lb_sq) * deflate * (1.0 + 1e-6) {
+        return best;
+    }
+    // Collect first, then measure: keeps the scan free of calls (and register spills).
+    candidates.clear();
+    candidates.extend(
+        (0..lb_sq_m2.len()).filter(|&j| f64::from(lb_sq_m2[j]) * deflate < best_sq && j != start),
+    );
+    for &j in candidates.iter() {
+        if f64::from(lb_sq_m2[j]) * deflate < best * best {
+            best = best.min(dist(j));
+        }
+    }
+    best
+}
