@@ -34,6 +34,7 @@ pub(crate) mod kernel;
 pub mod obb;
 pub mod reach;
 pub mod risk;
+pub mod sampled;
 pub mod spline;
 pub mod track;
 pub mod ttc;

@@ -1,0 +1,848 @@
+//! Continuous TTC and minimum distance of boxes moving along sampled trajectories: poses
+//! `(x, y, heading)` at common times `j dt` from any source (a planner's candidates, another
+//! predictor, a recorded scenario), for callers such as the Python package that bring their
+//! own trajectories instead of a [`Scene`](trajrisk_core::scene::Scene).
+//!
+//! Between two samples a box moves at constant velocity and turns at a constant rate
+//! (linear interpolation of the centre and of the heading, the heading along the smaller
+//! rotation that takes one box onto the next: boxes are symmetric, so a heading and its
+//! opposite give the same box). That is the least a sampled trajectory says about the
+//! instants between its samples.
+//!
+//! The search is the conservative advancement of [`crate::ttc`] with the bounds of this
+//! motion: on a fixed unit axis `L` the gap between the boxes' projections shrinks over `h`
+//! by at most `(closing speed along L) h + (r_a |w_a| + r_b |w_b|) h` (`r` circumradius, `w`
+//! turn rate; no acceleration term, velocities being constant within a step). Whole stretches
+//! are skipped with the largest relative speed and turn rates from the current sample to the
+//! end; within a step that cannot be skipped the search advances by the certified safe
+//! duration and, below `tolerance_s`, probes `tolerance_s` ahead, so a reported time is an
+//! instant at which the boxes touch, at most `tolerance_s` after the first contact. Every
+//! sample, the last one included, is an ordinary instant.
+
+use rayon::prelude::*;
+
+use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb, distance_disjoint_obb_obb};
+use crate::ttc::TtcParams;
+
+/// Values per sample in [`SampledTrajectory::from_rows`]: x_m, y_m, heading_rad, length_m,
+/// width_m.
+pub const ROW_LEN: usize = 5;
+
+/// The column names of a row, for messages.
+pub const ROW_FIELDS: [&str; ROW_LEN] = ["x_m", "y_m", "heading_rad", "length_m", "width_m"];
+
+/// Why sampled trajectories cannot be assessed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SampledError {
+    /// Fewer than two samples: no motion to search.
+    #[error("needs at least 2 time steps, got {steps}")]
+    TooFewSteps {
+        /// Samples given.
+        steps: usize,
+    },
+    /// The flat rows are not a whole number of rows.
+    #[error(
+        "{values} values are not a whole number of rows of {ROW_LEN} (x_m, y_m, heading_rad, length_m, width_m)"
+    )]
+    RowLength {
+        /// Values given.
+        values: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("step {step}: {field} is {value} (must be finite)")]
+    NotFinite {
+        /// Sample index.
+        step: usize,
+        /// Column name.
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A box dimension is zero or negative.
+    #[error("step {step}: {field} = {value} m (must be positive)")]
+    NonPositiveSize {
+        /// Sample index.
+        step: usize,
+        /// Column name.
+        field: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A box dimension changes along the trajectory.
+    #[error(
+        "step {step}: {field} = {value} m differs from step 0's {first} m (a box keeps its size)"
+    )]
+    SizeChanges {
+        /// Sample index.
+        step: usize,
+        /// Column name.
+        field: &'static str,
+        /// The value at `step`.
+        value: f64,
+        /// The value at step 0.
+        first: f64,
+    },
+    /// The time step is not a positive finite number.
+    #[error("dt_s = {dt_s} s (must be positive and finite)")]
+    TimeStep {
+        /// The time step given, s.
+        dt_s: f64,
+    },
+    /// Two trajectories are not sampled at the same times.
+    #[error(
+        "trajectories sampled differently: {steps} steps of {dt_s} s against {expected_steps} steps of {expected_dt_s} s"
+    )]
+    Mismatch {
+        /// Samples of the other trajectory.
+        steps: usize,
+        /// Its step, s.
+        dt_s: f64,
+        /// Samples of the first trajectory.
+        expected_steps: usize,
+        /// Its step, s.
+        expected_dt_s: f64,
+    },
+}
+
+/// A box of fixed size moving through sampled poses at `t_j = j dt_s` (s since the first
+/// sample), with the per-step velocities and turn rates of the interpolation in the module
+/// docs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampledTrajectory {
+    dt_s: f64,
+    /// Centres at the samples, m.
+    centres_m: Vec<[f64; 2]>,
+    /// Heading at the samples, rad (unwrapped: `heading[j + 1] = heading[j] + turn[j] dt`).
+    headings_rad: Vec<f64>,
+    /// Unit heading axes at the samples.
+    axes: Vec<[f64; 2]>,
+    /// Velocity over step `[t_j, t_j+1]`, m/s (one fewer than the samples).
+    velocities_mps: Vec<[f64; 2]>,
+    /// Turn rate over step j, rad/s.
+    turn_radps: Vec<f64>,
+    /// Largest |turn rate| from step j to the end, rad/s.
+    turn_ahead_radps: Vec<f64>,
+    half_length_m: f64,
+    half_width_m: f64,
+    radius_m: f64,
+}
+
+impl SampledTrajectory {
+    /// From row-major samples of `[x_m, y_m, heading_rad, length_m, width_m]` (see
+    /// [`ROW_LEN`]); every value finite, the size positive and the same at every sample.
+    ///
+    /// ```
+    /// use trajrisk_risk::sampled::SampledTrajectory;
+    /// // Two samples 0.1 s apart, 3 m along x: 30 m/s.
+    /// let t = SampledTrajectory::from_rows(&[0.0, 2.0, 0.0, 5.0, 2.0, 3.0, 2.0, 0.0, 5.0, 2.0], 0.1)?;
+    /// assert_eq!(t.len(), 2);
+    /// # Ok::<(), trajrisk_risk::sampled::SampledError>(())
+    /// ```
+    pub fn from_rows(rows: &[f64], dt_s: f64) -> Result<Self, SampledError> {
+        if !rows.len().is_multiple_of(ROW_LEN) {
+            return Err(SampledError::RowLength { values: rows.len() });
+        }
+        let n = rows.len() / ROW_LEN;
+        if n < 2 {
+            return Err(SampledError::TooFewSteps { steps: n });
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(SampledError::TimeStep { dt_s });
+        }
+        for (step, row) in rows.chunks_exact(ROW_LEN).enumerate() {
+            for (k, &value) in row.iter().enumerate() {
+                if !value.is_finite() {
+                    let field = ROW_FIELDS[k];
+                    return Err(SampledError::NotFinite { step, field, value });
+                }
+            }
+        }
+        let (length_m, width_m) = (rows[3], rows[4]);
+        for (k, first) in [(3, length_m), (4, width_m)] {
+            let field = ROW_FIELDS[k];
+            if first <= 0.0 {
+                let value = first;
+                return Err(SampledError::NonPositiveSize {
+                    step: 0,
+                    field,
+                    value,
+                });
+            }
+            for (step, row) in rows.chunks_exact(ROW_LEN).enumerate() {
+                let value = row[k];
+                if value != first {
+                    return Err(SampledError::SizeChanges {
+                        step,
+                        field,
+                        value,
+                        first,
+                    });
+                }
+            }
+        }
+        let poses: Vec<[f64; 3]> = rows
+            .chunks_exact(ROW_LEN)
+            .map(|r| [r[0], r[1], r[2]])
+            .collect();
+        Ok(Self::build(&poses, length_m, width_m, dt_s))
+    }
+
+    fn build(poses: &[[f64; 3]], length_m: f64, width_m: f64, dt_s: f64) -> Self {
+        let n = poses.len();
+        let inv_dt = 1.0 / dt_s;
+        let centres_m: Vec<[f64; 2]> = poses.iter().map(|p| [p[0], p[1]]).collect();
+        let mut headings_rad = Vec::with_capacity(n);
+        let mut turn_radps = Vec::with_capacity(n - 1);
+        let mut heading = poses[0][2];
+        headings_rad.push(heading);
+        for w in poses.windows(2) {
+            // The smaller rotation taking box j onto box j + 1 (a box and its turn by pi
+            // are the same box): the difference reduced to [-pi/2, pi/2).
+            let d = w[1][2] - w[0][2];
+            let pi = std::f64::consts::PI;
+            let d = d - pi * ((d + 0.5 * pi) / pi).floor();
+            heading += d;
+            headings_rad.push(heading);
+            turn_radps.push(d * inv_dt);
+        }
+        let velocities_mps = centres_m
+            .windows(2)
+            .map(|w| [(w[1][0] - w[0][0]) * inv_dt, (w[1][1] - w[0][1]) * inv_dt])
+            .collect();
+        let mut turn_ahead_radps = vec![0.0; n - 1];
+        let mut m = 0.0f64;
+        for j in (0..n - 1).rev() {
+            m = m.max(turn_radps[j].abs());
+            turn_ahead_radps[j] = m;
+        }
+        let axes = headings_rad
+            .iter()
+            .map(|h: &f64| {
+                let (s, c) = h.sin_cos();
+                [c, s]
+            })
+            .collect();
+        Self {
+            dt_s,
+            centres_m,
+            headings_rad,
+            axes,
+            velocities_mps,
+            turn_radps,
+            turn_ahead_radps,
+            half_length_m: 0.5 * length_m,
+            half_width_m: 0.5 * width_m,
+            radius_m: 0.5 * length_m.hypot(width_m),
+        }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.centres_m.len()
+    }
+
+    /// Always false: a trajectory has at least two samples.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The time step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// Time of the last sample, s.
+    pub fn horizon_s(&self) -> f64 {
+        (self.len() - 1) as f64 * self.dt_s
+    }
+
+    /// Time of sample `j`, s.
+    #[inline]
+    fn time_s(&self, j: usize) -> f64 {
+        j as f64 * self.dt_s
+    }
+
+    /// The box at sample `j`.
+    #[inline]
+    pub fn obb_at_sample(&self, j: usize) -> Obb {
+        Obb {
+            centre_m: self.centres_m[j],
+            axis: self.axes[j],
+            half_length_m: self.half_length_m,
+            half_width_m: self.half_width_m,
+        }
+    }
+
+    /// The box at `s` seconds after sample `j` (`0 <= s <= dt_s`, j below the last sample).
+    #[inline]
+    fn obb_within_step(&self, j: usize, s: f64) -> Obb {
+        let (c, v) = (self.centres_m[j], self.velocities_mps[j]);
+        let (sin, cos) = (self.headings_rad[j] + self.turn_radps[j] * s).sin_cos();
+        Obb {
+            centre_m: [c[0] + v[0] * s, c[1] + v[1] * s],
+            axis: [cos, sin],
+            half_length_m: self.half_length_m,
+            half_width_m: self.half_width_m,
+        }
+    }
+
+    /// The box at time `t_s` (s since the first sample, clamped to the sampled span).
+    pub fn obb_at(&self, t_s: f64) -> Obb {
+        let last = self.len() - 1;
+        let t = t_s.clamp(0.0, self.horizon_s());
+        let j = ((t / self.dt_s) as usize).min(last - 1);
+        self.obb_within_step(j, t - self.time_s(j))
+    }
+
+    fn check_same_times(&self, other: &Self) -> Result<(), SampledError> {
+        if other.len() != self.len() || other.dt_s != self.dt_s {
+            return Err(SampledError::Mismatch {
+                steps: other.len(),
+                dt_s: other.dt_s,
+                expected_steps: self.len(),
+                expected_dt_s: self.dt_s,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What [`contact_sampled`] finds for one pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampledContact {
+    /// First contact time, s since the first sample; `None` when the boxes never touch over
+    /// the sampled span.
+    pub ttc_s: Option<f64>,
+    /// Smallest box distance over the samples, m; 0 when the boxes touch at any instant.
+    pub min_distance_m: f64,
+}
+
+/// First contact and minimum distance of `ego` and `other` (sampled at the same times).
+///
+/// ```
+/// use trajrisk_risk::sampled::{SampledTrajectory, contact_sampled};
+/// use trajrisk_risk::ttc::TtcParams;
+/// // A 5 m car 20 m ahead, 10 m/s slower, over 3 s: bumpers meet after 1.5 s.
+/// let rows = |x0: f64, v: f64| -> Vec<f64> {
+///     (0..=30).flat_map(|j| [x0 + v * 0.1 * j as f64, 0.0, 0.0, 5.0, 2.0]).collect()
+/// };
+/// let ego = SampledTrajectory::from_rows(&rows(0.0, 30.0), 0.1)?;
+/// let lead = SampledTrajectory::from_rows(&rows(20.0, 20.0), 0.1)?;
+/// let c = contact_sampled(&ego, &lead, &TtcParams::default())?;
+/// assert!((c.ttc_s.unwrap() - 1.5).abs() <= 1e-3);
+/// assert_eq!(c.min_distance_m, 0.0);
+/// # Ok::<(), trajrisk_risk::sampled::SampledError>(())
+/// ```
+pub fn contact_sampled(
+    ego: &SampledTrajectory,
+    other: &SampledTrajectory,
+    params: &TtcParams,
+) -> Result<SampledContact, SampledError> {
+    ego.check_same_times(other)?;
+    let mut scratch = Vec::new();
+    Ok(contact_unchecked(ego, other, params, &mut scratch))
+}
+
+/// [`contact_sampled`] for every ego trajectory against every other: `egos.len() x
+/// others.len()` results, row-major (ego first), computed in parallel over the egos.
+pub fn contacts_sampled(
+    egos: &[SampledTrajectory],
+    others: &[SampledTrajectory],
+    params: &TtcParams,
+) -> Result<Vec<SampledContact>, SampledError> {
+    if let Some(first) = egos.first().or(others.first()) {
+        for t in egos.iter().chain(others) {
+            first.check_same_times(t)?;
+        }
+    }
+    let rows: Vec<Vec<SampledContact>> = egos
+        .par_iter()
+        .map_init(Vec::new, |scratch, ego| {
+            others
+                .iter()
+                .map(|o| contact_unchecked(ego, o, params, scratch))
+                .collect()
+        })
+        .collect();
+    Ok(rows.into_iter().flatten().collect())
+}
+
+fn contact_unchecked(
+    ego: &SampledTrajectory,
+    other: &SampledTrajectory,
+    params: &TtcParams,
+    scratch: &mut Vec<f64>,
+) -> SampledContact {
+    let ttc_s = Search {
+        a: ego,
+        b: other,
+        params,
+    }
+    .run(scratch);
+    let min_distance_m = if ttc_s.is_some() {
+        0.0
+    } else {
+        min_distance_m(ego, other)
+    };
+    SampledContact {
+        ttc_s,
+        min_distance_m,
+    }
+}
+
+/// Smallest distance over the samples of two boxes that never touch: from the sample with
+/// the nearest centres, then only samples whose centre distance minus both circumradii (a
+/// lower bound of the box distance) can still beat the best so far.
+fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory) -> f64 {
+    let n = a.len();
+    let centre_sq = |j: usize| {
+        let (p, q) = (a.centres_m[j], b.centres_m[j]);
+        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+        dx * dx + dy * dy
+    };
+    let start = (0..n)
+        .min_by(|&i, &j| centre_sq(i).total_cmp(&centre_sq(j)))
+        .unwrap_or(0);
+    let dist = |j: usize| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
+    let reach = a.radius_m + b.radius_m;
+    let mut best = dist(start);
+    for j in 0..n {
+        let bound = (reach + best).powi(2);
+        if j != start && centre_sq(j) < bound {
+            best = best.min(dist(j));
+        }
+    }
+    best
+}
+
+struct Search<'a> {
+    a: &'a SampledTrajectory,
+    b: &'a SampledTrajectory,
+    params: &'a TtcParams,
+}
+
+impl Search<'_> {
+    fn run(&self, rel_speed_ahead: &mut Vec<f64>) -> Option<f64> {
+        let (a, b) = (self.a, self.b);
+        let last = a.len() - 1;
+        let horizon_s = a.horizon_s();
+        let tol_m = self.params.contact_tolerance_m;
+        // Largest relative speed from each step to the end, m/s.
+        rel_speed_ahead.clear();
+        rel_speed_ahead.resize(last, 0.0);
+        let mut m = 0.0f64;
+        for j in (0..last).rev() {
+            let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
+            let (dx, dy) = (vb[0] - va[0], vb[1] - va[1]);
+            m = m.max(dx * dx + dy * dy);
+            rel_speed_ahead[j] = m;
+        }
+        let mut j = 0;
+        while j < last {
+            let t = a.time_s(j);
+            let gaps = axis_gaps_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
+            if max4(gaps.gaps_m) <= tol_m {
+                return Some(t);
+            }
+            // Skip as far as the bounds from here to the end allow.
+            let rate = rel_speed_ahead[j].sqrt()
+                + a.radius_m * a.turn_ahead_radps[j]
+                + b.radius_m * b.turn_ahead_radps[j];
+            let safe_s = safe_duration(&gaps, [rate; 4], tol_m);
+            if t + safe_s > horizon_s {
+                return None;
+            }
+            let mut next = (((t + safe_s) / a.dt_s).floor() as usize).min(last);
+            while next > j && a.time_s(next) > t + safe_s {
+                next -= 1;
+            }
+            if next > j {
+                j = next;
+                continue;
+            }
+            if let Some(hit) = self.advance(j, gaps) {
+                return Some(hit);
+            }
+            j += 1;
+        }
+        let gaps = axis_gaps_obb_obb(&a.obb_at_sample(last), &b.obb_at_sample(last));
+        (max4(gaps.gaps_m) <= tol_m).then_some(horizon_s)
+    }
+
+    /// Earliest contact strictly inside step `j`, given the gaps at its start (apart): jump
+    /// by the certified safe duration; once that falls below the tolerance, probe one
+    /// tolerance ahead. The step's end is the next sample, checked by the caller.
+    fn advance(&self, j: usize, mut gaps: AxisGaps) -> Option<f64> {
+        let (a, b) = (self.a, self.b);
+        let tol_m = self.params.contact_tolerance_m;
+        let tol_s = self.params.tolerance_s;
+        let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
+        let v_rel = [vb[0] - va[0], vb[1] - va[1]];
+        let turn = a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs();
+        let mut s = 0.0;
+        loop {
+            let mut rates = [0.0; 4];
+            for (k, r) in rates.iter_mut().enumerate() {
+                *r = closing_speed(&gaps, k, v_rel) + turn;
+            }
+            let safe = safe_duration(&gaps, rates, tol_m);
+            if s + safe >= a.dt_s {
+                return None;
+            }
+            s += safe.max(tol_s);
+            if s >= a.dt_s {
+                return None;
+            }
+            gaps = axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s));
+            if max4(gaps.gaps_m) <= tol_m {
+                return Some(a.time_s(j) + s);
+            }
+        }
+    }
+}
+
+/// How long (s) the gaps certainly stay above `tol_m` when gap k shrinks at most at
+/// `rates[k]` m/s: the best axis's `(gap - tol) / rate` (infinite for a gap that cannot
+/// shrink), 0 when every gap is at most `tol_m`.
+#[inline]
+fn safe_duration(gaps: &AxisGaps, rates: [f64; 4], tol_m: f64) -> f64 {
+    let mut best = 0.0f64;
+    for (gap, rate) in gaps.gaps_m.into_iter().zip(rates) {
+        let g = gap - tol_m;
+        if g > 0.0 {
+            let h = if rate > 0.0 { g / rate } else { f64::INFINITY };
+            best = best.max(h);
+        }
+    }
+    best
+}
+
+/// How fast the projections approach along axis `k` (m/s, 0 when they separate).
+#[inline]
+fn closing_speed(gaps: &AxisGaps, k: usize, v_rel: [f64; 2]) -> f64 {
+    let l = gaps.axes[k];
+    let v = v_rel[0] * l[0] + v_rel[1] * l[1];
+    // The other box is on the side sign(offset) along l; it closes in when its relative
+    // velocity points the other way.
+    if gaps.offsets_m[k] >= 0.0 {
+        (-v).max(0.0)
+    } else {
+        v.max(0.0)
+    }
+}
+
+#[inline]
+fn max4(g: [f64; 4]) -> f64 {
+    g[0].max(g[1]).max(g[2].max(g[3]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::obb::{distance_obb_obb, separation_obb_obb};
+
+    /// Rows of a box moving at constant velocity `v` from `p0` with heading `h`.
+    fn straight(p0: [f64; 2], v: [f64; 2], h: f64, size: [f64; 2], n: usize, dt: f64) -> Vec<f64> {
+        (0..n)
+            .flat_map(|j| {
+                let t = j as f64 * dt;
+                [p0[0] + v[0] * t, p0[1] + v[1] * t, h, size[0], size[1]]
+            })
+            .collect()
+    }
+
+    fn traj(rows: &[f64]) -> SampledTrajectory {
+        SampledTrajectory::from_rows(rows, 0.1).unwrap()
+    }
+
+    #[test]
+    fn rear_end_contact_is_gap_over_closing_speed() {
+        // 40 m between centres, 5.21 m cars: bumpers meet when 34.79 m are closed at 10 m/s.
+        let ego = traj(&straight(
+            [0.0, 2.0],
+            [30.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let lead = traj(&straight(
+            [40.0, 2.0],
+            [20.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let c = contact_sampled(&ego, &lead, &TtcParams::default()).unwrap();
+        let t = c.ttc_s.unwrap();
+        // Touching counts from 1e-6 m (the contact tolerance), 1e-7 s early at 10 m/s.
+        assert!((3.479 - 2e-7..=3.479 + 1e-3).contains(&t), "ttc = {t}");
+        assert_eq!(c.min_distance_m, 0.0);
+    }
+
+    #[test]
+    fn contact_at_the_last_sample_counts_and_a_hair_more_misses() {
+        let ego = traj(&straight(
+            [0.0, 2.0],
+            [30.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let lead = traj(&straight(
+            [55.21, 2.0],
+            [20.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let t = contact_sampled(&ego, &lead, &TtcParams::default())
+            .unwrap()
+            .ttc_s
+            .unwrap();
+        assert!((t - 5.0).abs() <= 1e-3, "ttc = {t}");
+        let lead = traj(&straight(
+            [55.22, 2.0],
+            [20.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let c = contact_sampled(&ego, &lead, &TtcParams::default()).unwrap();
+        assert_eq!(c.ttc_s, None);
+        // Closest at the end: 0.01 m between the bumpers.
+        assert!((c.min_distance_m - 0.01).abs() < 1e-9, "{c:?}");
+    }
+
+    #[test]
+    fn pass_through_between_samples_is_found() {
+        // Crossing at 100 m/s along y, heading along y, centre at the ego's at t = 1.05 s:
+        // the boxes overlap for about 70 ms, between 0.1 s samples.
+        let ego = traj(&straight(
+            [0.0, 0.0],
+            [0.0, 0.0],
+            0.0,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let h = std::f64::consts::FRAC_PI_2;
+        let o = traj(&straight(
+            [0.0, -105.0],
+            [0.0, 100.0],
+            h,
+            [5.21, 2.04],
+            51,
+            0.1,
+        ));
+        let t = contact_sampled(&ego, &o, &TtcParams::default())
+            .unwrap()
+            .ttc_s
+            .unwrap();
+        let expected = 1.05 - (5.21 + 2.04) / 2.0 / 100.0;
+        assert!(
+            t >= expected - 1e-9 && t <= expected + 1e-3,
+            "ttc = {t}, expected {expected}"
+        );
+        for j in 0..ego.len() {
+            assert!(separation_obb_obb(&ego.obb_at_sample(j), &o.obb_at_sample(j)) > 0.0);
+        }
+    }
+
+    #[test]
+    fn parallel_lanes_never_touch_and_distance_is_the_lateral_gap() {
+        let ego = traj(&straight([0.0, 2.0], [30.0, 0.0], 0.0, [5.0, 2.0], 51, 0.1));
+        let o = traj(&straight(
+            [-20.0, 6.0],
+            [40.0, 0.0],
+            0.0,
+            [5.0, 2.0],
+            51,
+            0.1,
+        ));
+        let c = contact_sampled(&ego, &o, &TtcParams::default()).unwrap();
+        assert_eq!(c.ttc_s, None);
+        // Side by side at t = 2 s: 4 m between centres, 2 m between the sides.
+        assert!((c.min_distance_m - 2.0).abs() < 1e-9, "{c:?}");
+    }
+
+    #[test]
+    fn a_turning_box_sweeps_into_a_neighbour() {
+        // A long box turning about its centre by 90 degrees over 1 s hits a box beside it that
+        // it would never touch while it keeps its heading.
+        let n = 11;
+        let ego: Vec<f64> = (0..n)
+            .flat_map(|j| {
+                [
+                    0.0,
+                    0.0,
+                    0.5 * std::f64::consts::PI * j as f64 / 10.0,
+                    10.0,
+                    1.0,
+                ]
+            })
+            .collect();
+        let ego = traj(&ego);
+        let o = traj(&straight([0.0, 3.0], [0.0, 0.0], 0.0, [2.0, 2.0], n, 0.1));
+        let t = contact_sampled(&ego, &o, &TtcParams::default())
+            .unwrap()
+            .ttc_s
+            .unwrap();
+        // Dense reference on the same interpolation.
+        let reference = (0..=100_000)
+            .map(|k| k as f64 * 1e-5)
+            .find(|&t| separation_obb_obb(&ego.obb_at(t), &o.obb_at(t)) <= 1e-6)
+            .unwrap();
+        assert!(
+            t >= reference - 1e-5 && t <= reference + 1e-3 + 1e-9,
+            "ttc {t} against {reference}"
+        );
+    }
+
+    #[test]
+    fn heading_takes_the_smaller_rotation_of_the_box() {
+        // From heading 0 to heading pi - 0.1 is a turn of -0.1 rad for a symmetric box.
+        let rows = [0.0, 0.0, 0.0, 4.0, 2.0, 0.0, 0.0, 3.04159, 4.0, 2.0];
+        let t = traj(&rows);
+        assert!(
+            (t.turn_radps[0] * 0.1 + 0.1).abs() < 1e-4,
+            "{}",
+            t.turn_radps[0]
+        );
+        let mid = t.obb_at(0.05);
+        assert!((mid.axis[1] + (0.05f64).sin()).abs() < 1e-4, "{mid:?}");
+    }
+
+    #[test]
+    fn min_distance_equals_the_brute_force_minimum() {
+        let ego = traj(&straight(
+            [0.0, 2.0],
+            [30.0, 0.5],
+            0.02,
+            [5.0, 2.0],
+            51,
+            0.1,
+        ));
+        let o = traj(&straight(
+            [30.0, 9.0],
+            [22.0, -0.3],
+            -0.05,
+            [4.5, 1.8],
+            51,
+            0.1,
+        ));
+        let c = contact_sampled(&ego, &o, &TtcParams::default()).unwrap();
+        assert_eq!(c.ttc_s, None);
+        let brute = (0..51)
+            .map(|j| distance_obb_obb(&ego.obb_at_sample(j), &o.obb_at_sample(j)))
+            .fold(f64::INFINITY, f64::min);
+        assert!((c.min_distance_m - brute).abs() < 1e-12, "{c:?} {brute}");
+    }
+
+    #[test]
+    fn ttc_matches_dense_sampling_on_random_encounters() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5A3_9012);
+        let params = TtcParams::default();
+        let (mut hits, mut misses) = (0, 0);
+        let random_rows = |rng: &mut rand_chacha::ChaCha8Rng, x0: f64, y0: f64| {
+            let (vx, vy) = (rng.random_range(0.0..35.0), rng.random_range(-2.0..2.0));
+            let (ax, wiggle) = (rng.random_range(-4.0..4.0), rng.random_range(-1.0..1.0));
+            let (l, w) = (rng.random_range(3.5..12.0), rng.random_range(1.6..2.6));
+            (0..51)
+                .flat_map(|j| {
+                    let t = 0.1 * j as f64;
+                    let (x, y) = (
+                        x0 + vx * t + 0.5 * ax * t * t,
+                        y0 + vy * t + wiggle * (1.3 * t).sin(),
+                    );
+                    let (dx, dy) = (vx + ax * t, vy + 1.3 * wiggle * (1.3 * t).cos());
+                    [x, y, dy.atan2(dx.max(0.5)), l, w]
+                })
+                .collect::<Vec<f64>>()
+        };
+        for _ in 0..300 {
+            let ego = traj(&random_rows(&mut rng, 0.0, 2.0));
+            let (x0, y0) = (rng.random_range(-40.0..60.0), rng.random_range(-4.0..8.0));
+            let other = traj(&random_rows(&mut rng, x0, y0));
+            let ttc = contact_sampled(&ego, &other, &params).unwrap().ttc_s;
+            let n = 20_000;
+            let reference = (0..=n).map(|k| 5.0 * k as f64 / n as f64).find(|&t| {
+                separation_obb_obb(&ego.obb_at(t), &other.obb_at(t)) <= params.contact_tolerance_m
+            });
+            match (ttc, reference) {
+                (Some(t), Some(r)) => {
+                    hits += 1;
+                    // First contact c: c <= r <= c + 0.25 ms and c <= t <= c + 1 ms.
+                    assert!(
+                        t >= r - 0.25e-3 - 1e-9 && t <= r + 1e-3 + 1e-9,
+                        "{t} vs {r}"
+                    );
+                    assert!(separation_obb_obb(&ego.obb_at(t), &other.obb_at(t)) <= 1e-6);
+                }
+                (None, None) => misses += 1,
+                // A graze shorter than the dense step or the tolerance may be seen by one only.
+                (Some(t), None) | (None, Some(t)) => {
+                    let touching = (-4..=4).filter(|k| {
+                        let s = t + 0.25e-3 * f64::from(*k);
+                        separation_obb_obb(&ego.obb_at(s), &other.obb_at(s)) <= 1e-6
+                    });
+                    assert!(touching.count() <= 5, "a long contact missed at {t}");
+                }
+            }
+        }
+        assert!(hits > 30 && misses > 30, "{hits} hits, {misses} misses");
+    }
+
+    #[test]
+    fn bad_rows_are_errors_naming_step_and_field() {
+        let mut rows = straight([0.0, 0.0], [1.0, 0.0], 0.0, [4.0, 2.0], 5, 0.1);
+        rows[2 * ROW_LEN + 2] = f64::NAN;
+        let e = SampledTrajectory::from_rows(&rows, 0.1).unwrap_err();
+        assert_eq!(e.to_string(), "step 2: heading_rad is NaN (must be finite)");
+        let mut rows = straight([0.0, 0.0], [1.0, 0.0], 0.0, [4.0, 2.0], 5, 0.1);
+        rows[3 * ROW_LEN + 4] = 2.5;
+        let e = SampledTrajectory::from_rows(&rows, 0.1).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SampledError::SizeChanges {
+                    step: 3,
+                    field: "width_m",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(matches!(
+            SampledTrajectory::from_rows(&rows[..5], 0.1),
+            Err(SampledError::TooFewSteps { steps: 1 })
+        ));
+        assert!(matches!(
+            SampledTrajectory::from_rows(&rows[..7], 0.1),
+            Err(SampledError::RowLength { values: 7 })
+        ));
+        let rows = straight([0.0, 0.0], [1.0, 0.0], 0.0, [0.0, 2.0], 5, 0.1);
+        assert!(matches!(
+            SampledTrajectory::from_rows(&rows, 0.1),
+            Err(SampledError::NonPositiveSize {
+                field: "length_m",
+                ..
+            })
+        ));
+        assert!(matches!(
+            SampledTrajectory::from_rows(&rows, 0.0),
+            Err(SampledError::TimeStep { .. })
+        ));
+        let a = traj(&straight([0.0, 0.0], [1.0, 0.0], 0.0, [4.0, 2.0], 5, 0.1));
+        let b = traj(&straight([0.0, 0.0], [1.0, 0.0], 0.0, [4.0, 2.0], 6, 0.1));
+        assert!(matches!(
+            contacts_sampled(&[a], &[b], &TtcParams::default()),
+            Err(SampledError::Mismatch { .. })
+        ));
+    }
+}
