@@ -48,6 +48,8 @@ pub enum DatasetFormat {
     Highd,
     /// NGSIM US-101 / I-80 trajectories (10 Hz, feet), raw 18-column or CSV export.
     Ngsim,
+    /// CommonRoad XML scenarios (2017a/2018a or 2020a+ layouts), one recording per file.
+    Commonroad,
 }
 
 #[derive(Debug, Args)]
@@ -297,6 +299,7 @@ impl DatasetFormat {
         match self {
             Self::Highd => Format::Highd,
             Self::Ngsim => Format::Ngsim,
+            Self::Commonroad => Format::Commonroad,
         }
     }
 }

@@ -119,3 +119,47 @@ fn scenes_json_lists_cut_ins_of_the_embedded_sample() {
         assert!(s["gap_m"].as_f64().unwrap() <= 30.0);
     }
 }
+
+/// `--format commonroad` through prepare and baseline: the hand-made straight road, where the
+/// lane keeper drives at exactly 10 m/s, so constant velocity is exact for its windows.
+#[test]
+fn commonroad_prepare_and_baseline() {
+    let d = tempfile::tempdir().unwrap();
+    let config = d.path().join("short.toml");
+    std::fs::write(
+        &config,
+        "[data]\nhistory_s = 0.4\nfuture_s = 1.0\nstride_s = 0.2\n[data.split]\nkind = \"legacy\"\n[data.smoothing]\ncommonroad = false\n",
+    )
+    .unwrap();
+    let out = d.path().join("cache");
+    let v = json_of(&trajrisk(&[
+        "prepare",
+        "--format",
+        "commonroad",
+        "--input",
+        testdata("commonroad/straight_2018a.xml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(v["dataset"], "commonroad");
+    assert_eq!(v["vehicles"], 2);
+    assert_eq!(v["skipped_tracks"]["set_based"], 1);
+    assert_eq!(v["skipped_tracks"]["other_obstacles"], 1);
+    // 21 states at 10 Hz = 2 s: t0 from 0.4 s to 1.0 s every 0.2 s, for each of 2 vehicles.
+    let windows = v["windows"]["train"].as_u64().unwrap()
+        + v["windows"]["val"].as_u64().unwrap()
+        + v["windows"]["test"].as_u64().unwrap();
+    assert_eq!(windows, 8);
+    let b = json_of(&trajrisk(&[
+        "baseline",
+        "--data",
+        out.to_str().unwrap(),
+        "--model",
+        "cv",
+        "--json",
+    ]));
+    assert!(b["rmse_m"][0].as_f64().unwrap() < 1e-4, "{b}");
+}
