@@ -10,6 +10,7 @@ use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::predictor::Predictor;
 use trajrisk_risk::{RiskConfig, assess};
 
+use crate::decision::DecisionJson;
 use crate::figures::scene::{scene_figure, write_scene_figure};
 use crate::pipeline::{
     PredictedScene, SceneOptions, assess_uncertain, ground_truth, max_errors_m, predict_scene,
@@ -26,6 +27,8 @@ pub struct Outcome {
     pub scene: PredictedScene,
     /// The recommended candidate of the mean mode.
     pub recommended: trajrisk_risk::CandidateRisk,
+    /// The decision of the mean mode (recommendation, reason, optional behaviours).
+    pub decision: DecisionJson,
     /// Prediction, mean-mode risk and uncertainty-aware risk, ms.
     pub timing_ms: (f64, f64, f64),
 }
@@ -83,6 +86,7 @@ pub fn assess_to_files(
         })
         .collect();
     let recommended = mean.recommended();
+    let decision = DecisionJson::new(&mean, risk_config);
     let candidates: Vec<serde_json::Value> = mean
         .candidates
         .iter()
@@ -93,6 +97,9 @@ pub fn assess_to_files(
                 "lateral": c.lateral,
                 "accel_mps2": c.accel_mps2,
                 "max_risk": c.max_risk,
+                "admissible": c.admissible,
+                "first_contact_s": c.first_contact_s,
+                "max_expected_risk": u.map(|u| u.max_expected_risk),
                 "expected_max_risk": u.map(|u| u.expected_max_risk),
                 "collision_probability": u.map(|u| u.collision_probability),
             })
@@ -112,11 +119,12 @@ pub fn assess_to_files(
         "model": run_dir.display().to_string(),
         "vehicles": vehicles,
         "risk": {
-            "recommended": {
-                "lateral": recommended.lateral,
-                "accel_mps2": recommended.accel_mps2,
-                "max_risk": recommended.max_risk,
-            },
+            "recommended": &decision.recommended,
+            "optional": &decision.optional,
+            "admissible_rise": decision.admissible_rise,
+            "lowest_peak_risk": decision.lowest_peak_risk,
+            "in_union": &decision.in_union,
+            "out_of_reach": &decision.out_of_reach,
             "samples": uncertain.as_ref().map_or(0, |u| u.samples),
             "candidates": candidates,
         },
@@ -130,6 +138,7 @@ pub fn assess_to_files(
         json: result,
         stem,
         recommended: recommended.clone(),
+        decision,
         scene: ps,
         timing_ms: (predict_ms, risk_ms, uncertain_ms),
     })

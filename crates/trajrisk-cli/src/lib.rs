@@ -8,6 +8,7 @@
 //! - [`runs`]: thread pool, caches, run configurations, predictors, the one training call and
 //!   the one scoring call, where the shipped model lives;
 //! - [`config`]: run configurations (one TOML file, a table per crate);
+//! - [`decision`]: the decision of a risk assessment as typed JSON;
 //! - [`report`]: every plain-text, Markdown and HTML table and report;
 //! - [`figures`]: every figure; [`plot`]: the drawing primitives under them;
 //! - [`progress`]: progress bars and epoch lines, in one style.
@@ -17,6 +18,7 @@
 
 pub mod assessment;
 pub mod config;
+pub mod decision;
 pub mod figures;
 pub mod pipeline;
 pub mod plot;

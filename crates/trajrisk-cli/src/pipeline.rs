@@ -9,7 +9,8 @@
 //! errors of one vehicle are strongly correlated over the horizon: a wrong speed or a missed
 //! lane change, not per-step jitter, which would make the splines and TTC meaningless). Every
 //! draw is assessed with the same risk function; vehicles are drawn independently, so the
-//! expected union risk is `1 - Π_i E[1 - risk_i(t)]` and the collision probability of a
+//! expected union risk is `1 - Π_i E[1 - risk_i(t)]` (its peak is not an expected maximum;
+//! E[max_t Risk(t)] is averaged over the sampled scenes) and the collision probability of a
 //! candidate `1 - Π_i (1 - P_i)`, `P_i` the fraction of vehicle i's draws that touch the ego
 //! within the horizon (`trajrisk_risk::assess_expected`). Vehicles without a prediction (less
 //! than a full history) keep their constant-velocity motion.
@@ -152,9 +153,13 @@ pub fn predict_scene(
 pub struct UncertainCandidate {
     pub lateral: Lateral,
     pub accel_mps2: f64,
-    /// max over t of E[Risk(t)] over the sampled scenes.
+    /// max over t of E[Risk(t)]: the peak of the expected risk (not an expected maximum).
+    pub max_expected_risk: f64,
+    /// E[max over t of Risk(t)]: the mean over the sampled scenes of each scene's peak.
     pub expected_max_risk: f64,
-    /// Fraction of sampled scenes in which the candidate touches another vehicle.
+    /// P(contact within the horizon) under the sampling model (one rigid draw per vehicle
+    /// trajectory, vehicles independent): `1 - prod_i (1 - P_i)`; near the lower end of what
+    /// the per-step marginals allow (see ARCHITECTURE.md).
     pub collision_probability: f64,
 }
 
@@ -225,6 +230,7 @@ pub fn assess_uncertain(
         .map(|(i, c)| UncertainCandidate {
             lateral: c.lateral,
             accel_mps2: c.accel_mps2,
+            max_expected_risk: e.max_expected_risk[i],
             expected_max_risk: e.expected_max_risk[i],
             collision_probability: e.collision_probability[i],
         })

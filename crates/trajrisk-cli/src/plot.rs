@@ -26,6 +26,92 @@ pub struct HeatPanel<'a> {
     pub n_cols: usize,
     /// Number of rows (y cells).
     pub n_rows: usize,
+    /// What to draw over the cells (the decision), if anything.
+    pub overlay: Option<DecisionOverlay>,
+}
+
+/// The decision drawn over a risk map whose rows are a_x values: the admissible a_x
+/// intervals outlined, the first contact of each row marked, the recommended row pointed at.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DecisionOverlay {
+    /// Admissible a_x intervals `(lowest, highest)` (row centres), m/s².
+    pub admissible_mps2: Vec<(f64, f64)>,
+    /// Per row (a_x ascending): the first contact time, s, if the row touches a vehicle.
+    pub first_contact_s: Vec<Option<f64>>,
+    /// The recommended a_x, when it is on this map, m/s².
+    pub recommended_mps2: Option<f64>,
+}
+
+/// A colour range that shows the differences in `values`: their span rounded out to 0.05,
+/// at least 0.1 wide, within [0, 1].
+pub fn risk_range<'a>(values: impl IntoIterator<Item = &'a f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let mut lo = ((lo / 0.05).floor() * 0.05).clamp(0.0, 1.0);
+    let mut hi = ((hi / 0.05).ceil() * 0.05).clamp(0.0, 1.0);
+    if hi - lo < 0.1 {
+        hi = (lo + 0.1).min(1.0);
+        lo = hi - 0.1;
+    }
+    (lo, hi)
+}
+
+/// A symmetric range `(-m, m)` for signed differences: the largest |value| rounded up to
+/// 1-2-5 steps, at least 0.01.
+pub fn symmetric_range<'a>(values: impl IntoIterator<Item = &'a f64>) -> (f64, f64) {
+    let m = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |a, &v| a.max(v.abs()));
+    let steps = [0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0];
+    let m = steps.iter().copied().find(|&s| m <= s).unwrap_or(1.0);
+    (-m, m)
+}
+
+/// Draws `overlay` on a chart whose x is time (s) and y a_x (m/s²) with rows `dy` apart.
+pub(crate) fn draw_overlay<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    overlay: &DecisionOverlay,
+    accel_mps2: &[f64],
+    (x0, x1): (f64, f64),
+    dy: f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    // Contacts: a small black cross at the first contact time of each row.
+    let crosses = overlay
+        .first_contact_s
+        .iter()
+        .zip(accel_mps2)
+        .filter_map(|(t, &a)| t.map(|t| (t, a)));
+    chart
+        .draw_series(crosses.map(|(t, a)| Cross::new((t, a), 2, BLACK.mix(0.8).stroke_width(1))))?;
+    // The admissible intervals: a white band edge with a black line inside, visible on any
+    // colour of the scale.
+    for &(lo, hi) in &overlay.admissible_mps2 {
+        let rect = [(x0, lo - dy / 2.0), (x1, hi + dy / 2.0)];
+        chart.draw_series(std::iter::once(Rectangle::new(rect, WHITE.stroke_width(4))))?;
+        chart.draw_series(std::iter::once(Rectangle::new(rect, BLACK.stroke_width(1))))?;
+    }
+    if let Some(a) = overlay.recommended_mps2 {
+        let w = (x1 - x0) * 0.04;
+        let tri = vec![(x1 - w, a), (x1, a + 3.0 * dy), (x1, a - 3.0 * dy)];
+        chart.draw_series(std::iter::once(Polygon::new(tri.clone(), WHITE.filled())))?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            [tri.clone(), vec![tri[0]]].concat(),
+            BLACK.stroke_width(1),
+        )))?;
+    }
+    Ok(())
 }
 
 /// Several heat maps side by side on the same axes, sharing one colour scale.
@@ -49,14 +135,17 @@ pub struct HeatFigure<'a> {
     pub value_range: (f64, f64),
     /// Size of one panel in pixels (width, height).
     pub panel_px: (u32, u32),
+    /// A second title line (e.g. what the overlay marks mean).
+    pub legend: Option<String>,
 }
 
 impl HeatFigure<'_> {
     fn size_px(&self) -> (u32, u32) {
         let n = self.panels.len().max(1) as u32;
+        let legend = if self.legend.is_some() { 25 } else { 0 };
         (
             self.panel_px.0 * n + COLOUR_BAR_PX,
-            self.panel_px.1 + TITLE_PX,
+            self.panel_px.1 + TITLE_PX + legend,
         )
     }
 }
@@ -108,9 +197,12 @@ pub(crate) fn edges(centres: (f64, f64), n: usize) -> (f64, f64, f64) {
 fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &HeatFigure) -> Result<()> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e}");
     root.fill(&WHITE).map_err(err)?;
-    let body = root
+    let mut body = root
         .titled(&fig.title, (FONT, 22).into_font())
         .map_err(err)?;
+    if let Some(legend) = &fig.legend {
+        body = body.titled(legend, (FONT, 15).into_font()).map_err(err)?;
+    }
     let (panels_area, bar_area) = body.split_horizontally(body.dim_in_pixel().0 - COLOUR_BAR_PX);
     let areas = panels_area.split_evenly((1, fig.panels.len().max(1)));
     let (vmin, vmax) = fig.value_range;
@@ -150,6 +242,12 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &HeatFigure) -> 
                 )
             }))
             .map_err(err)?;
+        if let Some(overlay) = &panel.overlay {
+            let rows: Vec<f64> = (0..panel.n_rows)
+                .map(|r| fig.y_centres.0 + r as f64 * dy)
+                .collect();
+            draw_overlay(&mut chart, overlay, &rows, (x0, x1), dy).map_err(err)?;
+        }
     }
     colour_bar(&bar_area, fig.value_range, &fig.value_label, colour).map_err(err)?;
     Ok(())

@@ -320,16 +320,34 @@ pub fn risk_summary(path: &Path, scene: &Scene, result: &Assessment) -> String {
             );
         }
     }
+    for o in &result.optional {
+        let _ = writeln!(
+            out,
+            "admissible: {} at a_x {:+.1} .. {:+.1} m/s²",
+            o.lateral.as_str(),
+            o.accel_min_mps2,
+            o.accel_max_mps2
+        );
+    }
     let r = result.recommended();
     let _ = writeln!(
         out,
-        "recommended: {} (target y = {} m), a_x = {:.1} m/s² ({}), max risk {:.4}",
+        "recommended: {} (target y = {} m), a_x = {:.1} m/s² ({}), max risk {:.4}; {}",
         r.lateral.as_str(),
         r.target_y_m,
         r.accel_mps2,
         r.longitudinal.as_str(),
-        r.max_risk
+        r.max_risk,
+        result.recommendation.reason
     );
+    if !result.out_of_reach.is_empty() {
+        let _ = writeln!(
+            out,
+            "out of reach (left out of the union): {} vehicle(s), ids {:?}",
+            result.out_of_reach.len(),
+            result.out_of_reach
+        );
+    }
     out
 }
 

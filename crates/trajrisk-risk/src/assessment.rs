@@ -239,7 +239,10 @@ pub struct ExpectedAssessment {
     /// (the peak of the expected risk; not an expected maximum).
     pub max_expected_risk: Vec<f64>,
     /// Per candidate: E[max_t Risk(t)], the mean over the sampled scenes (draw k of every
-    /// vehicle together) of each scene's maximum risk; at least `max_expected_risk`.
+    /// vehicle together) of each scene's maximum risk. Its expectation is at least that of
+    /// `max_expected_risk`, but the two are estimated differently (the product form uses
+    /// every combination of draws, this one the K paired scenes), so a single estimate can
+    /// fall slightly below.
     pub expected_max_risk: Vec<f64>,
     /// Per candidate: the probability that the ego's box touches another vehicle's within the
     /// horizon, under the sampling model of the draws (see ARCHITECTURE.md: with one draw per

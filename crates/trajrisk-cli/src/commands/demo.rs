@@ -241,7 +241,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             png.display()
         );
         md.push_str(&format!(
-            "### {name}: ego {} at frame {}\n\nThe {} vehicle is {} ({:.1} m gap). Recommended: {} at a_x = {:+.1} m/s² (max risk {:.3}). Largest longitudinal / lateral prediction errors over the horizon per predicted vehicle (m): {}.\n\n![{name}]({file})\n\n",
+            "### {name}: ego {} at frame {}\n\nThe {} vehicle is {} ({:.1} m gap). Recommended: {} at a_x = {:+.1} m/s² (max risk {:.3}; {}). Admissible (outlined on the maps): {}. Largest longitudinal / lateral prediction errors over the horizon per predicted vehicle (m): {}.\n\n![{name}]({file})\n\n",
             scene.ego_id,
             scene.frame,
             if kind == SceneKind::CutIn { "cutting-in" } else { "leading" },
@@ -250,6 +250,22 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             o.recommended.lateral.as_str(),
             o.recommended.accel_mps2,
             o.recommended.max_risk,
+            o.decision.recommended.reason,
+            if o.decision.optional.is_empty() {
+                "none".to_owned()
+            } else {
+                o.decision
+                    .optional
+                    .iter()
+                    .map(|b| format!(
+                        "{} at {:+.1} to {:+.1} m/s²",
+                        b.lateral.as_str(),
+                        b.accel_min_mps2,
+                        b.accel_max_mps2
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
             errors.join("; ")
         ));
     }

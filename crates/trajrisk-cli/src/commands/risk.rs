@@ -10,6 +10,7 @@ use trajrisk_core::scene::Scene;
 use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
 
 use trajrisk_cli::config::load_table;
+use trajrisk_cli::decision::DecisionJson;
 use trajrisk_cli::figures::write_risk_maps;
 use trajrisk_cli::report::risk_summary;
 
@@ -21,7 +22,7 @@ pub fn run(args: &RiskArgs) -> Result<()> {
     let config: RiskConfig = load_table(args.config.as_deref(), "risk")?;
     let result =
         assess(&scene, &config).with_context(|| format!("assessing {}", args.scene.display()))?;
-    let summary = Summary::new(&result);
+    let summary = Summary::new(&result, &config);
     if let Some(dir) = &args.out {
         write_outputs(dir, &args.scene, &scene, &config, &result, &summary)?;
     }
@@ -64,7 +65,8 @@ fn read_scene(path: &Path) -> Result<Scene> {
 #[derive(Debug, Serialize)]
 struct Summary {
     candidates: Vec<CandidateJson>,
-    recommended: RecommendedJson,
+    #[serde(flatten)]
+    decision: DecisionJson,
 }
 
 #[derive(Debug, Serialize)]
@@ -73,6 +75,8 @@ struct CandidateJson {
     target_y_m: f64,
     accel_mps2: f64,
     max_risk: f64,
+    admissible: bool,
+    first_contact_s: Option<f64>,
     vehicles: Vec<VehicleJson>,
 }
 
@@ -83,14 +87,8 @@ struct VehicleJson {
     min_distance_m: f64,
 }
 
-#[derive(Debug, Serialize)]
-struct RecommendedJson {
-    lateral: Lateral,
-    accel_mps2: f64,
-}
-
 impl Summary {
-    fn new(result: &Assessment) -> Self {
+    fn new(result: &Assessment, config: &RiskConfig) -> Self {
         let candidates = result
             .candidates
             .iter()
@@ -99,6 +97,8 @@ impl Summary {
                 target_y_m: c.target_y_m,
                 accel_mps2: c.accel_mps2,
                 max_risk: c.max_risk,
+                admissible: c.admissible,
+                first_contact_s: c.first_contact_s,
                 vehicles: c
                     .vehicles
                     .iter()
@@ -110,13 +110,9 @@ impl Summary {
                     .collect(),
             })
             .collect();
-        let r = result.recommended();
         Self {
             candidates,
-            recommended: RecommendedJson {
-                lateral: r.lateral,
-                accel_mps2: r.accel_mps2,
-            },
+            decision: DecisionJson::new(result, config),
         }
     }
 }

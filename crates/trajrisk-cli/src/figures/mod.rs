@@ -15,9 +15,34 @@ use trajrisk_model::train::{self, EpochMetrics};
 use trajrisk_risk::{Assessment, Lateral};
 
 use crate::plot::{
-    Curve, HeatFigure, HeatPanel, LineFigure, LinePanel, heat_maps_png, heat_maps_svg,
-    line_plots_png, line_plots_svg,
+    Curve, DecisionOverlay, HeatFigure, HeatPanel, LineFigure, LinePanel, heat_maps_png,
+    heat_maps_svg, line_plots_png, line_plots_svg, risk_range,
 };
+
+/// The decision over map `m` of `result`: its admissible a_x intervals, the first contact of
+/// each candidate, and the recommended a_x when the recommendation is on this map.
+pub fn decision_overlay(result: &Assessment, m: usize) -> DecisionOverlay {
+    let na = result.accel_mps2.len();
+    let Some(map) = result.maps.get(m) else {
+        return DecisionOverlay::default();
+    };
+    let rows = result.candidates.get(m * na..(m + 1) * na).unwrap_or(&[]);
+    let rec = result.recommended();
+    DecisionOverlay {
+        admissible_mps2: result
+            .optional
+            .iter()
+            .filter(|o| o.lateral == map.lateral)
+            .map(|o| (o.accel_min_mps2, o.accel_max_mps2))
+            .collect(),
+        first_contact_s: rows.iter().map(|c| c.first_contact_s).collect(),
+        recommended_mps2: (rec.lateral == map.lateral).then_some(rec.accel_mps2),
+    }
+}
+
+/// The legend line of the decision overlay.
+pub const OVERLAY_LEGEND: &str =
+    "outlined: admissible a_x (the optional behaviours); ×: first contact; ◀: recommended";
 
 /// Writes `learning_curve.{png,svg}` into `run` from its `metrics.jsonl`: train and validation
 /// loss per epoch, one panel per loss (RMSE pre-training, then NLL). Returns the PNG's path.
@@ -155,14 +180,25 @@ pub fn write_risk_maps(dir: &Path, name: &str, scene: &Scene, result: &Assessmen
             values: &m.risk,
             n_cols: n_times,
             n_rows: result.accel_mps2.len(),
+            overlay: None,
+        })
+        .collect::<Vec<_>>();
+    let panels = panels
+        .into_iter()
+        .enumerate()
+        .map(|(m, p)| HeatPanel {
+            overlay: Some(decision_overlay(result, m)),
+            ..p
         })
         .collect();
+    let value_range = risk_range(result.maps.iter().flat_map(|m| &m.risk));
     let first = |v: &[f64]| v.first().copied().unwrap_or(0.0);
     let last = |v: &[f64]| v.last().copied().unwrap_or(0.0);
     let figure = HeatFigure {
         title: format!(
-            "Predictive collision risk, {name}: {} other vehicles, horizon {} s",
+            "Predictive collision risk, {name}: {} other vehicles ({} out of reach), horizon {} s",
             scene.others.len(),
+            result.out_of_reach.len(),
             scene.horizon_s
         ),
         panels,
@@ -171,8 +207,9 @@ pub fn write_risk_maps(dir: &Path, name: &str, scene: &Scene, result: &Assessmen
         x_label: "time since t0 (s)".into(),
         y_label: "longitudinal acceleration a_x (m/s²)".into(),
         value_label: "collision risk Risk(t) (-)".into(),
-        value_range: (0.0, 1.0),
+        value_range,
         panel_px: (480, 460),
+        legend: Some(OVERLAY_LEGEND.to_owned()),
     };
     heat_maps_png(&dir.join("risk_maps.png"), &figure)?;
     heat_maps_svg(&dir.join("risk_maps.svg"), &figure)

@@ -13,8 +13,12 @@ use trajrisk_core::{Gaussian2, Prediction};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_risk::{Assessment, Lateral};
 
+use crate::figures::{OVERLAY_LEGEND, decision_overlay};
 use crate::pipeline::{PredictedScene, UncertainAssessment, ground_truth};
-use crate::plot::{FONT, LINE_COLOURS, colour, colour_bar, diverging, edges, register_font};
+use crate::plot::{
+    DecisionOverlay, FONT, LINE_COLOURS, colour, colour_bar, diverging, draw_overlay, edges,
+    register_font, risk_range, symmetric_range,
+};
 
 /// One vehicle's series, positions relative to the ego's position at t0.
 #[derive(Debug, Clone)]
@@ -33,6 +37,8 @@ pub struct MapPanel {
     pub title: String,
     /// Row-major `[accel][time]`.
     pub values: Vec<f64>,
+    /// The decision on this map (admissible intervals, contacts, the recommendation).
+    pub overlay: DecisionOverlay,
 }
 
 /// Everything the figure shows.
@@ -60,7 +66,7 @@ const PANEL_PX: u32 = 600;
 
 fn size(fig: &SceneFigure) -> (u32, u32) {
     let rows = if fig.difference.is_some() { 3 } else { 2 };
-    (2 * PANEL_PX + BAR_PX, rows * ROW_PX + 50)
+    (2 * PANEL_PX + BAR_PX, rows * ROW_PX + 75)
 }
 
 /// Writes the figure as PNG and SVG (`<stem>.png`, `<stem>.svg`).
@@ -87,6 +93,8 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) ->
     root.fill(&WHITE).map_err(err)?;
     let body = root
         .titled(&fig.title, (FONT, 22).into_font())
+        .map_err(err)?
+        .titled(OVERLAY_LEGEND, (FONT, 15).into_font())
         .map_err(err)?;
     let rows = body.split_evenly((if fig.difference.is_some() { 3 } else { 2 }, 1));
     let split = |row: &DrawingArea<DB, Shift>| {
@@ -99,22 +107,28 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) ->
     trajectory_panel(&b, fig).map_err(err)?;
 
     let (c, d, bar) = split(&rows[1]);
+    // One range for both maps, from their values, so that the differences that decide show.
+    let range = risk_range(fig.risk.iter().flat_map(|p| &p.values));
     for (area, panel) in [(&c, &fig.risk[0]), (&d, &fig.risk[1])] {
-        heat_panel(area, fig, panel, (0.0, 1.0), colour).map_err(err)?;
+        heat_panel(area, fig, panel, range, colour).map_err(err)?;
     }
-    colour_bar(&bar, (0.0, 1.0), "collision risk Risk(t) (-)", colour).map_err(err)?;
+    colour_bar(&bar, range, "collision risk Risk(t) (-)", colour).map_err(err)?;
     if let (Some(diff), Some(row)) = (&fig.difference, rows.get(2)) {
         let (e, f, bar) = split(row);
+        // The 99th percentile of |difference|: a thin band of large differences (where some
+        // draws touch and the mean does not) must not wash out the rest.
+        let mut abs: Vec<f64> = diff
+            .iter()
+            .flat_map(|p| &p.values)
+            .map(|v| v.abs())
+            .collect();
+        abs.sort_by(f64::total_cmp);
+        let q = abs.get(abs.len() * 99 / 100).copied().unwrap_or(0.0);
+        let range = symmetric_range([q].iter());
         for (area, panel) in [(&e, &diff[0]), (&f, &diff[1])] {
-            heat_panel(area, fig, panel, (-0.5, 0.5), diverging).map_err(err)?;
+            heat_panel(area, fig, panel, range, diverging).map_err(err)?;
         }
-        colour_bar(
-            &bar,
-            (-0.5, 0.5),
-            "expected − mean-prediction risk (-)",
-            diverging,
-        )
-        .map_err(err)?;
+        colour_bar(&bar, range, "E[risk] − mean-prediction risk (-)", diverging).map_err(err)?;
     }
     Ok(())
 }
@@ -235,8 +249,7 @@ fn trajectory_panel<DB: DrawingBackend>(
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let all: Vec<&VehicleSeries> = std::iter::once(&fig.ego).chain(&fig.others).collect();
     let mut xs: Vec<f64> = Vec::new();
-    let mut ys: Vec<f64> = fig.markings_y_m.clone();
-    ys.extend(&fig.lane_centres_y_m);
+    let mut ys: Vec<f64> = Vec::new();
     for s in &all {
         for p in s.history_xy_m.iter().chain(&s.truth_xy_m).flatten() {
             xs.push(p[0]);
@@ -256,13 +269,30 @@ fn trajectory_panel<DB: DrawingBackend>(
         }
     };
     let (x0, x1) = bounds(&xs, 5.0);
-    let (y0, y1) = bounds(&ys, 1.0);
+    // y: the lanes the vehicles are in, up to the next marking on each side.
+    let (lo, hi) = bounds(&ys, 0.0);
+    let below = fig
+        .markings_y_m
+        .iter()
+        .copied()
+        .filter(|&m| m <= lo)
+        .fold(lo - 1.0, f64::max);
+    let above = fig
+        .markings_y_m
+        .iter()
+        .copied()
+        .filter(|&m| m >= hi)
+        .fold(hi + 1.0, f64::min);
+    let (y0, y1) = (below - 0.3, above + 0.3);
     let mut chart = panel_chart(
         area,
         "(b) predictions (solid, 1σ ellipses at 1-5 s) vs truth (dashed)",
         x0..x1,
         y0..y1,
-        ("x relative to the ego at t0 (m)", "y (m, left positive)"),
+        (
+            "x − (x_ego(t0) + v_ego(t0) t) (m): relative to the ego at its t0 speed",
+            "y (m, left positive)",
+        ),
         false,
     )?;
     for &y in &fig.markings_y_m {
@@ -302,10 +332,10 @@ fn trajectory_panel<DB: DrawingBackend>(
             chart.draw_series(LineSeries::new(mean.clone(), colour.stroke_width(2)))?;
             let per_s = (1.0 / p.step_s).round().max(1.0) as usize;
             for g in p.steps.iter().skip(per_s - 1).step_by(per_s) {
-                chart.draw_series(std::iter::once(Polygon::new(ellipse(g), colour.mix(0.18))))?;
+                chart.draw_series(std::iter::once(Polygon::new(ellipse(g), colour.mix(0.35))))?;
                 chart.draw_series(std::iter::once(PathElement::new(
                     ellipse(g),
-                    colour.stroke_width(1),
+                    colour.stroke_width(2),
                 )))?;
             }
         }
@@ -355,6 +385,7 @@ fn heat_panel<DB: DrawingBackend>(
                 ))
             }),
     )?;
+    draw_overlay(&mut chart, &panel.overlay, fig.accel_mps2, (x0, x1), dy)?;
     Ok(())
 }
 
@@ -369,10 +400,16 @@ pub fn scene_figure<'a>(
 ) -> SceneFigure<'a> {
     let ego_track = &rec.tracks[ps.ego];
     let x0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.x_m);
+    // Panel (b) is drawn in a frame moving with the ego's speed at t0: x - (x_ego(t0) +
+    // v_ego(t0) t). In road x a 5 s horizon spans some 250 m and the 1-sigma ellipses (a few
+    // metres long) shrink to ticks; relative to the ego they stay legible, and the y axis is
+    // stretched about 20:1 as in the paper's Fig. 8(b).
+    let v0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.vx_mps);
     let hist_frames: Vec<i64> = (0..proto.history_len())
         .map(|h| ps.frame - (proto.history_steps - h) as i64 * proto.step_frames)
         .collect();
     let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
+    let shift = |t_s: f64| x0 + v0 * t_s;
     let series = |k: usize, prediction: Option<&trajrisk_core::Prediction>, label: String| {
         let t = &rec.tracks[k];
         VehicleSeries {
@@ -383,13 +420,28 @@ pub fn scene_figure<'a>(
                 .collect(),
             history_xy_m: hist_frames
                 .iter()
-                .map(|&f| t.state_at(f).map(|s| [s.x_m - x0, s.y_m]))
+                .map(|&f| {
+                    let t_s = (f - ps.frame) as f64 / rec.frame_rate_hz;
+                    t.state_at(f).map(|s| [s.x_m - shift(t_s), s.y_m])
+                })
                 .collect(),
             truth_xy_m: ground_truth(rec, proto, k, ps.frame)
                 .into_iter()
-                .map(|p| p.map(|p| [p[0] - x0, p[1]]))
+                .enumerate()
+                .map(|(j, p)| p.map(|p| [p[0] - shift((j + 1) as f64 * step_s), p[1]]))
                 .collect(),
-            prediction: prediction.map(|p| p.translated(-x0, 0.0)),
+            prediction: prediction.map(|p| Prediction {
+                step_s: p.step_s,
+                steps: p
+                    .steps
+                    .iter()
+                    .enumerate()
+                    .map(|(j, g)| Gaussian2 {
+                        mu_x_m: g.mu_x_m - shift((j + 1) as f64 * p.step_s),
+                        ..*g
+                    })
+                    .collect(),
+            }),
         }
     };
     let ego = series(ps.ego, None, format!("ego {}", ego_track.track_id));
@@ -435,33 +487,40 @@ pub fn scene_figure<'a>(
         format!("{what} under {name} (y → {:.1} m)", map.target_y_m)
     };
     let difference = uncertain.map(|u| {
-        [keep, change].map(|m| MapPanel {
-            title: title(
-                m,
-                if m == keep {
-                    "(e) E[risk] − mean risk"
-                } else {
-                    "(f) E[risk] − mean risk"
-                },
-            ),
-            values: u.expected_maps[m]
+        [keep, change].map(|m| {
+            let values: Vec<f64> = u.expected_maps[m]
                 .iter()
                 .zip(&mean.maps[m].risk)
                 .map(|(e, r)| e - r)
-                .collect(),
+                .collect();
+            let largest = values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let what = if m == keep { "(e)" } else { "(f)" };
+            MapPanel {
+                title: format!(
+                    "{}, max |Δ| {largest:.3}",
+                    title(m, &format!("{what} E[risk] − mean risk"))
+                ),
+                values,
+                overlay: decision_overlay(mean, m),
+            }
         })
     });
     let carriageway = rec.carriageways.get(ego_track.carriageway);
     SceneFigure {
         title: format!(
-            "Recording {}, ego {}, t0 = frame {} ({} s step; model: {}; recommended: {} at {:+.1} m/s²)",
+            "Recording {}, ego {}, t0 = frame {} ({} s step; model: {}); recommended: {} at {:+.1} m/s²{}",
             rec.recording_id,
             ego_track.track_id,
             ps.frame,
             step_s,
             run_dir.display(),
             mean.recommended().lateral.as_str(),
-            mean.recommended().accel_mps2
+            mean.recommended().accel_mps2,
+            if mean.recommendation.admissible {
+                ""
+            } else {
+                " (not admissible)"
+            }
         ),
         history_t_s: (0..proto.history_len())
             .map(|h| -((proto.history_steps - h) as f64) * step_s)
@@ -480,10 +539,12 @@ pub fn scene_figure<'a>(
             MapPanel {
                 title: title(keep, "(c) risk"),
                 values: mean.maps[keep].risk.clone(),
+                overlay: decision_overlay(mean, keep),
             },
             MapPanel {
                 title: title(change, "(d) risk"),
                 values: mean.maps[change].risk.clone(),
+                overlay: decision_overlay(mean, change),
             },
         ],
         difference,

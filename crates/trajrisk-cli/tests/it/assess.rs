@@ -60,7 +60,21 @@ fn assess_json_figure_and_uncertainty() {
             c["expected_max_risk"].as_f64().unwrap(),
         );
         assert!((0.0..=1.0).contains(&r) && (0.0..=1.0).contains(&e));
+        let me = c["max_expected_risk"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&me));
+        assert!(c["admissible"].is_boolean());
     }
+    // The decision: a recommendation with its flag and reason, the optional behaviours, and
+    // every vehicle either in the union or out of reach.
+    let rec = &risk["recommended"];
+    assert!(
+        rec["admissible"].is_boolean() && rec["reason"].is_string(),
+        "{rec}"
+    );
+    assert!(risk["optional"].is_array());
+    let counted =
+        risk["in_union"].as_array().unwrap().len() + risk["out_of_reach"].as_array().unwrap().len();
+    assert_eq!(counted, vehicles.len());
     for ext in ["png", "svg", "json"] {
         let f = d.path().join(format!("assess_1_185_2427.{ext}"));
         assert!(

@@ -20,7 +20,18 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
     let obj = v.as_object().unwrap();
     let mut keys: Vec<&str> = obj.keys().map(String::as_str).collect();
     keys.sort_unstable();
-    assert_eq!(keys, ["candidates", "recommended"]);
+    assert_eq!(
+        keys,
+        [
+            "admissible_rise",
+            "candidates",
+            "in_union",
+            "lowest_peak_risk",
+            "optional",
+            "out_of_reach",
+            "recommended"
+        ]
+    );
     let candidates = v["candidates"].as_array().unwrap();
     // Lanes 2 and 6 with the ego in lane 2: keep and left, 101 accelerations each.
     assert_eq!(candidates.len(), 2 * 101);
@@ -31,6 +42,8 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
             keys,
             [
                 "accel_mps2",
+                "admissible",
+                "first_contact_s",
                 "lateral",
                 "max_risk",
                 "target_y_m",
@@ -67,7 +80,33 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         .map(String::as_str)
         .collect();
     keys.sort_unstable();
-    assert_eq!(keys, ["accel_mps2", "lateral"]);
+    assert_eq!(
+        keys,
+        [
+            "accel_mps2",
+            "admissible",
+            "first_contact_s",
+            "lateral",
+            "max_risk",
+            "reason"
+        ]
+    );
+    // Vehicle 2 is 14 m ahead in the left lane at 25 m/s (3 m/s slower than the ego) and
+    // cuts into the ego's lane: keeping the lane at a_x >= 0 closes the 8.8 m bumper gap
+    // within the horizon, so no such candidate is admissible, and braking hard is.
+    assert_eq!(rec["admissible"], true);
+    assert!(rec["reason"].as_str().unwrap().starts_with("admissible"));
+    for c in candidates {
+        let a = c["accel_mps2"].as_f64().unwrap();
+        if c["lateral"] == "keep" && a >= 0.0 {
+            assert_eq!(c["admissible"], false, "{c}");
+            assert!(c["first_contact_s"].as_f64().is_some(), "{c}");
+        }
+    }
+    let optional = v["optional"].as_array().unwrap();
+    assert!(optional.iter().any(|o| o["lateral"] == "keep"
+        && o["accel_min_mps2"].as_f64().unwrap() == -5.0
+        && o["accel_max_mps2"].as_f64().unwrap() < 0.0));
     // A contact-free candidate exists (braking hard), so the recommendation touches nobody.
     let chosen = candidates
         .iter()
@@ -127,6 +166,8 @@ fn out_dir_gets_png_svg_and_json() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let svg = std::fs::read_to_string(out_dir.join("risk_maps.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("Lane keeping"));
+    // The decision is drawn over the maps, and the legend says what the marks mean.
+    assert!(svg.contains("outlined: admissible a_x"), "legend missing");
     assert!(svg.contains("time since t0 (s)") && svg.contains("(m/s²)"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("risk.json")).unwrap()).unwrap();
