@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::causal::{CausalMethod, CausalSmoothing, HistorySmoothing};
 use crate::error::{DataError, Result};
+use crate::filter::Butterworth1;
 
 /// How samples are assigned to train / val / test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,8 +48,20 @@ impl Default for SplitConfig {
     }
 }
 
-/// Zero-phase low-pass smoothing of positions (velocities and accelerations are then derived
-/// from the smoothed positions).
+/// Where the smoothing of a dataset is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SmoothingMode {
+    /// Every history state from positions at or before t0 only (what a vehicle can do online);
+    /// the future ground truth smoothed on its own.
+    Causal,
+    /// The paper's protocol: each whole track smoothed zero phase before windows are cut, so a
+    /// history sees up to a filter length of the future.
+    WholeTrack,
+}
+
+/// Low-pass smoothing of positions (velocities and accelerations are then derived from the
+/// smoothed positions).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SmoothingConfig {
@@ -60,6 +74,14 @@ pub struct SmoothingConfig {
     pub commonroad: bool,
     /// Cut-off frequency of the first-order Butterworth filter, Hz.
     pub cutoff_hz: f64,
+    /// Causal per-window estimates (default) or whole-track smoothing (the paper's protocol).
+    pub mode: SmoothingMode,
+    /// The causal estimator of the history (mode `causal`).
+    pub causal: CausalMethod,
+    /// Past seconds before the history window the causal estimator may use, s.
+    pub lookback_s: f64,
+    /// Length of the quadratic fit of the `poly` estimator, s.
+    pub fit_s: f64,
 }
 
 impl Default for SmoothingConfig {
@@ -69,6 +91,10 @@ impl Default for SmoothingConfig {
             highd: false,
             commonroad: true,
             cutoff_hz: 1.0,
+            mode: SmoothingMode::Causal,
+            causal: CausalMethod::Window,
+            lookback_s: 0.0,
+            fit_s: 1.0,
         }
     }
 }
@@ -110,7 +136,7 @@ impl Default for DataConfig {
 }
 
 /// The configuration converted to whole native frames of one recording.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameProtocol {
     /// Native frames per sample step.
     pub step_frames: i64,
@@ -124,6 +150,9 @@ pub struct FrameProtocol {
     pub train_stride_frames: i64,
     /// Native frames per time block of the split (0 for the legacy split).
     pub block_frames: i64,
+    /// How history states are estimated ([`HistorySmoothing::AsRead`] unless the recording
+    /// was read raw for causal smoothing; see [`DataConfig::causal_history`]).
+    pub history: HistorySmoothing,
 }
 
 impl FrameProtocol {
@@ -186,6 +215,20 @@ impl DataConfig {
                 SplitKind::TimeBlocks => frames("split.block_s", self.split.block_s)?,
                 SplitKind::Legacy => 0,
             },
+            history: HistorySmoothing::AsRead,
+        })
+    }
+
+    /// The causal estimator of a recording read raw at `frame_rate_hz` (the history smoothing
+    /// of [`FrameProtocol::history`] for datasets smoothed in mode `causal`).
+    pub fn causal_history(&self, frame_rate_hz: f64) -> HistorySmoothing {
+        let frames = |s: f64| (s * frame_rate_hz).round().max(0.0) as i64;
+        HistorySmoothing::Causal(CausalSmoothing {
+            method: self.smoothing.causal,
+            filter: Butterworth1::new(self.smoothing.cutoff_hz, frame_rate_hz),
+            frame_dt_s: 1.0 / frame_rate_hz,
+            lookback_frames: frames(self.smoothing.lookback_s),
+            fit_frames: frames(self.smoothing.fit_s),
         })
     }
 
@@ -202,7 +245,14 @@ impl DataConfig {
             ),
             ("split.block_s", self.split.block_s),
             ("smoothing.cutoff_hz", self.smoothing.cutoff_hz),
+            ("smoothing.fit_s", self.smoothing.fit_s),
         ];
+        if !(self.smoothing.lookback_s.is_finite() && self.smoothing.lookback_s >= 0.0) {
+            return Err(DataError::Config {
+                field: "smoothing.lookback_s".to_owned(),
+                message: format!("must be 0 or more, got {}", self.smoothing.lookback_s),
+            });
+        }
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(DataError::Config {
@@ -246,7 +296,8 @@ mod tests {
                 future_steps: 25,
                 stride_frames: 25,
                 train_stride_frames: 25,
-                block_frames: 1500
+                block_frames: 1500,
+                history: HistorySmoothing::AsRead,
             }
         );
         let p = c.protocol(10.0).unwrap();

@@ -43,6 +43,12 @@ impl Butterworth1 {
         }
     }
 
+    /// One causal (forward) pass in place, starting from the steady state of the first sample:
+    /// each output depends only on the inputs up to it.
+    pub fn forward(&self, x: &mut [f64]) {
+        self.pass(x);
+    }
+
     /// Zero-phase filtering in place: odd extension at both ends (length 6, as scipy's
     /// default for a first-order filter, shortened for very short signals), a forward pass,
     /// then a backward pass.

@@ -8,6 +8,7 @@
 mod assemble;
 pub mod baseline;
 pub mod cache;
+pub mod causal;
 pub mod commonroad;
 pub mod config;
 pub mod context;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use trajrisk_core::Recording;
 
 use crate::cache::{self, Manifest};
-use crate::config::{DataConfig, SplitKind};
+use crate::config::{DataConfig, FrameProtocol, SplitKind};
 use crate::error::{DataError, Result};
 // Re-exported so callers that prepared caches and read recordings through this module keep
 // working; new code should use `crate::read`.
@@ -99,8 +99,12 @@ pub fn prepare(
     check_output(out)?;
     let (units, input_files) = read_recordings(format, inputs, config, progress, true)?;
     let recordings: Vec<&Recording> = units.iter().map(|u| &u.recording).collect();
+    let protos = units
+        .iter()
+        .map(|u| u.protocol(config))
+        .collect::<Result<Vec<_>>>()?;
     progress.stage("cutting windows", units.len() as u64);
-    let cut = cut_samples(&recordings, config, progress)?;
+    let cut = cut_with_protocols(&recordings, &protos, config, progress)?;
     let built: Vec<(RecordingSummary, SampleBuffers)> = units
         .into_iter()
         .zip(cut)
@@ -184,10 +188,24 @@ pub fn cut_samples(
     config: &DataConfig,
     progress: &dyn Progress,
 ) -> Result<Vec<RecordingSamples>> {
+    let protos = recordings
+        .iter()
+        .map(|r| config.protocol(r.frame_rate_hz))
+        .collect::<Result<Vec<_>>>()?;
+    cut_with_protocols(recordings, &protos, config, progress)
+}
+
+/// [`cut_samples`] with each recording's own protocol (its history smoothing included).
+pub fn cut_with_protocols(
+    recordings: &[&Recording],
+    protocols: &[FrameProtocol],
+    config: &DataConfig,
+    progress: &dyn Progress,
+) -> Result<Vec<RecordingSamples>> {
     let mut protos = Vec::with_capacity(recordings.len());
     let mut block_counts = Vec::with_capacity(recordings.len());
-    for rec in recordings {
-        let p = config.protocol(rec.frame_rate_hz)?;
+    for (rec, p) in recordings.iter().zip(protocols) {
+        let p = *p;
         let (first, last) = frame_range(rec);
         if p.block_frames > 0 {
             block_counts.push((rec.recording_id, (last - first) / p.block_frames + 1));

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use trajrisk_core::Recording;
 
 use crate::cache::InputFile;
-use crate::config::DataConfig;
+use crate::config::{DataConfig, FrameProtocol, SmoothingMode};
 use crate::error::{DataError, Result};
 use crate::highd::{self, ReadStats};
 use crate::{commonroad, ngsim};
@@ -58,6 +58,22 @@ pub struct ReadUnit {
     pub recording: Recording,
     pub stats: ReadStats,
     pub files: Vec<PathBuf>,
+    /// Read raw for causal smoothing: windows must estimate their histories
+    /// ([`ReadUnit::protocol`] says how).
+    pub causal: bool,
+}
+
+impl ReadUnit {
+    /// The protocol of this recording: `config`'s, with the causal history estimator when the
+    /// recording was read raw for it. Every user of the recording's windows (the cache, the
+    /// online `assess`) goes through it, so both see the same history states.
+    pub fn protocol(&self, config: &DataConfig) -> Result<FrameProtocol> {
+        let mut p = config.protocol(self.recording.frame_rate_hz)?;
+        if self.causal {
+            p.history = config.causal_history(self.recording.frame_rate_hz);
+        }
+        Ok(p)
+    }
 }
 
 /// Resolves the input paths into read jobs: one per highD recording or NGSIM file.
@@ -88,7 +104,20 @@ fn resolve(format: Format, inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
 }
 
 fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Vec<ReadUnit>> {
-    let cutoff = config.smoothing.cutoff_hz;
+    let smoothed = match format {
+        Format::Highd => config.smoothing.highd,
+        Format::Ngsim => config.smoothing.ngsim,
+        Format::Commonroad => config.smoothing.commonroad,
+    };
+    // In causal mode the reader keeps raw positions; each window estimates its history.
+    let causal = smoothed && config.smoothing.mode == SmoothingMode::Causal;
+    let cutoff = (smoothed && !causal).then_some(config.smoothing.cutoff_hz);
+    let unit = |recording, stats| ReadUnit {
+        recording,
+        stats,
+        files: files.to_vec(),
+        causal,
+    };
     match format {
         Format::Highd => {
             let hf = highd::HighdFiles {
@@ -96,37 +125,16 @@ fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Ve
                 tracks_meta: files[1].clone(),
                 tracks: files[2].clone(),
             };
-            let (recording, stats) =
-                highd::read_recording(&hf, config.smoothing.highd.then_some(cutoff))?;
-            Ok(vec![ReadUnit {
-                recording,
-                stats,
-                files: files.to_vec(),
-            }])
+            let (recording, stats) = highd::read_recording(&hf, cutoff)?;
+            Ok(vec![unit(recording, stats)])
         }
         Format::Ngsim => {
-            let recs = ngsim::read_file(&files[0], 0, config.smoothing.ngsim.then_some(cutoff))?;
-            Ok(recs
-                .into_iter()
-                .map(|(recording, stats)| ReadUnit {
-                    recording,
-                    stats,
-                    files: files.to_vec(),
-                })
-                .collect())
+            let recs = ngsim::read_file(&files[0], 0, cutoff)?;
+            Ok(recs.into_iter().map(|(r, s)| unit(r, s)).collect())
         }
         Format::Commonroad => {
-            let (recording, stats) = commonroad::read_file(
-                &files[0],
-                0,
-                config.smoothing.commonroad.then_some(cutoff),
-                config.step_s,
-            )?;
-            Ok(vec![ReadUnit {
-                recording,
-                stats,
-                files: files.to_vec(),
-            }])
+            let (recording, stats) = commonroad::read_file(&files[0], 0, cutoff, config.step_s)?;
+            Ok(vec![unit(recording, stats)])
         }
     }
 }

@@ -12,7 +12,9 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use trajrisk_core::{Recording, VehicleState};
+use trajrisk_core::{Recording, Track, VehicleState};
+
+use crate::causal::{self, HistorySmoothing};
 
 use crate::config::FrameProtocol;
 use crate::neighbours::{self, N_SLOTS, Placed};
@@ -234,10 +236,10 @@ pub fn push_window(
 ) {
     let tracks = &rec.tracks;
     let ov = &tracks[ov_index];
-    let Some(&ov0) = ov.state_at(t0) else {
+    if ov.state_at(t0).is_none() {
         debug_assert!(false, "t0 outside the OV track");
         return;
-    };
+    }
     let placed = |i: u32| -> Option<Placed> {
         let t = &tracks[i as usize];
         Some(Placed {
@@ -257,6 +259,32 @@ pub fn push_window(
         .collect();
     let slots = neighbours::select(&target, &others);
 
+    // History states: as read, or estimated per window from positions at or before t0.
+    let hist_frames = proto.history_steps as i64 * proto.step_frames;
+    let estimate = |t: &Track| -> Option<(i64, Vec<VehicleState>)> {
+        match &proto.history {
+            HistorySmoothing::AsRead => None,
+            HistorySmoothing::Causal(c) => causal::history_states(t, t0, hist_frames, c),
+        }
+    };
+    let causal = matches!(proto.history, HistorySmoothing::Causal(_));
+    let lookup =
+        |t: &Track, est: &Option<(i64, Vec<VehicleState>)>, f: i64| -> Option<VehicleState> {
+            if f > t0 {
+                return None;
+            }
+            match est {
+                Some((first, states)) => usize::try_from(f - first)
+                    .ok()
+                    .and_then(|k| states.get(k).copied()),
+                None if causal => None,
+                None => t.state_at(f).copied(),
+            }
+        };
+    let ov_est = estimate(ov);
+    let Some(ov0) = lookup(ov, &ov_est, t0) else {
+        return;
+    };
     let relative = |s: &VehicleState| -> [f64; 6] {
         let mut a = s.to_array();
         a[0] -= ov0.x_m;
@@ -264,20 +292,24 @@ pub fn push_window(
         a
     };
     let hist_frame = |h: usize| t0 - (proto.history_steps - h) as i64 * proto.step_frames;
-    for h in 0..proto.history_len() {
-        let s = ov.state_at(hist_frame(h)).map(relative).unwrap_or_default();
+    let ov_hist: Vec<Option<VehicleState>> = (0..proto.history_len())
+        .map(|h| lookup(ov, &ov_est, hist_frame(h)))
+        .collect();
+    for s in &ov_hist {
+        let s = s.as_ref().map(relative).unwrap_or_default();
         buf.ov_hist.extend(s.iter().map(|&v| v as f32));
     }
     for slot in slots {
         let sv = slot.map(|i| &tracks[i as usize]);
         buf.sv_mask.push(if sv.is_some() { 1.0 } else { 0.0 });
         buf.sv_id.push(sv.map_or(-1, |t| t.track_id as i32));
-        for h in 0..proto.history_len() {
+        let sv_est = sv.and_then(estimate);
+        for (h, o) in ov_hist.iter().enumerate() {
             let f = hist_frame(h);
-            let pair = sv.and_then(|t| t.state_at(f)).zip(ov.state_at(f));
+            let pair = sv.and_then(|t| lookup(t, &sv_est, f)).zip(*o);
             match pair {
                 Some((s, o)) => {
-                    let a = relative(s);
+                    let a = relative(&s);
                     let (sa, oa) = (s.to_array(), o.to_array());
                     buf.sv_hist.extend(a.iter().map(|&v| v as f32));
                     buf.sv_hist.extend((0..6).map(|k| (sa[k] - oa[k]) as f32));
@@ -290,11 +322,24 @@ pub fn push_window(
             }
         }
     }
+    // The future ground truth: as read, or (causal mode) smoothed on its own.
+    let future = match &proto.history {
+        HistorySmoothing::Causal(c) => {
+            causal::future_positions(ov, t0, proto.step_frames, proto.future_steps, &c.filter)
+        }
+        HistorySmoothing::AsRead => None,
+    };
     for k in 1..=proto.future_steps {
-        let f = t0 + k as i64 * proto.step_frames;
-        let s = ov.state_at(f).map(relative).unwrap_or_default();
-        buf.fut.push(s[0] as f32);
-        buf.fut.push(s[1] as f32);
+        let p = match &future {
+            Some(f) => Some(f[k - 1]),
+            None if causal => None,
+            None => ov
+                .state_at(t0 + k as i64 * proto.step_frames)
+                .map(|s| [s.x_m, s.y_m]),
+        };
+        let p = p.map_or([0.0; 2], |p| [p[0] - ov0.x_m, p[1] - ov0.y_m]);
+        buf.fut.push(p[0] as f32);
+        buf.fut.push(p[1] as f32);
     }
     buf.recording.push(rec.recording_id as i32);
     buf.vehicle_id.push(ov.track_id as i32);

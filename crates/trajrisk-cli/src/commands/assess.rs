@@ -42,7 +42,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         ),
     };
     let rec = &unit.recording;
-    let proto = data.protocol(rec.frame_rate_hz)?;
+    let proto = unit.protocol(&data)?;
     let index = FrameIndex::new(rec);
     let outcome = assess_to_files(
         rec,

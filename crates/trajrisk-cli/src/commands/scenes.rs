@@ -23,7 +23,7 @@ pub fn run(args: &ScenesArgs) -> Result<()> {
     .context("reading recordings")?;
     let mut scenes = Vec::new();
     for u in &units {
-        let proto = config.protocol(u.recording.frame_rate_hz)?;
+        let proto = u.protocol(&config)?;
         let mut found = find_scenes(&u.recording, &proto, kind, &SceneConfig::default());
         found.truncate(args.max);
         scenes.extend(found);

@@ -233,3 +233,92 @@ fn a_file_without_lanelets_is_an_error() {
     assert_names(&err, &["<commonRoad>", "no `<lanelet>`"]);
     let _ = Path::new("");
 }
+
+/// The straight fixture with vehicle `id`'s positions after `after_s` moved `dx_m` along the
+/// world x axis (its future perturbed, its past untouched).
+fn perturbed_after(text: &str, id: i64, after_s: f64, dx_m: f64) -> String {
+    let open = format!("<obstacle id=\"{id}\">");
+    let start = text.find(&open).unwrap();
+    let end = text[start..].find("</obstacle>").unwrap() + start;
+    let block: Vec<String> = text[start..end]
+        .split("<state>")
+        .map(|chunk| {
+            let Some(tpos) = chunk.find("<time>") else {
+                return chunk.to_owned();
+            };
+            let e0 = chunk[tpos..].find("<exact>").unwrap() + tpos + "<exact>".len();
+            let e1 = chunk[e0..].find("</exact>").unwrap() + e0;
+            let t: f64 = chunk[e0..e1].parse().unwrap();
+            if t <= after_s + 1e-9 {
+                return chunk.to_owned();
+            }
+            let x0 = chunk.find("<x>").unwrap() + 3;
+            let x1 = chunk.find("</x>").unwrap();
+            let x: f64 = chunk[x0..x1].parse().unwrap();
+            format!("{}{:.6}{}", &chunk[..x0], x + dx_m, &chunk[x1..])
+        })
+        .collect();
+    format!(
+        "{}{}{}",
+        &text[..start],
+        block.join("<state>"),
+        &text[end..]
+    )
+}
+
+/// No history feature depends on a position after t0: perturbing the future of both vehicles
+/// after t = 1.0 s changes no history array of the windows with t0 <= 1.0 s in causal mode
+/// (the default), while it does with whole-track smoothing (so the check can fail).
+#[test]
+fn perturbing_the_future_leaves_every_history_array_unchanged() {
+    use trajrisk_data::cache::SampleCache;
+    use trajrisk_data::config::SmoothingMode;
+    use trajrisk_data::prepare::{Format, NoProgress, prepare};
+
+    let text = fixture("straight_2018a.xml");
+    let bad = perturbed_after(&perturbed_after(&text, 10, 1.0, 3.0), 11, 1.0, -2.0);
+    assert_ne!(bad, text);
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.xml"), dir.path().join("b.xml"));
+    std::fs::write(&a, &text).unwrap();
+    std::fs::write(&b, &bad).unwrap();
+    for mode in [SmoothingMode::Causal, SmoothingMode::WholeTrack] {
+        let mut config = crate::short_protocol();
+        config.future_s = 1.0;
+        config.smoothing.mode = mode;
+        let caches: Vec<SampleCache> = [&a, &b]
+            .iter()
+            .enumerate()
+            .map(|(k, input)| {
+                let out = dir.path().join(format!("cache-{mode:?}-{k}"));
+                prepare(
+                    Format::Commonroad,
+                    &[(*input).clone()],
+                    &out,
+                    &config,
+                    &NoProgress,
+                )
+                .unwrap();
+                SampleCache::open(&out).unwrap()
+            })
+            .collect();
+        let (ca, cb) = (&caches[0], &caches[1]);
+        // t0 = 0.4 .. 1.0 s for 2 vehicles; every history ends at or before 1.0 s.
+        assert_eq!(ca.len(), 8);
+        assert_eq!(ca.t0_frame().unwrap(), cb.t0_frame().unwrap());
+        assert!(ca.t0_frame().unwrap().iter().all(|&f| f <= 10));
+        let same = ca.ov_hist().unwrap() == cb.ov_hist().unwrap()
+            && ca.sv_hist().unwrap() == cb.sv_hist().unwrap()
+            && ca.sv_mask().unwrap() == cb.sv_mask().unwrap()
+            && ca.sv_hist_valid().unwrap() == cb.sv_hist_valid().unwrap()
+            && ca.sv_id().unwrap() == cb.sv_id().unwrap();
+        match mode {
+            SmoothingMode::Causal => assert!(same, "a history array changed in causal mode"),
+            SmoothingMode::WholeTrack => {
+                assert!(!same, "whole-track smoothing should see the future")
+            }
+        }
+        // The futures do change.
+        assert_ne!(ca.fut().unwrap(), cb.fut().unwrap());
+    }
+}

@@ -33,7 +33,96 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
         .iter()
         .map(|p| trajrisk_data::io::read_maybe_gz(p).unwrap().len() as u64)
         .sum();
-    for mode in ["default", "legacy"] {
+    use trajrisk_data::causal::CausalMethod;
+    use trajrisk_data::config::SmoothingMode;
+    let variants: Vec<(&str, Box<dyn Fn(&mut DataConfig)>)> = vec![
+        ("causal default", Box::new(|_c: &mut DataConfig| {})),
+        (
+            "whole_track",
+            Box::new(|c: &mut DataConfig| c.smoothing.mode = SmoothingMode::WholeTrack),
+        ),
+        (
+            "recorded (no smoothing)",
+            Box::new(|c: &mut DataConfig| c.smoothing.commonroad = false),
+        ),
+        (
+            "window, lookback 1 s",
+            Box::new(|c: &mut DataConfig| c.smoothing.lookback_s = 1.0),
+        ),
+        (
+            "window, lookback 2 s",
+            Box::new(|c: &mut DataConfig| c.smoothing.lookback_s = 2.0),
+        ),
+        (
+            "forward, lookback 2 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Forward;
+                c.smoothing.lookback_s = 2.0;
+            }),
+        ),
+        (
+            "linear, fit 0.5 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Linear;
+                c.smoothing.fit_s = 0.5;
+            }),
+        ),
+        (
+            "linear, fit 1 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Linear;
+                c.smoothing.fit_s = 1.0;
+            }),
+        ),
+        (
+            "linear, fit 1.5 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Linear;
+                c.smoothing.fit_s = 1.5;
+            }),
+        ),
+        (
+            "window, cut-off 0.5 Hz",
+            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 0.5),
+        ),
+        (
+            "window, cut-off 1.5 Hz",
+            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 1.5),
+        ),
+        (
+            "window, cut-off 2 Hz",
+            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 2.0),
+        ),
+        (
+            "poly, fit 0.5 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Poly;
+                c.smoothing.fit_s = 0.5;
+            }),
+        ),
+        (
+            "poly, fit 1 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Poly;
+                c.smoothing.fit_s = 1.0;
+            }),
+        ),
+        (
+            "poly, fit 2 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Poly;
+                c.smoothing.fit_s = 2.0;
+            }),
+        ),
+        (
+            "poly, fit 3 s",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.causal = CausalMethod::Poly;
+                c.smoothing.fit_s = 3.0;
+            }),
+        ),
+    ];
+    for (mode, set) in &variants {
         let mut config = DataConfig {
             split: SplitConfig {
                 kind: SplitKind::Legacy,
@@ -41,9 +130,7 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
             },
             ..DataConfig::default()
         };
-        if mode == "legacy" {
-            config.smoothing.commonroad = false;
-        }
+        set(&mut config);
         let out = tempfile::tempdir().unwrap();
         let cache_dir = out.path().join("cache");
         let t = std::time::Instant::now();
@@ -58,16 +145,29 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
         let elapsed = t.elapsed().as_secs_f64();
         let cache = SampleCache::open(&cache_dir).unwrap();
         let m = score(&cache, Baseline::Cv, None).unwrap();
+        let ca = score(&cache, Baseline::Ca, None).unwrap();
+        let f = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.3}"))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
         println!(
-            "{mode}: {} files, {:.2} MB of XML, {} windows, {} vehicles, skipped {:?}, in {elapsed:.3} s ({:.3} s/MB); CV RMSE {:?}",
-            inputs.len(),
-            xml_bytes as f64 / 1e6,
+            "| {mode} | {} | {} | {} | {elapsed:.3} s ({:.3} s/MB) |",
             summary.windows.total(),
-            summary.vehicles,
-            summary.skipped_tracks,
+            f(&m.rmse_m),
+            f(&ca.rmse_m),
             elapsed / (xml_bytes as f64 / 1e6),
-            m.rmse_m
         );
+        if *mode == "causal default" {
+            println!(
+                "{} files, {:.2} MB of XML, {} vehicles, skipped {:?}",
+                inputs.len(),
+                xml_bytes as f64 / 1e6,
+                summary.vehicles,
+                summary.skipped_tracks
+            );
+        }
         assert!(summary.windows.total() > 400);
     }
 }

@@ -68,6 +68,8 @@ fn ngsim_smoothing_matches_the_independent_figures() {
             ..DataConfig::default()
         };
         config.smoothing.ngsim = smooth;
+        // The independent figures smooth whole tracks (the paper's protocol).
+        config.smoothing.mode = trajrisk_data::config::SmoothingMode::WholeTrack;
         let out = tempfile::tempdir().unwrap();
         let cache_dir = out.path().join("cache");
         let t = std::time::Instant::now();
