@@ -35,7 +35,8 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
         .sum();
     use trajrisk_data::causal::CausalMethod;
     use trajrisk_data::config::SmoothingMode;
-    let variants: Vec<(&str, Box<dyn Fn(&mut DataConfig)>)> = vec![
+    type Variant = (&'static str, Box<dyn Fn(&mut DataConfig)>);
+    let variants: Vec<Variant> = vec![
         ("causal default", Box::new(|_c: &mut DataConfig| {})),
         (
             "whole_track",
