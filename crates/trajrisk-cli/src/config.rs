@@ -1,39 +1,186 @@
 //! Run configurations: one TOML file with a table per crate (`[data]`, `[model]`, `[train]`,
-//! `[risk]`); each command reads the tables it needs and the crate's config struct rejects
-//! unknown fields, so a typo is an error, not a silently ignored setting.
+//! `[risk]`). The file is parsed once into the crates' typed config structs, which reject
+//! unknown fields, so a typo is an error naming the file, line, column and key rather than a
+//! silently ignored setting.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use trajrisk_core::TimeProtocol;
+use trajrisk_data::DataConfig;
+use trajrisk_model::config::{ModelConfig, RunConfig, TrainConfig};
+use trajrisk_risk::RiskConfig;
 
 /// Top-level tables a run configuration may hold.
 pub const TABLES: [&str; 4] = ["data", "model", "train", "risk"];
 
-/// Reads table `name` of the configuration at `path` (the crate's defaults when the file has
-/// no such table, or when there is no file).
-pub fn load_table<T: DeserializeOwned + Default>(path: Option<&Path>, name: &str) -> Result<T> {
-    let Some(path) = path else {
-        return Ok(T::default());
-    };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading configuration {}", path.display()))?;
-    let doc: toml::Table =
-        toml::from_str(&text).with_context(|| format!("{}: not valid TOML", path.display()))?;
-    for key in doc.keys() {
-        if !TABLES.contains(&key.as_str()) {
-            bail!(
-                "{}: unknown table `[{key}]` (expected one of {})",
+/// The keys of `[model]` that are the time protocol (and their older names). The protocol is
+/// the training cache's; `[model]` may restate it (and is then checked against the cache).
+const PROTOCOL_KEYS: [(&str, &str); 3] = [
+    ("step_s", "step_s"),
+    ("history_len", "history_steps"),
+    ("future_len", "future_steps"),
+];
+
+/// The file as the crates' config structs (each table's defaults where the file has none).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Tables {
+    #[serde(default)]
+    data: DataConfig,
+    #[serde(default)]
+    model: ModelConfig,
+    #[serde(default)]
+    train: TrainConfig,
+    #[serde(default)]
+    risk: RiskConfig,
+}
+
+/// A run configuration, read and typed once.
+#[derive(Debug, Clone, Default)]
+pub struct RunFile {
+    /// Where it was read from (`None`: no file, every crate's defaults).
+    pub path: Option<PathBuf>,
+    tables: Tables,
+    /// The time-protocol keys `[model]` sets, by their current names.
+    model_protocol_keys: Vec<&'static str>,
+}
+
+impl RunFile {
+    /// Reads and types the configuration at `path` (the defaults when there is none).
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        let Some(path) = path else {
+            return Ok(Self::default());
+        };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading configuration {}", path.display()))?;
+        // toml's message carries the line, the column and the key.
+        let tables: Tables = toml::from_str(&text).with_context(|| {
+            format!(
+                "{}: not a valid run configuration (tables: {})",
                 path.display(),
                 TABLES.join(", ")
-            );
+            )
+        })?;
+        let raw: toml::Table =
+            toml::from_str(&text).with_context(|| format!("{}: not valid TOML", path.display()))?;
+        let model = raw.get("model").and_then(toml::Value::as_table);
+        let model_protocol_keys = PROTOCOL_KEYS
+            .iter()
+            .filter(|(key, old)| {
+                model.is_some_and(|m| m.contains_key(*key) || m.contains_key(*old))
+            })
+            .map(|(key, _)| *key)
+            .collect();
+        Ok(Self {
+            path: Some(path.to_owned()),
+            tables,
+            model_protocol_keys,
+        })
+    }
+
+    /// `[data]`.
+    pub fn data(&self) -> &DataConfig {
+        &self.tables.data
+    }
+
+    /// `[risk]`.
+    pub fn risk(&self) -> &RiskConfig {
+        &self.tables.risk
+    }
+
+    /// `[model]` and `[train]` as a run configuration, its time protocol that of the cache it
+    /// trains on (`cache`) wherever `[model]` does not state it. A stated value is kept, so
+    /// that training refuses a cache it contradicts, naming both.
+    pub fn run_config(&self, cache: TimeProtocol) -> RunConfig {
+        let mut model = self.tables.model.clone();
+        let sets = |key| self.model_protocol_keys.contains(&key);
+        if !sets("step_s") {
+            model.step_s = cache.step_s;
+        }
+        if !sets("history_len") {
+            model.history_len = cache.history_len;
+        }
+        if !sets("future_len") {
+            model.future_len = cache.future_len;
+        }
+        RunConfig {
+            model,
+            train: self.tables.train.clone(),
         }
     }
-    match doc.get(name) {
-        None => Ok(T::default()),
-        Some(value) => value
-            .clone()
-            .try_into()
-            .with_context(|| format!("{}: in table `[{name}]`", path.display())),
+
+    /// Table `name` as `T` (for callers that pick a table by name).
+    pub fn table<T: DeserializeOwned>(&self, name: &str) -> Result<T> {
+        let value = match name {
+            "data" => toml::Value::try_from(&self.tables.data),
+            "model" => toml::Value::try_from(&self.tables.model),
+            "train" => toml::Value::try_from(&self.tables.train),
+            "risk" => toml::Value::try_from(&self.tables.risk),
+            _ => anyhow::bail!(
+                "unknown table `[{name}]` (expected one of {})",
+                TABLES.join(", ")
+            ),
+        }?;
+        Ok(value.try_into()?)
+    }
+}
+
+/// Reads table `name` of the configuration at `path` (the crate's defaults when the file has
+/// no such table, or when there is no file).
+pub fn load_table<T: DeserializeOwned>(path: Option<&Path>, name: &str) -> Result<T> {
+    RunFile::load(path)?.table(name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(text: &str) -> (tempfile::TempDir, PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.toml");
+        std::fs::write(&path, text).unwrap();
+        (dir, path)
+    }
+
+    #[test]
+    fn a_wrong_value_names_file_line_column_and_key() {
+        let (_d, path) = file("[data]\nstride_s = 1.0\nstep_s = \"fast\"\n");
+        let err = format!("{:#}", RunFile::load(Some(&path)).unwrap_err());
+        assert!(err.contains("run.toml"), "{err}");
+        assert!(err.contains("line 3, column 10"), "{err}");
+        assert!(err.contains("step_s"), "{err}");
+        let (_d, path) = file("[dta]\nstep_s = 0.2\n");
+        let err = format!("{:#}", RunFile::load(Some(&path)).unwrap_err());
+        assert!(err.contains("line 1") && err.contains("dta"), "{err}");
+    }
+
+    #[test]
+    fn the_protocol_comes_from_the_cache_unless_model_states_it() {
+        let cache = TimeProtocol {
+            step_s: 0.24,
+            ..TimeProtocol::PAPER
+        };
+        let (_d, path) = file("[model]\nencoder_size = 8\n");
+        let run = RunFile::load(Some(&path)).unwrap().run_config(cache);
+        assert_eq!(run.model.protocol(), cache);
+        assert_eq!(run.model.encoder_size, 8);
+        // Stated (also by its older name): kept, for training to check against the cache.
+        let (_d, path) = file("[model]\nstep_s = 0.2\nhistory_steps = 16\n");
+        let run = RunFile::load(Some(&path)).unwrap().run_config(cache);
+        assert_eq!(run.model.protocol(), TimeProtocol::PAPER);
+        let no_file = RunFile::load(None).unwrap().run_config(cache);
+        assert_eq!(no_file.model.protocol(), cache);
+    }
+
+    #[test]
+    fn tables_by_name_are_the_typed_ones() {
+        let (_d, path) = file("[risk]\naccel_step_mps2 = 0.5\n");
+        let risk: RiskConfig = load_table(Some(&path), "risk").unwrap();
+        assert_eq!(risk.accel_step_mps2, 0.5);
+        let data: DataConfig = load_table(Some(&path), "data").unwrap();
+        assert_eq!(data, DataConfig::default());
     }
 }

@@ -18,7 +18,7 @@
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
-use trajrisk_core::{Prediction, Recording};
+use trajrisk_core::{Prediction, Recording, TimeProtocol};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
@@ -52,6 +52,9 @@ pub enum PipelineError {
     Model(#[from] trajrisk_model::error::ModelError),
     #[error(transparent)]
     Risk(#[from] RiskError),
+    /// The scene is sampled on another time protocol than the model was trained on.
+    #[error("the scene's samples do not fit the model")]
+    Protocol(#[from] trajrisk_core::ProtocolMismatch),
 }
 
 /// A scene with the predictions that went into it.
@@ -80,6 +83,14 @@ pub fn predict_scene(
     predictor: &mut Predictor,
     options: SceneOptions,
 ) -> Result<PredictedScene, PipelineError> {
+    // The scene's time protocol must be the model's, whether or not a vehicle gets predicted.
+    let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
+    let protocol = TimeProtocol {
+        step_s,
+        history_len: proto.history_len(),
+        future_len: proto.future_steps,
+    };
+    predictor.config.model.protocol().check_data(&protocol)?;
     let mut ctx = local_context(rec, index, ego_id, frame, options.radius_m)?;
     ctx.others.truncate(options.max_others);
     ctx.slots.truncate(options.max_others);
@@ -87,10 +98,9 @@ pub fn predict_scene(
     let mut predicted = if buffers.is_empty() {
         Vec::new()
     } else {
-        predictor.predict_buffers(&buffers)?
+        predictor.predict_buffers(&buffers, step_s)?
     }
     .into_iter();
-    let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
     let mut predictions = Vec::with_capacity(ctx.others.len());
     let mut others = Vec::with_capacity(ctx.others.len());
     for ((&k, &has), &slot) in ctx.others.iter().zip(&has).zip(&ctx.slots) {

@@ -9,12 +9,11 @@ use anyhow::{Context, Result, bail};
 use trajrisk_core::HorizonMetrics;
 use trajrisk_data::Split;
 use trajrisk_data::cache::SampleCache;
-use trajrisk_model::config::{ModelConfig, RunConfig, SV_SLOTS, TrainConfig};
+use trajrisk_model::config::RunConfig;
 use trajrisk_model::inputs::SampleArrays;
 use trajrisk_model::predictor::Predictor;
 use trajrisk_model::train::{self, Progress, TrainData, TrainOptions, TrainSummary};
 
-use crate::config::load_table;
 use crate::progress::TrainBar;
 
 /// Batch size of the predictor that scores a cache.
@@ -37,26 +36,13 @@ pub fn open_cache(dir: &Path) -> Result<SampleCache> {
     SampleCache::open(dir).with_context(|| format!("opening sample cache {}", dir.display()))
 }
 
-/// The model's view of a sample cache (borrowed, memory-mapped).
+/// The model's view of a sample cache (borrowed, memory-mapped, described by its manifest).
 pub fn sample_arrays(cache: &SampleCache) -> Result<SampleArrays<'_>> {
-    let n = cache.len();
-    if n == 0 {
+    if cache.is_empty() {
         bail!("sample cache {} is empty", cache.dir().display());
     }
-    let sv_hist_valid = cache.sv_hist_valid()?;
-    let fut = cache.fut()?;
-    let arrays = SampleArrays {
-        n,
-        history_steps: sv_hist_valid.len() / (n * SV_SLOTS),
-        future_steps: fut.len() / (n * 2),
-        ov_hist: cache.ov_hist()?,
-        sv_hist: cache.sv_hist()?,
-        sv_mask: cache.sv_mask()?,
-        sv_hist_valid,
-        fut: Some(fut),
-    };
-    arrays.validate()?;
-    Ok(arrays)
+    SampleArrays::from_cache(cache)
+        .with_context(|| format!("reading sample cache {}", cache.dir().display()))
 }
 
 /// The training and validation splits of a cache, ready for [`train`].
@@ -65,14 +51,6 @@ pub fn train_data(cache: &SampleCache) -> Result<TrainData<'_>> {
         arrays: sample_arrays(cache)?,
         train: cache.indices(Some(Split::Train))?,
         val: cache.indices(Some(Split::Val))?,
-    })
-}
-
-/// The `[model]` and `[train]` tables of the configuration at `path` (defaults without one).
-pub fn load_run_config(path: Option<&Path>) -> Result<RunConfig> {
-    Ok(RunConfig {
-        model: load_table::<ModelConfig>(path, "model")?,
-        train: load_table::<TrainConfig>(path, "train")?,
     })
 }
 
@@ -96,18 +74,17 @@ pub fn train(
     .with_context(|| format!("training into {}", out.display()))
 }
 
-/// Trains `config` on the train and val splits of the cache in `data` into the run directory
-/// `out`, with a progress bar unless `quiet`.
+/// Trains `config` on the train and val splits of `cache` into the run directory `out`, with
+/// a progress bar unless `quiet`.
 pub fn train_on_cache(
-    data: &Path,
+    cache: &SampleCache,
     out: &Path,
     config: &RunConfig,
     resume: bool,
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<TrainSummary> {
-    let cache = open_cache(data)?;
-    let data = train_data(&cache)?;
+    let data = train_data(cache)?;
     let mut bar = TrainBar::new(quiet);
     let summary = train(out, config, &data, resume, threads, &mut bar);
     bar.finish();
@@ -141,7 +118,9 @@ pub fn evaluate(
 ) -> Result<HorizonMetrics> {
     with_threads(threads, || -> Result<_> {
         let mut predictor = load_predictor(run, EVAL_BATCH)?;
-        Ok(predictor.evaluate(arrays, indices)?)
+        predictor
+            .evaluate(arrays, indices)
+            .with_context(|| format!("scoring the model in {}", run.display()))
     })?
 }
 

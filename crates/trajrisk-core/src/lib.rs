@@ -10,11 +10,13 @@ pub mod frame;
 pub mod kinematics;
 pub mod metrics;
 pub mod prediction;
+pub mod protocol;
 pub mod scene;
 pub mod state;
 pub mod track;
 
 pub use metrics::{HorizonMetrics, MetricsAccumulator};
 pub use prediction::{Gaussian2, Prediction};
+pub use protocol::{ProtocolMismatch, TimeProtocol};
 pub use state::{VehicleSize, VehicleState};
 pub use track::{Carriageway, Recording, Track};

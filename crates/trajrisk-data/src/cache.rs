@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 
 use safetensors::tensor::{Dtype, View};
 use serde::{Deserialize, Serialize};
+use trajrisk_core::TimeProtocol;
 
 use crate::error::{DataError, Result};
 use crate::samples::SampleBuffers;
@@ -70,6 +71,18 @@ pub struct Manifest {
     pub summary: serde_json::Value,
     /// Input files.
     pub inputs: Vec<InputFile>,
+}
+
+impl Manifest {
+    /// The time protocol of the cache's samples: its step and its history and future lengths
+    /// (what a model trained on it records, and what a model scoring it must have).
+    pub fn protocol(&self) -> TimeProtocol {
+        TimeProtocol {
+            step_s: self.config.step_s,
+            history_len: self.history_len,
+            future_len: self.future_len,
+        }
+    }
 }
 
 /// One input file, identified by size and hash.
@@ -326,6 +339,10 @@ impl SampleCache {
     /// The manifest.
     pub fn manifest(&self) -> &Manifest {
         &self.manifest
+    }
+    /// The samples' time protocol (see [`Manifest::protocol`]).
+    pub fn protocol(&self) -> TimeProtocol {
+        self.manifest.protocol()
     }
     /// Number of samples.
     pub fn len(&self) -> usize {

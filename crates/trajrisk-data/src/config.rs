@@ -1,6 +1,7 @@
 //! Configuration of the data pipeline. `Default` holds the paper's protocol.
 
 use serde::{Deserialize, Serialize};
+use trajrisk_core::TimeProtocol;
 
 use crate::causal::{CausalMethod, CausalSmoothing, HistorySmoothing};
 use crate::error::{DataError, Result};
@@ -173,6 +174,16 @@ impl DataConfig {
         (self.future_s / self.step_s).round() as usize
     }
 
+    /// The time protocol of the samples this configuration makes (a cache's, or a scene's
+    /// targets): `step_s`, [`Self::history_len`], [`Self::future_len`].
+    pub fn time_protocol(&self) -> TimeProtocol {
+        TimeProtocol {
+            step_s: self.step_s,
+            history_len: self.history_len(),
+            future_len: self.future_len(),
+        }
+    }
+
     /// Checks the values and converts them to native frames at `frame_rate_hz`.
     pub fn protocol(&self, frame_rate_hz: f64) -> Result<FrameProtocol> {
         self.validate()?;
@@ -287,6 +298,7 @@ mod tests {
         let c = DataConfig::default();
         assert_eq!(c.history_len(), 16);
         assert_eq!(c.future_len(), 25);
+        assert_eq!(c.time_protocol(), TimeProtocol::PAPER);
         let p = c.protocol(25.0).unwrap();
         assert_eq!(
             p,

@@ -15,7 +15,7 @@ use trajrisk_model::synthetic::OwnedSamples;
 fn model_benches(c: &mut Criterion) {
     let config = ModelConfig::default();
     let train = TrainConfig::default();
-    let samples = OwnedSamples::highway(256, config.history_steps, config.future_steps, 7);
+    let samples = OwnedSamples::highway(256, config.history_len, config.future_len, 7);
     let arrays = samples.arrays();
     let idx: Vec<usize> = (0..256).collect();
     let norm = Normalization::fit(&arrays, &idx, &config);

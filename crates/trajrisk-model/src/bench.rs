@@ -63,7 +63,7 @@ fn median_s(mut f: impl FnMut(), opts: BenchOptions) -> f64 {
 pub fn run(config: &ModelConfig, train: &TrainConfig, opts: BenchOptions) -> BenchReport {
     let threads = rayon::current_num_threads();
     let batch = train.batch_size;
-    let samples = OwnedSamples::highway(batch, config.history_steps, config.future_steps, 7);
+    let samples = OwnedSamples::highway(batch, config.history_len, config.future_len, 7);
     let arrays = samples.arrays();
     let idx: Vec<usize> = (0..batch).collect();
     let norm = Normalization::fit(&arrays, &idx, config);

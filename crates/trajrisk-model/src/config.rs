@@ -2,20 +2,19 @@
 //! values and, where the paper is silent, CS-LSTM's sizes.
 
 use serde::{Deserialize, Serialize};
+use trajrisk_core::TimeProtocol;
 
 use crate::optim::AdamConfig;
 
-/// Number of SV slots in the cache, in its slot order.
-pub const SV_SLOTS: usize = 11;
+/// Number of SV slots in the cache, in its slot order (defined by the data crate).
+pub use trajrisk_data::neighbours::N_SLOTS as SV_SLOTS;
 /// The cache's slot names, in order (e = own lane, l = left, r = right; f ahead, ff second
-/// ahead, a alongside, b behind).
-pub const SLOT_NAMES: [&str; SV_SLOTS] = [
-    "ef", "eff", "eb", "lf", "lff", "la", "lb", "rf", "rff", "ra", "rb",
-];
+/// ahead, a alongside, b behind; defined by the data crate).
+pub use trajrisk_data::neighbours::SLOTS as SLOT_NAMES;
 /// Raw OV features per step in the cache: x, y, vx, vy, ax, ay.
-pub const OV_RAW_FEATURES: usize = 6;
+pub const OV_RAW_FEATURES: usize = trajrisk_data::samples::OV_FEATURES.len();
 /// Raw SV features per step: the six absolute ones, then SV minus OV for each.
-pub const SV_RAW_FEATURES: usize = 12;
+pub const SV_RAW_FEATURES: usize = trajrisk_data::samples::SV_FEATURES.len();
 
 /// Which context channels feed the decoder (Table II).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -134,11 +133,16 @@ pub struct ModelConfig {
     pub conv2_depth: usize,
     /// Graph-attention projection size (channel-3 output size).
     pub attention_size: usize,
-    /// History steps (3 s at 0.2 s, including t0).
-    pub history_steps: usize,
-    /// Future steps (5 s at 0.2 s).
-    pub future_steps: usize,
-    /// Time between steps, s.
+    /// History points, t0 included (16: 3 s at 0.2 s); part of the time protocol
+    /// ([`Self::protocol`]), which must be the training cache's. Older run files call it
+    /// `history_steps`.
+    #[serde(alias = "history_steps")]
+    pub history_len: usize,
+    /// Future points (25: 5 s at 0.2 s); part of the time protocol. Older run files call it
+    /// `future_steps`.
+    #[serde(alias = "future_steps")]
+    pub future_len: usize,
+    /// Time between points, s; part of the time protocol.
     pub step_s: f64,
     /// What the means are relative to.
     pub target: TargetMode,
@@ -156,8 +160,8 @@ impl Default for ModelConfig {
             conv1_depth: 64,
             conv2_depth: 16,
             attention_size: 32,
-            history_steps: 16,
-            future_steps: 25,
+            history_len: 16,
+            future_len: 25,
             step_s: 0.2,
             target: TargetMode::Position,
         }
@@ -165,6 +169,23 @@ impl Default for ModelConfig {
 }
 
 impl ModelConfig {
+    /// The time protocol the network is built for: trained on a cache of this protocol, it
+    /// refuses data of any other.
+    pub fn protocol(&self) -> TimeProtocol {
+        TimeProtocol {
+            step_s: self.step_s,
+            history_len: self.history_len,
+            future_len: self.future_len,
+        }
+    }
+
+    /// Sets the time protocol (the training cache's).
+    pub fn set_protocol(&mut self, p: TimeProtocol) {
+        self.step_s = p.step_s;
+        self.history_len = p.history_len;
+        self.future_len = p.future_len;
+    }
+
     /// A tiny configuration for tests (all channels, small sizes, short sequences).
     pub fn tiny() -> Self {
         Self {
@@ -175,8 +196,8 @@ impl ModelConfig {
             conv1_depth: 4,
             conv2_depth: 3,
             attention_size: 4,
-            history_steps: 4,
-            future_steps: 5,
+            history_len: 4,
+            future_len: 5,
             ..Self::default()
         }
     }

@@ -156,7 +156,7 @@ mod tests {
     #[test]
     fn shard_results_do_not_depend_on_the_thread_count() {
         let config = ModelConfig::tiny();
-        let s = OwnedSamples::highway(10, config.history_steps, config.future_steps, 1);
+        let s = OwnedSamples::highway(10, config.history_len, config.future_len, 1);
         let norm = Normalization::fit(&s.arrays(), &(0..10).collect::<Vec<_>>(), &config);
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -188,7 +188,7 @@ mod tests {
     #[test]
     fn training_steps_reduce_the_loss() {
         let config = ModelConfig::tiny();
-        let s = OwnedSamples::highway(32, config.history_steps, config.future_steps, 2);
+        let s = OwnedSamples::highway(32, config.history_len, config.future_len, 2);
         let idx: Vec<usize> = (0..32).collect();
         let norm = Normalization::fit(&s.arrays(), &idx, &config);
         let mut engine = Engine::new(&config, 32, 16);

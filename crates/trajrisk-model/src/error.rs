@@ -25,9 +25,12 @@ pub enum ModelError {
     /// A JSON or TOML file could not be parsed or written.
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
-    /// Sample arrays of the wrong shape.
+    /// Sample arrays of the wrong shape or time protocol.
     #[error(transparent)]
     Input(#[from] crate::inputs::InputError),
+    /// A sample cache could not be read.
+    #[error(transparent)]
+    Data(#[from] trajrisk_data::DataError),
     /// The run directory is not in the state the operation needs.
     #[error("{path}: {message}")]
     RunDir { path: PathBuf, message: String },

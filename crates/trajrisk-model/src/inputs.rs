@@ -1,23 +1,34 @@
 //! The model's view of samples (the arrays of the sample cache, borrowed) and the input and
 //! target normalisation fitted on the training split.
 
-use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
-use crate::config::{ModelConfig, OV_RAW_FEATURES, SV_RAW_FEATURES, SV_SLOTS, TargetMode};
+use serde::{Deserialize, Serialize};
+use trajrisk_core::{ProtocolMismatch, TimeProtocol};
+use trajrisk_data::cache::SampleCache;
+use trajrisk_data::samples::{OV_FEATURES, SV_FEATURES};
+
+use crate::config::{
+    ModelConfig, OV_RAW_FEATURES, SLOT_NAMES, SV_RAW_FEATURES, SV_SLOTS, TargetMode,
+};
+use crate::error::ModelError;
 
 /// Samples laid out as in the sample cache (see the data crate), borrowed.
 ///
-/// Shapes for `n` samples, `T` history steps and `F` future steps: `ov_hist [n, T, 6]`,
+/// Shapes for `n` samples, `T` history points and `F` future points: `ov_hist [n, T, 6]`,
 /// `sv_hist [n, 11, T, 12]`, `sv_mask [n, 11]`, `sv_hist_valid [n, 11, T]`, and, when known,
-/// `fut [n, F, 2]`. Frame: OV-centred road frame at t0, metres, m/s, m/s².
+/// `fut [n, F, 2]`. Frame: OV-centred road frame at t0, metres, m/s, m/s². `step_s`, `T` and
+/// `F` are the samples' time protocol ([`Self::protocol`]).
 #[derive(Debug, Clone, Copy)]
 pub struct SampleArrays<'a> {
     /// Number of samples.
     pub n: usize,
-    /// History steps per sample.
-    pub history_steps: usize,
-    /// Future steps per sample.
-    pub future_steps: usize,
+    /// History points per sample, t0 included.
+    pub history_len: usize,
+    /// Future points per sample.
+    pub future_len: usize,
+    /// Time between points, s.
+    pub step_s: f64,
     /// OV history.
     pub ov_hist: &'a [f32],
     /// SV histories.
@@ -30,8 +41,8 @@ pub struct SampleArrays<'a> {
     pub fut: Option<&'a [f32]>,
 }
 
-/// Errors in the shapes of sample arrays.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+/// Errors in the shapes or the time protocol of sample arrays.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InputError {
     /// An array does not have the length its shape implies.
     #[error("array `{name}` has {got} values, expected {expected}")]
@@ -40,23 +51,23 @@ pub enum InputError {
         expected: usize,
         got: usize,
     },
-    /// The history or future length does not match the model's configuration.
-    #[error("samples have {got} {what} steps, the model expects {expected}")]
-    Steps {
-        what: &'static str,
-        expected: usize,
-        got: usize,
-    },
+    /// The samples' time protocol is not the model's.
+    #[error(transparent)]
+    Protocol(#[from] ProtocolMismatch),
+    /// A sample cache's manifest does not describe the layout the model reads.
+    #[error("{path}: {message}")]
+    Layout { path: PathBuf, message: String },
 }
 
 impl<'a> SampleArrays<'a> {
-    /// A view of in-memory sample buffers, e.g. the targets of one scene from
-    /// `trajrisk_data::context::target_samples`.
-    pub fn from_buffers(buffers: &'a trajrisk_data::samples::SampleBuffers) -> Self {
+    /// A view of in-memory sample buffers whose points are `step_s` apart, e.g. the targets of
+    /// one scene from `trajrisk_data::context::target_samples`.
+    pub fn from_buffers(buffers: &'a trajrisk_data::samples::SampleBuffers, step_s: f64) -> Self {
         Self {
             n: buffers.len(),
-            history_steps: buffers.history_len,
-            future_steps: buffers.future_len,
+            history_len: buffers.history_len,
+            future_len: buffers.future_len,
+            step_s,
             ov_hist: &buffers.ov_hist,
             sv_hist: &buffers.sv_hist,
             sv_mask: &buffers.sv_mask,
@@ -65,9 +76,53 @@ impl<'a> SampleArrays<'a> {
         }
     }
 
+    /// The view of a sample cache (memory-mapped), described by its manifest: the lengths and
+    /// the step from the manifest's protocol, the slot and feature names checked against the
+    /// ones the model reads.
+    pub fn from_cache(cache: &'a SampleCache) -> Result<Self, ModelError> {
+        let m = cache.manifest();
+        let path = cache.dir().join(trajrisk_data::cache::MANIFEST_FILE);
+        let layout = |what: &str, got: &[String], want: &[&str]| {
+            if got.iter().map(String::as_str).eq(want.iter().copied()) {
+                Ok(())
+            } else {
+                Err(InputError::Layout {
+                    path: path.clone(),
+                    message: format!("{what} are {got:?}, the model reads {want:?}"),
+                })
+            }
+        };
+        layout("slots", &m.slots, &SLOT_NAMES)?;
+        layout("ov_features", &m.ov_features, &OV_FEATURES)?;
+        layout("sv_features", &m.sv_features, &SV_FEATURES)?;
+        let p = cache.protocol();
+        let arrays = Self {
+            n: cache.len(),
+            history_len: p.history_len,
+            future_len: p.future_len,
+            step_s: p.step_s,
+            ov_hist: cache.ov_hist()?,
+            sv_hist: cache.sv_hist()?,
+            sv_mask: cache.sv_mask()?,
+            sv_hist_valid: cache.sv_hist_valid()?,
+            fut: Some(cache.fut()?),
+        };
+        arrays.validate()?;
+        Ok(arrays)
+    }
+
+    /// The samples' time protocol.
+    pub fn protocol(&self) -> TimeProtocol {
+        TimeProtocol {
+            step_s: self.step_s,
+            history_len: self.history_len,
+            future_len: self.future_len,
+        }
+    }
+
     /// Checks every array's length against `n` and the step counts.
     pub fn validate(&self) -> Result<(), InputError> {
-        let (n, t) = (self.n, self.history_steps);
+        let (n, t) = (self.n, self.history_len);
         let check = |name, got: usize, expected: usize| {
             if got == expected {
                 Ok(())
@@ -88,33 +143,20 @@ impl<'a> SampleArrays<'a> {
         check("sv_mask", self.sv_mask.len(), n * SV_SLOTS)?;
         check("sv_hist_valid", self.sv_hist_valid.len(), n * SV_SLOTS * t)?;
         if let Some(fut) = self.fut {
-            check("fut", fut.len(), n * self.future_steps * 2)?;
+            check("fut", fut.len(), n * self.future_len * 2)?;
         }
         Ok(())
     }
 
-    /// Checks the step counts against a model configuration.
+    /// Checks that the samples have the time protocol of a model configuration; the error
+    /// names both.
     pub fn check_config(&self, config: &ModelConfig) -> Result<(), InputError> {
-        if self.history_steps != config.history_steps {
-            return Err(InputError::Steps {
-                what: "history",
-                expected: config.history_steps,
-                got: self.history_steps,
-            });
-        }
-        if self.future_steps != config.future_steps {
-            return Err(InputError::Steps {
-                what: "future",
-                expected: config.future_steps,
-                got: self.future_steps,
-            });
-        }
-        Ok(())
+        Ok(config.protocol().check_data(&self.protocol())?)
     }
 
     /// The OV's state at t0: `[x, y, vx, vy]`.
     pub fn ov_state_t0(&self, sample: usize) -> [f32; 4] {
-        let t = self.history_steps;
+        let t = self.history_len;
         let s = &self.ov_hist[(sample * t + t - 1) * OV_RAW_FEATURES..];
         [s[0], s[1], s[2], s[3]]
     }
@@ -167,20 +209,20 @@ pub struct Normalization {
 
 impl Normalization {
     /// Identity input transform and unit target scale.
-    pub fn identity(future_steps: usize, target: TargetMode) -> Self {
+    pub fn identity(future_len: usize, target: TargetMode) -> Self {
         Self {
             ov_mean: vec![0.0; OV_RAW_FEATURES],
             ov_std: vec![1.0; OV_RAW_FEATURES],
             sv_mean: vec![0.0; SV_RAW_FEATURES],
             sv_std: vec![1.0; SV_RAW_FEATURES],
             target,
-            target_scale_m: vec![[1.0, 1.0]; future_steps],
+            target_scale_m: vec![[1.0, 1.0]; future_len],
         }
     }
 
     /// Fits on the samples `indices` of `arrays` (which must carry `fut`).
     pub fn fit(arrays: &SampleArrays<'_>, indices: &[usize], config: &ModelConfig) -> Self {
-        let t = arrays.history_steps;
+        let t = arrays.history_len;
         let mut ov = Moments::new(OV_RAW_FEATURES);
         let mut sv = Moments::new(SV_RAW_FEATURES);
         for &i in indices {
@@ -196,7 +238,7 @@ impl Normalization {
                 }
             }
         }
-        let f = arrays.future_steps;
+        let f = arrays.future_len;
         let mut sq = vec![[0.0f64; 2]; f];
         let mut base = vec![0.0f32; f * 2];
         if let Some(fut) = arrays.fut {

@@ -210,7 +210,7 @@ impl CspGanLstm {
     /// Buffers for batches of at most `max_rows` samples.
     pub fn workspace(&self, max_rows: usize) -> Workspace {
         let c = &self.config;
-        let (t, f, b) = (c.history_steps, c.future_steps, max_rows);
+        let (t, f, b) = (c.history_len, c.future_len, max_rows);
         let (e, h, s) = (c.embedding_size, c.encoder_size, SV_SLOTS);
         let f_ov = c.features.ov_columns().len();
         let f_sv = c.features.sv_columns().len();
@@ -285,7 +285,7 @@ impl CspGanLstm {
         ws: &mut Workspace,
     ) {
         let c = &self.config;
-        let (t, f, b) = (c.history_steps, c.future_steps, indices.len());
+        let (t, f, b) = (c.history_len, c.future_len, indices.len());
         let ov_cols = c.features.ov_columns();
         let sv_cols = c.features.sv_columns();
         let (f_ov, f_sv) = (ov_cols.len(), sv_cols.len());
@@ -348,7 +348,7 @@ impl CspGanLstm {
         ws.rows = b;
         self.gather(norm, arrays, indices, ws);
         let c = &self.config;
-        let (t, f, h, s) = (c.history_steps, c.future_steps, c.encoder_size, SV_SLOTS);
+        let (t, f, h, s) = (c.history_len, c.future_len, c.encoder_size, SV_SLOTS);
         let e = c.embedding_size;
         // Encoders (eqs. 5-6).
         self.ov_emb.forward(params, &ws.x_ov, t * b, &mut ws.e_ov);
@@ -473,8 +473,8 @@ impl CspGanLstm {
         let c = &self.config;
         let b = ws.rows;
         let (t, f, h, s, e) = (
-            c.history_steps,
-            c.future_steps,
+            c.history_len,
+            c.future_len,
             c.encoder_size,
             SV_SLOTS,
             c.embedding_size,
@@ -655,7 +655,7 @@ impl CspGanLstm {
 
     /// The loss of the last forward pass (no gradients), divided by `norm_rows`.
     pub fn loss(&self, loss_kind: LossKind, norm_rows: usize, ws: &mut Workspace) -> f64 {
-        let (f, b) = (self.config.future_steps, ws.rows);
+        let (f, b) = (self.config.future_len, ws.rows);
         let n_out = f * b * OUT_COLS;
         match loss_kind {
             LossKind::Rmse => {
@@ -672,7 +672,7 @@ impl CspGanLstm {
 
     /// The predictions of the last forward pass, one per sample, in the OV frame at t0.
     pub fn predictions(&self, ws: &Workspace) -> Vec<Prediction> {
-        let (f, b) = (self.config.future_steps, ws.rows);
+        let (f, b) = (self.config.future_len, ws.rows);
         (0..b)
             .map(|r| Prediction {
                 step_s: self.config.step_s,
@@ -717,18 +717,18 @@ mod tests {
             ..ModelConfig::tiny()
         };
         let model = CspGanLstm::new(&config);
-        let mut samples = OwnedSamples::highway(3, config.history_steps, config.future_steps, 4);
+        let mut samples = OwnedSamples::highway(3, config.history_len, config.future_len, 4);
         // Sample 2 has no SVs at all (a degenerate neighbourhood).
         for s in 0..SV_SLOTS {
             samples.sv_mask[2 * SV_SLOTS + s] = 0.0;
-            for step in 0..config.history_steps {
-                samples.sv_hist_valid[(2 * SV_SLOTS + s) * config.history_steps + step] = 0.0;
+            for step in 0..config.history_len {
+                samples.sv_hist_valid[(2 * SV_SLOTS + s) * config.history_len + step] = 0.0;
             }
         }
         let mut norm = Normalization::fit(&samples.arrays(), &[0, 1, 2], &config);
         // Metre-sized target scales keep the NLL well conditioned for finite differences in
         // f32 (the synthetic lateral motion is a few centimetres).
-        norm.target_scale_m = vec![[2.0, 0.5]; config.future_steps];
+        norm.target_scale_m = vec![[2.0, 0.5]; config.future_len];
         (model, samples, norm)
     }
 
@@ -841,7 +841,7 @@ mod tests {
         // No SVs anywhere and zero motion.
         let config = ModelConfig::tiny();
         let model = CspGanLstm::new(&config);
-        let mut s = OwnedSamples::highway(4, config.history_steps, config.future_steps, 9);
+        let mut s = OwnedSamples::highway(4, config.history_len, config.future_len, 9);
         s.ov_hist.fill(0.0);
         s.sv_hist.fill(0.0);
         s.sv_mask.fill(0.0);

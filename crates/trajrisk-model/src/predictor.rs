@@ -80,13 +80,14 @@ impl Predictor {
         Ok(out)
     }
 
-    /// Predicts every target of in-memory sample buffers (one scene's targets, say) in one
-    /// batched call; see [`Self::predict`] for the frame.
+    /// Predicts every target of in-memory sample buffers whose points are `step_s` apart (one
+    /// scene's targets, say) in one batched call; see [`Self::predict`] for the frame.
     pub fn predict_buffers(
         &mut self,
         buffers: &trajrisk_data::samples::SampleBuffers,
+        step_s: f64,
     ) -> Result<Vec<Prediction>, ModelError> {
-        self.predict(&SampleArrays::from_buffers(buffers))
+        self.predict(&SampleArrays::from_buffers(buffers, step_s))
     }
 
     /// Scores samples `indices` of `arrays` with the shared metrics.
@@ -111,7 +112,7 @@ mod tests {
     #[test]
     fn batched_predictions_equal_one_by_one_and_are_valid() {
         let model = ModelConfig::tiny();
-        let s = OwnedSamples::highway(7, model.history_steps, model.future_steps, 5);
+        let s = OwnedSamples::highway(7, model.history_len, model.future_len, 5);
         let norm = Normalization::fit(&s.arrays(), &[0, 1, 2, 3, 4, 5, 6], &model);
         let params = CspGanLstm::new(&model).init_params(4);
         let config = RunConfig {
@@ -125,25 +126,10 @@ mod tests {
             all.iter()
                 .all(|p| p.steps.len() == 5 && p.steps.iter().all(|g| g.is_valid()))
         );
-        let mut buffers = trajrisk_data::samples::SampleBuffers::new(4, 5);
-        buffers.ov_hist = s.ov_hist.clone();
-        buffers.sv_hist = s.sv_hist.clone();
-        buffers.sv_mask = s.sv_mask.clone();
-        buffers.sv_hist_valid = s.sv_hist_valid.clone();
-        buffers.fut = s.fut.clone();
-        buffers.split = vec![2; 7];
-        assert_eq!(batched.predict_buffers(&buffers).unwrap(), all);
+        assert_eq!(batched.predict_buffers(&s.buffers, s.step_s).unwrap(), all);
         let mut single = Predictor::from_parts(config, params, norm, 1);
         for (i, want) in all.iter().enumerate() {
-            let one = OwnedSamples {
-                n: 1,
-                ov_hist: s.ov_hist[i * 4 * 6..(i + 1) * 4 * 6].to_vec(),
-                sv_hist: s.sv_hist[i * 11 * 4 * 12..(i + 1) * 11 * 4 * 12].to_vec(),
-                sv_mask: s.sv_mask[i * 11..(i + 1) * 11].to_vec(),
-                sv_hist_valid: s.sv_hist_valid[i * 44..(i + 1) * 44].to_vec(),
-                fut: s.fut[i * 10..(i + 1) * 10].to_vec(),
-                ..s.clone()
-            };
+            let one = s.select(&[i]);
             let got = single.predict(&one.arrays()).unwrap();
             for (a, b) in got[0].steps.iter().zip(&want.steps) {
                 assert!(

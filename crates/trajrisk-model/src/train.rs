@@ -3,7 +3,9 @@
 //! uninterrupted run.
 //!
 //! A run directory holds:
-//! - `config.toml`: the resolved [`RunConfig`];
+//! - `config.toml`: the resolved [`RunConfig`]; its `[model]` `step_s`, `history_len` and
+//!   `future_len` are the time protocol the run was trained on (training refuses a cache of
+//!   another, so the record is the cache's protocol), which scoring and prediction require;
 //! - `normalization.json`: the [`Normalization`] fitted on the training split;
 //! - `model.safetensors`: the weights with the best validation loss of the last phase so far;
 //! - `checkpoint.safetensors`: the state after the last finished epoch (weights, Adam moments,
@@ -188,7 +190,7 @@ pub fn evaluate(
     indices: &[usize],
 ) -> Result<HorizonMetrics, ModelError> {
     let config = engine.model.config.clone();
-    let f = config.future_steps;
+    let f = config.future_len;
     let horizons: Vec<f64> = [1.0, 2.0, 3.0, 4.0, 5.0]
         .into_iter()
         .filter(|h| *h <= f as f64 * config.step_s + 1e-9)
@@ -271,6 +273,12 @@ pub fn train(
     let n_params = engine.model.num_params();
     let (norm, mut params, mut adam, mut rng, mut state) = if options.resume && ckpt_path.exists() {
         let saved = read_config(run)?;
+        // A cache of another time protocol is named as such, not as a changed configuration.
+        saved
+            .model
+            .protocol()
+            .check_data(&data.arrays.protocol())
+            .map_err(crate::inputs::InputError::from)?;
         if &saved != config {
             return Err(ModelError::RunDir {
                 path: run.to_owned(),
@@ -490,7 +498,7 @@ mod tests {
 
     fn tiny_run() -> (RunConfig, OwnedSamples) {
         let model = ModelConfig::tiny();
-        let samples = OwnedSamples::highway(40, model.history_steps, model.future_steps, 3);
+        let samples = OwnedSamples::highway(40, model.history_len, model.future_len, 3);
         let config = RunConfig {
             model,
             train: TrainConfig {

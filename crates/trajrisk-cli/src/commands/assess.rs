@@ -6,24 +6,22 @@ use std::io::Write;
 
 use anyhow::{Context, Result, bail};
 use trajrisk_cli::assessment::assess_to_files;
-use trajrisk_cli::config::load_table;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::runs::{default_run, load_predictor};
-use trajrisk_data::DataConfig;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::samples::FrameIndex;
-use trajrisk_risk::RiskConfig;
 
 use crate::cli::AssessArgs;
 
 pub fn run(args: &AssessArgs) -> Result<()> {
-    let data: DataConfig = load_table(args.config.as_deref(), "data")?;
-    let risk_config: RiskConfig = load_table(args.config.as_deref(), "risk")?;
+    let file = RunFile::load(args.config.as_deref())?;
+    let (data, risk_config) = (file.data(), file.risk());
     let run_dir = match &args.run {
         Some(r) => r.clone(),
         None => default_run()?,
     };
     let mut predictor = load_predictor(&run_dir, 64)?;
-    let (units, _) = read_recordings(args.format.format(), &args.input, &data, &NoProgress, false)
+    let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
     let unit = match args.recording {
         Some(id) => units
@@ -52,7 +50,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         args.frame,
         &mut predictor,
         &run_dir,
-        &risk_config,
+        risk_config,
         args.samples,
         args.seed,
         &args.out,

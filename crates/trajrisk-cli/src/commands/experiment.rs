@@ -17,10 +17,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::figures::{write_horizon_plot, write_learning_curve};
 use trajrisk_cli::progress::EpochLog;
 use trajrisk_cli::report::{ExperimentRow, cells, experiment_table, mean_sd};
-use trajrisk_cli::runs::{self, evaluate, load_run_config, open_cache, sample_arrays, train_data};
+use trajrisk_cli::runs::{self, evaluate, open_cache, sample_arrays, train_data};
 use trajrisk_core::HorizonMetrics;
 use trajrisk_data::Split;
 use trajrisk_data::baseline::{Baseline, score};
@@ -61,10 +62,10 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let base = load_run_config(args.config.as_deref())?;
-    let variants = variants(args.kind, &base);
-
+    let file = RunFile::load(args.config.as_deref())?;
     let cache = open_cache(data_dir)?;
+    let base = file.run_config(cache.protocol());
+    let variants = variants(args.kind, &base);
     let data = train_data(&cache)?;
     let eval_dir = args.eval_data.as_ref().unwrap_or(data_dir);
     let eval_cache = open_cache(eval_dir)?;

@@ -3,16 +3,15 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use trajrisk_cli::config::load_table;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::progress::Bar;
 use trajrisk_cli::report::prepare_table;
-use trajrisk_data::DataConfig;
 use trajrisk_data::prepare::prepare;
 
 use crate::cli::PrepareArgs;
 
 pub fn run(args: &PrepareArgs) -> Result<()> {
-    let config: DataConfig = load_table(args.config.as_deref(), "data")?;
+    let config = RunFile::load(args.config.as_deref())?.data().clone();
     let start = Instant::now();
     let bar = Bar::new(false);
     let result = prepare(args.format.format(), &args.input, &args.out, &config, &bar);

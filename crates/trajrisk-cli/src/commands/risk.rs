@@ -9,7 +9,7 @@ use serde::Serialize;
 use trajrisk_core::scene::Scene;
 use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
 
-use trajrisk_cli::config::load_table;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::decision::DecisionJson;
 use trajrisk_cli::figures::write_risk_maps;
 use trajrisk_cli::report::risk_summary;
@@ -19,7 +19,7 @@ use crate::cli::RiskArgs;
 /// Runs the command.
 pub fn run(args: &RiskArgs) -> Result<()> {
     let scene = read_scene(&args.scene)?;
-    let config: RiskConfig = load_table(args.config.as_deref(), "risk")?;
+    let config = RunFile::load(args.config.as_deref())?.risk().clone();
     let result =
         assess(&scene, &config).with_context(|| format!("assessing {}", args.scene.display()))?;
     let summary = Summary::new(&result, &config);

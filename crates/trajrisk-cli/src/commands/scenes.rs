@@ -2,16 +2,15 @@
 
 use anyhow::{Context, Result};
 use serde_json::json;
-use trajrisk_cli::config::load_table;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::report::scenes_table;
-use trajrisk_data::DataConfig;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::scenes::{SceneConfig, find_scenes};
 
 use crate::cli::ScenesArgs;
 
 pub fn run(args: &ScenesArgs) -> Result<()> {
-    let config: DataConfig = load_table(args.config.as_deref(), "data")?;
+    let config = RunFile::load(args.config.as_deref())?.data().clone();
     let kind = args.kind.kind();
     let (units, _) = read_recordings(
         args.format.format(),

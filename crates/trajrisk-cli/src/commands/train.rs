@@ -1,16 +1,18 @@
 //! `trajrisk train`: train the CSP-GAN-LSTM on a sample cache into a run directory.
 
 use anyhow::Result;
+use trajrisk_cli::config::RunFile;
 use trajrisk_cli::figures::write_learning_curve;
-use trajrisk_cli::runs::{load_run_config, train_on_cache};
+use trajrisk_cli::runs::{open_cache, train_on_cache};
 use trajrisk_model::train;
 
 use crate::cli::TrainArgs;
 
 pub fn run(args: &TrainArgs) -> Result<()> {
-    let config = load_run_config(args.config.as_deref())?;
+    let cache = open_cache(&args.data)?;
+    let config = RunFile::load(args.config.as_deref())?.run_config(cache.protocol());
     let summary = train_on_cache(
-        &args.data,
+        &cache,
         &args.out,
         &config,
         args.resume,

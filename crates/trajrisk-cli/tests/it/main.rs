@@ -4,6 +4,7 @@
 mod assess;
 mod data;
 mod model;
+mod protocol;
 mod risk;
 
 use std::path::PathBuf;

@@ -58,8 +58,9 @@ fn forward_and_losses_match_pytorch() {
     let n = mask.len() / 11;
     let arrays = SampleArrays {
         n,
-        history_steps: config.history_steps,
-        future_steps: config.future_steps,
+        history_len: config.history_len,
+        future_len: config.future_len,
+        step_s: config.step_s,
         ov_hist: &ov,
         sv_hist: &sv,
         sv_mask: &mask,
@@ -80,7 +81,7 @@ fn forward_and_losses_match_pytorch() {
     let idx: Vec<usize> = (0..n).collect();
     model.forward(&params, &norm, &arrays, &idx, &mut ws);
     let want = f64s(&st, "out");
-    assert_eq!(want.len(), config.future_steps * n * 5);
+    assert_eq!(want.len(), config.future_len * n * 5);
     let mut worst = 0.0f64;
     for (got, want) in ws.out.iter().zip(&want) {
         worst = worst.max((*got as f64 - want).abs());

@@ -3,7 +3,7 @@
 
 use trajrisk_data::Split;
 use trajrisk_data::cache::SampleCache;
-use trajrisk_model::config::{RunConfig, SV_SLOTS, TrainConfig};
+use trajrisk_model::config::{RunConfig, TrainConfig};
 use trajrisk_model::inputs::SampleArrays;
 use trajrisk_model::predictor::Predictor;
 use trajrisk_model::train::{Silent, TrainData, TrainOptions, train};
@@ -13,17 +13,7 @@ use trajrisk_model::train::{Silent, TrainData, TrainOptions, train};
 fn short_training_on_a_real_cache_is_finite_and_evaluates() {
     let dir = std::env::var("TRAJRISK_CACHE").expect("TRAJRISK_CACHE");
     let cache = SampleCache::open(std::path::Path::new(&dir)).unwrap();
-    let n = cache.len();
-    let arrays = SampleArrays {
-        n,
-        history_steps: cache.sv_hist_valid().unwrap().len() / (n * SV_SLOTS),
-        future_steps: cache.fut().unwrap().len() / (n * 2),
-        ov_hist: cache.ov_hist().unwrap(),
-        sv_hist: cache.sv_hist().unwrap(),
-        sv_mask: cache.sv_mask().unwrap(),
-        sv_hist_valid: cache.sv_hist_valid().unwrap(),
-        fut: Some(cache.fut().unwrap()),
-    };
+    let arrays = SampleArrays::from_cache(&cache).unwrap();
     let config = RunConfig {
         train: TrainConfig {
             rmse_epochs: 1,
