@@ -40,7 +40,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         ),
     };
     let rec = &unit.recording;
-    let proto = unit.protocol(&data)?;
+    let proto = unit.protocol(data)?;
     let index = FrameIndex::new(rec);
     let outcome = assess_to_files(
         rec,
