@@ -43,7 +43,7 @@ pub fn assess_to_files(
     ego_id: i64,
     frame: i64,
     predictor: &mut Predictor,
-    run_dir: &Path,
+    model_label: &str,
     risk_config: &RiskConfig,
     samples: usize,
     seed: u64,
@@ -110,13 +110,13 @@ pub fn assess_to_files(
         "assess_{}_{}_{}",
         rec.recording_id, ego_id, ps.frame
     ));
-    let figure = scene_figure(rec, proto, &ps, &mean, uncertain.as_ref(), run_dir);
+    let figure = scene_figure(rec, proto, &ps, &mean, uncertain.as_ref(), model_label);
     write_scene_figure(&stem, &figure)?;
     let result = json!({
         "recording": rec.recording_id,
         "ego_id": rec.tracks[ps.ego].track_id,
         "frame": ps.frame,
-        "model": run_dir.display().to_string(),
+        "model": model_label,
         "vehicles": vehicles,
         "risk": {
             "recommended": &decision.recommended,

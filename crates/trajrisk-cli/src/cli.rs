@@ -230,7 +230,8 @@ pub struct AssessArgs {
     /// Native frame of t0.
     #[arg(long)]
     pub frame: i64,
-    /// Trained run directory (default: the model shipped under `models/`).
+    /// Trained run directory (default: the model shipped under `models/`, embedded in the
+    /// binary).
     #[arg(long)]
     pub run: Option<PathBuf>,
     /// Directory for the figure (PNG, SVG) and the JSON result.

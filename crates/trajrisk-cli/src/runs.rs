@@ -1,7 +1,7 @@
 //! Caches and runs as every command meets them: the thread pool, opening a sample cache and
 //! its model view, loading a run's configuration and predictor, the one training call (used
 //! by `train`, `experiment` and `demo`) and the one scoring call (`eval`, `experiment`,
-//! `demo`), and where the shipped model lives.
+//! `demo`), and which model a command uses (a run directory or the embedded shipped one).
 
 use std::path::{Path, PathBuf};
 
@@ -12,6 +12,7 @@ use trajrisk_data::cache::SampleCache;
 use trajrisk_model::config::RunConfig;
 use trajrisk_model::inputs::SampleArrays;
 use trajrisk_model::predictor::Predictor;
+use trajrisk_model::shipped::{self, ShippedModel};
 use trajrisk_model::train::{self, Progress, TrainData, TrainOptions, TrainSummary};
 
 use crate::progress::TrainBar;
@@ -109,53 +110,67 @@ pub fn load_predictor(run: &Path, max_batch: usize) -> Result<Predictor> {
         .with_context(|| format!("loading the model in {}", run.display()))
 }
 
-/// Scores the run in `run` on the samples `indices` of `arrays`.
+/// A trained model a command uses: a run directory, or a model embedded in the binary.
+#[derive(Debug, Clone)]
+pub enum ModelSource {
+    /// A run directory of `trajrisk train`.
+    Run(PathBuf),
+    /// A model shipped under `models/` and embedded in the binary.
+    Shipped(&'static ShippedModel),
+}
+
+impl ModelSource {
+    /// `--run DIR` when given, else the default shipped model (embedded, so it is found
+    /// wherever the binary runs).
+    pub fn from_arg(run: Option<&Path>) -> Self {
+        match run {
+            Some(dir) => Self::Run(dir.to_owned()),
+            None => Self::Shipped(shipped::default_model()),
+        }
+    }
+
+    /// How reports name it: the run directory, or `models/NAME` for a shipped model.
+    pub fn label(&self) -> String {
+        match self {
+            Self::Run(dir) => dir.display().to_string(),
+            Self::Shipped(m) => m.label(),
+        }
+    }
+
+    /// Its predictor, batches of up to `max_batch` targets per call.
+    pub fn predictor(&self, max_batch: usize) -> Result<Predictor> {
+        match self {
+            Self::Run(dir) => load_predictor(dir, max_batch),
+            Self::Shipped(m) => m
+                .predictor(max_batch)
+                .with_context(|| format!("loading the shipped model {}", m.label())),
+        }
+    }
+}
+
+/// Scores `model` on the samples `indices` of `arrays`.
 pub fn evaluate(
-    run: &Path,
+    model: &ModelSource,
     arrays: &SampleArrays<'_>,
     indices: &[usize],
     threads: Option<usize>,
 ) -> Result<HorizonMetrics> {
     with_threads(threads, || -> Result<_> {
-        let mut predictor = load_predictor(run, EVAL_BATCH)?;
+        let mut predictor = model.predictor(EVAL_BATCH)?;
         predictor
             .evaluate(arrays, indices)
-            .with_context(|| format!("scoring the model in {}", run.display()))
+            .with_context(|| format!("scoring the model in {}", model.label()))
     })?
 }
 
-/// Scores the run in `run` on `split` of `cache` (all samples for `None`).
+/// Scores `model` on `split` of `cache` (all samples for `None`).
 pub fn evaluate_run(
-    run: &Path,
+    model: &ModelSource,
     cache: &SampleCache,
     split: Option<Split>,
     threads: Option<usize>,
 ) -> Result<HorizonMetrics> {
     let arrays = sample_arrays(cache)?;
     let indices = cache.indices(split)?;
-    evaluate(run, &arrays, &indices, threads)
-}
-
-/// The model shipped in the repository (issue 5), used when `--run` is not given.
-pub const SHIPPED_MODEL: &str = "models/csp-gan-lstm-highd-sim";
-
-/// The shipped model's directory: relative to the working directory, else to the repository
-/// this binary was built from.
-pub fn default_run() -> Result<PathBuf> {
-    let candidates = [
-        PathBuf::from(SHIPPED_MODEL),
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../..")
-            .join(SHIPPED_MODEL),
-    ];
-    candidates
-        .iter()
-        .find(|p| p.join(train::files::WEIGHTS).is_file())
-        .cloned()
-        .with_context(|| {
-            format!(
-                "no --run given and no shipped model at {} (pass --run DIR of a `trajrisk train` run)",
-                candidates[1].display()
-            )
-        })
+    evaluate(model, &arrays, &indices, threads)
 }

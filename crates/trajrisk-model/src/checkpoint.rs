@@ -104,6 +104,11 @@ impl Loaded {
     /// Reads a file.
     pub fn read(path: &Path) -> Result<Self, ModelError> {
         let bytes = fs::read(path).map_err(|e| ModelError::io(path, e))?;
+        Self::from_bytes(bytes, path)
+    }
+
+    /// Parses bytes already in memory (an embedded file); `path` names them in errors.
+    pub fn from_bytes(bytes: Vec<u8>, path: &Path) -> Result<Self, ModelError> {
         SafeTensors::deserialize(&bytes).map_err(|e| st_err(path, e))?;
         Ok(Self {
             bytes,

@@ -34,5 +34,6 @@ pub mod model;
 pub mod optim;
 pub mod params;
 pub mod predictor;
+pub mod shipped;
 pub mod synthetic;
 pub mod train;

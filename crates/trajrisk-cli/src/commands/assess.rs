@@ -7,7 +7,7 @@ use std::io::Write;
 use anyhow::{Context, Result, bail};
 use trajrisk_cli::assessment::assess_to_files;
 use trajrisk_cli::config::RunFile;
-use trajrisk_cli::runs::{default_run, load_predictor};
+use trajrisk_cli::runs::ModelSource;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::samples::FrameIndex;
 
@@ -16,11 +16,8 @@ use crate::cli::AssessArgs;
 pub fn run(args: &AssessArgs) -> Result<()> {
     let file = RunFile::load(args.config.as_deref())?;
     let (data, risk_config) = (file.data(), file.risk());
-    let run_dir = match &args.run {
-        Some(r) => r.clone(),
-        None => default_run()?,
-    };
-    let mut predictor = load_predictor(&run_dir, 64)?;
+    let model = ModelSource::from_arg(args.run.as_deref());
+    let mut predictor = model.predictor(64)?;
     let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
     let unit = match args.recording {
@@ -49,7 +46,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         args.ego,
         args.frame,
         &mut predictor,
-        &run_dir,
+        &model.label(),
         risk_config,
         args.samples,
         args.seed,

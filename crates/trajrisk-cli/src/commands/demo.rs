@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use trajrisk_cli::assessment::assess_to_files;
 use trajrisk_cli::progress::Bar;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table};
-use trajrisk_cli::runs::{default_run, evaluate_run, load_predictor, open_cache, train_on_cache};
+use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::prepare::{Format, prepare};
@@ -141,16 +141,15 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 "CSP-GAN-LSTM trained here ({} epochs, {train_s:.0} s)",
                 trained.epochs
             ),
-            metrics: evaluate_run(&run_dir, &cache, test, None)?,
+            metrics: evaluate_run(&ModelSource::Run(run_dir.clone()), &cache, test, None)?,
         },
     ];
-    let shipped = default_run().ok();
-    if let Some(dir) = &shipped {
-        rows.push(MetricsRow {
-            name: format!("CSP-GAN-LSTM shipped ({})", dir.display()),
-            metrics: evaluate_run(dir, &cache, test, None)?,
-        });
-    }
+    // The shipped model is embedded in the binary, so it is always there.
+    let shipped = ModelSource::from_arg(None);
+    rows.push(MetricsRow {
+        name: format!("CSP-GAN-LSTM shipped ({})", shipped.label()),
+        metrics: evaluate_run(&shipped, &cache, test, None)?,
+    });
     let table = metrics_markdown(&rows);
     println!("\nTest split, RMSE in metres:\n{table}");
     md.push_str("## Prediction on the test split (RMSE in metres)\n\n");
@@ -161,15 +160,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
          figures), so its row is a check that it loads and predicts, not a generalisation score.\n\n",
     );
 
-    // 4. Scenes, assessed with the shipped model when there is one.
-    let (assess_run, model_note) = match &shipped {
-        Some(dir) => (
-            dir.clone(),
-            format!("the shipped model ({})", dir.display()),
-        ),
-        None => (run_dir.clone(), "the model trained here".to_owned()),
-    };
-    let mut predictor = load_predictor(&assess_run, 64)?;
+    // 4. Scenes, assessed with the shipped model.
+    let model_note = format!("the shipped model ({})", shipped.label());
+    let mut predictor = shipped.predictor(64)?;
     let (units, _) = trajrisk_data::prepare::read_recordings(
         Format::Highd,
         &[input],
@@ -205,7 +198,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             scene.ego_id,
             scene.frame,
             &mut predictor,
-            &assess_run,
+            &shipped.label(),
             &risk_config,
             100,
             7,

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use serde_json::json;
 use trajrisk_cli::report::{metrics_table, nll_line};
-use trajrisk_cli::runs::{evaluate_run, open_cache};
+use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache};
 use trajrisk_data::Split;
 
 use crate::cli::EvalArgs;
@@ -11,7 +11,12 @@ use crate::cli::EvalArgs;
 pub fn run(args: &EvalArgs) -> Result<()> {
     let cache = open_cache(&args.data)?;
     let split = args.split.split();
-    let m = evaluate_run(&args.run, &cache, split, args.threads)?;
+    let m = evaluate_run(
+        &ModelSource::Run(args.run.clone()),
+        &cache,
+        split,
+        args.threads,
+    )?;
     let split_name = split.map_or("all", Split::name);
     if args.json {
         let out = json!({

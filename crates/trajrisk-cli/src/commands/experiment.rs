@@ -21,7 +21,7 @@ use trajrisk_cli::config::RunFile;
 use trajrisk_cli::figures::{write_horizon_plot, write_learning_curve};
 use trajrisk_cli::progress::EpochLog;
 use trajrisk_cli::report::{ExperimentRow, cells, experiment_table, mean_sd};
-use trajrisk_cli::runs::{self, evaluate, open_cache, sample_arrays, train_data};
+use trajrisk_cli::runs::{self, ModelSource, evaluate, open_cache, sample_arrays, train_data};
 use trajrisk_core::HorizonMetrics;
 use trajrisk_data::Split;
 use trajrisk_data::baseline::{Baseline, score};
@@ -98,7 +98,8 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             };
             let summary = runs::train(&run, &config, &data, resume, args.threads, &mut log)?;
             write_learning_curve(&run)?;
-            let metrics = evaluate(&run, &eval_arrays, &eval_indices, args.threads)?;
+            let model = ModelSource::Run(run.clone());
+            let metrics = evaluate(&model, &eval_arrays, &eval_indices, args.threads)?;
             eprintln!(
                 "{} seed {}: RMSE [{}] m",
                 variant.key,

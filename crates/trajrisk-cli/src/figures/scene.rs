@@ -396,7 +396,7 @@ pub fn scene_figure<'a>(
     ps: &PredictedScene,
     mean: &'a Assessment,
     uncertain: Option<&'a UncertainAssessment>,
-    run_dir: &Path,
+    model_label: &str,
 ) -> SceneFigure<'a> {
     let ego_track = &rec.tracks[ps.ego];
     let x0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.x_m);
@@ -513,7 +513,7 @@ pub fn scene_figure<'a>(
             ego_track.track_id,
             ps.frame,
             step_s,
-            run_dir.display(),
+            model_label,
             mean.recommended().lateral.as_str(),
             mean.recommended().accel_mps2,
             if mean.recommendation.admissible {

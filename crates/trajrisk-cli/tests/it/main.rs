@@ -3,6 +3,7 @@
 
 mod assess;
 mod data;
+mod installed;
 mod model;
 mod protocol;
 mod risk;

@@ -1,0 +1,134 @@
+//! The models shipped in the repository's `models/` directory, embedded in every binary that
+//! uses them (the CLI, the Python module), so that an installed binary finds them wherever it
+//! runs. Only what prediction reads is embedded: `config.toml`, `normalization.json`,
+//! `model.safetensors` (each directory's README and data manifest stay in the repository).
+//!
+//! Embedding another model directory `models/NAME` is one line in [`MODELS`]:
+//! `shipped_model!("NAME"),`.
+
+use std::path::PathBuf;
+
+use crate::checkpoint::Loaded;
+use crate::config::RunConfig;
+use crate::error::ModelError;
+use crate::inputs::Normalization;
+use crate::model::CspGanLstm;
+use crate::predictor::Predictor;
+use crate::train::files;
+
+/// One embedded run directory.
+#[derive(Debug, Clone, Copy)]
+pub struct ShippedModel {
+    /// Directory name under `models/`.
+    pub name: &'static str,
+    /// `config.toml` (its `[model]` holds the time protocol the model was trained on).
+    pub config_toml: &'static str,
+    /// `normalization.json`.
+    pub normalization_json: &'static str,
+    /// `model.safetensors`.
+    pub weights: &'static [u8],
+}
+
+/// Embeds `models/$name` (the files [`ShippedModel`] holds) at compile time.
+macro_rules! shipped_model {
+    ($name:literal) => {
+        ShippedModel {
+            name: $name,
+            config_toml: include_str!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/",
+                $name,
+                "/config.toml"
+            )),
+            normalization_json: include_str!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/",
+                $name,
+                "/normalization.json"
+            )),
+            weights: include_bytes!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/",
+                $name,
+                "/model.safetensors"
+            )),
+        }
+    };
+}
+
+/// Every embedded model; the first is the default.
+pub const MODELS: &[ShippedModel] = &[shipped_model!("csp-gan-lstm-highd-sim")];
+
+/// The default model: the one `assess` and the demo use when no run directory is given.
+pub fn default_model() -> &'static ShippedModel {
+    &MODELS[0]
+}
+
+/// The embedded model called `name`.
+pub fn find(name: &str) -> Option<&'static ShippedModel> {
+    MODELS.iter().find(|m| m.name == name)
+}
+
+impl ShippedModel {
+    /// Where the model comes from in the repository (`models/NAME`), for reports.
+    pub fn label(&self) -> String {
+        format!("models/{}", self.name)
+    }
+
+    /// The name of one of its files in errors (`models/NAME/FILE (embedded)`).
+    fn file(&self, file: &str) -> PathBuf {
+        PathBuf::from(format!("models/{}/{file} (embedded)", self.name))
+    }
+
+    /// Its run configuration.
+    pub fn config(&self) -> Result<RunConfig, ModelError> {
+        toml::from_str(self.config_toml).map_err(|e| ModelError::Format {
+            path: self.file(files::CONFIG),
+            message: e.to_string(),
+        })
+    }
+
+    /// A predictor of it, batches of up to `max_batch` targets per call.
+    pub fn predictor(&self, max_batch: usize) -> Result<Predictor, ModelError> {
+        let config = self.config()?;
+        let norm: Normalization =
+            serde_json::from_str(self.normalization_json).map_err(|e| ModelError::Format {
+                path: self.file(files::NORMALIZATION),
+                message: e.to_string(),
+            })?;
+        let model = CspGanLstm::new(&config.model);
+        let mut params = vec![0.0; model.num_params()];
+        Loaded::from_bytes(self.weights.to_vec(), &self.file(files::WEIGHTS))?.fill(
+            model.tensor_specs(),
+            "",
+            &mut params,
+        )?;
+        Ok(Predictor::from_parts(config, params, norm, max_batch))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use trajrisk_core::TimeProtocol;
+
+    use super::*;
+    use crate::synthetic::OwnedSamples;
+
+    #[test]
+    fn the_embedded_default_loads_and_predicts_like_its_directory() {
+        let shipped = default_model();
+        assert_eq!(find(shipped.name).map(|m| m.name), Some(shipped.name));
+        let mut embedded = shipped.predictor(8).unwrap();
+        // Trained on the paper's protocol (its data-manifest.json: 0.2 s, 16 + 25 points).
+        assert_eq!(embedded.config.model.protocol(), TimeProtocol::PAPER);
+        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../models")
+            .join(shipped.name);
+        let mut loaded = Predictor::load(&dir, 8).unwrap();
+        let s = OwnedSamples::highway(5, 16, 25, 3);
+        assert_eq!(
+            embedded.predict(&s.arrays()).unwrap(),
+            loaded.predict(&s.arrays()).unwrap()
+        );
+    }
+}
