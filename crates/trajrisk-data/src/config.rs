@@ -19,6 +19,10 @@ pub enum SplitKind {
     /// range train, the next 10 % val, the rest test). Windows of different splits overlap in
     /// time; use only to compare with published numbers.
     Legacy,
+    /// By whole input files (short scenarios): files that may share vehicles are listed
+    /// together in `groups`; named `test_files`/`val_files` leave out every file sharing a
+    /// group with them, otherwise connected groups are dealt whole by the fractions.
+    FileGroups,
 }
 
 /// Split configuration.
@@ -35,6 +39,12 @@ pub struct SplitConfig {
     pub val_fraction: f64,
     /// Seed of the block shuffle.
     pub seed: u64,
+    /// File-group split: sets of file names (without `.gz` and `.xml`) that may share vehicles.
+    pub groups: Vec<Vec<String>>,
+    /// File-group split: the test files (empty: deal the groups by the fractions).
+    pub test_files: Vec<String>,
+    /// File-group split: the validation files.
+    pub val_files: Vec<String>,
 }
 
 impl Default for SplitConfig {
@@ -45,6 +55,9 @@ impl Default for SplitConfig {
             train_fraction: 0.7,
             val_fraction: 0.1,
             seed: 42,
+            groups: Vec::new(),
+            test_files: Vec::new(),
+            val_files: Vec::new(),
         }
     }
 }
@@ -224,7 +237,7 @@ impl DataConfig {
             },
             block_frames: match self.split.kind {
                 SplitKind::TimeBlocks => frames("split.block_s", self.split.block_s)?,
-                SplitKind::Legacy => 0,
+                SplitKind::Legacy | SplitKind::FileGroups => 0,
             },
             history: HistorySmoothing::AsRead,
         })

@@ -12,9 +12,10 @@ use crate::config::{DataConfig, FrameProtocol, SplitKind};
 use crate::error::{DataError, Result};
 // Re-exported so callers that prepared caches and read recordings through this module keep
 // working; new code should use `crate::read`.
+use crate::commonroad;
 pub use crate::read::{Format, NoProgress, Progress, ReadUnit, read_recordings};
 use crate::samples::{self, DropCounts, OV_FEATURES, RecordingSamples, SV_FEATURES, SampleBuffers};
-use crate::split::{BlockSplit, legacy_split};
+use crate::split::{BlockSplit, Split, file_group_splits, legacy_split};
 
 /// Windows per split.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -103,8 +104,29 @@ pub fn prepare(
         .iter()
         .map(|u| u.protocol(config))
         .collect::<Result<Vec<_>>>()?;
+    let file_splits = match config.split.kind {
+        SplitKind::FileGroups => {
+            let names: Vec<String> = units
+                .iter()
+                .map(|u| {
+                    u.files
+                        .first()
+                        .map(|f| commonroad::scenario_name(f))
+                        .unwrap_or_default()
+                })
+                .collect();
+            Some(file_group_splits(&names, &config.split)?)
+        }
+        _ => None,
+    };
     progress.stage("cutting windows", units.len() as u64);
-    let cut = cut_with_protocols(&recordings, &protos, config, progress)?;
+    let cut = cut_with_protocols(
+        &recordings,
+        &protos,
+        file_splits.as_deref(),
+        config,
+        progress,
+    )?;
     let built: Vec<(RecordingSummary, SampleBuffers)> = units
         .into_iter()
         .zip(cut)
@@ -192,13 +214,31 @@ pub fn cut_samples(
         .iter()
         .map(|r| config.protocol(r.frame_rate_hz))
         .collect::<Result<Vec<_>>>()?;
-    cut_with_protocols(recordings, &protos, config, progress)
+    let file_splits = match config.split.kind {
+        SplitKind::FileGroups => Some(file_group_splits(
+            &recordings
+                .iter()
+                .map(|r| r.recording_id.to_string())
+                .collect::<Vec<_>>(),
+            &config.split,
+        )?),
+        _ => None,
+    };
+    cut_with_protocols(
+        recordings,
+        &protos,
+        file_splits.as_deref(),
+        config,
+        progress,
+    )
 }
 
-/// [`cut_samples`] with each recording's own protocol (its history smoothing included).
+/// [`cut_samples`] with each recording's own protocol (its history smoothing included) and,
+/// for the file-group split, each recording's split (`None`: left out).
 pub fn cut_with_protocols(
     recordings: &[&Recording],
     protocols: &[FrameProtocol],
+    file_splits: Option<&[Option<Split>]>,
     config: &DataConfig,
     progress: &dyn Progress,
 ) -> Result<Vec<RecordingSamples>> {
@@ -216,7 +256,9 @@ pub fn cut_with_protocols(
     Ok(recordings
         .par_iter()
         .zip(protos)
-        .map(|(rec, (proto, rec_first))| {
+        .enumerate()
+        .map(|(k, (rec, (proto, rec_first)))| {
+            let file_split = file_splits.and_then(|f| f.get(k).copied().flatten());
             let max_id = rec.tracks.iter().map(|t| t.track_id).max().unwrap_or(0);
             let kind = config.split.kind;
             let assign = |first: i64, _t0: i64, last: i64, vehicle_id: i64| match kind {
@@ -230,8 +272,15 @@ pub fn cut_with_protocols(
                     }
                 }
                 SplitKind::Legacy => Some(legacy_split(vehicle_id, max_id, &config.split)),
+                // Left-out files are cut as if for training, then emptied, so their tracks
+                // are not counted as too short and their windows are counted as left out.
+                SplitKind::FileGroups => file_split.or(Some(Split::Train)),
             };
-            let s = samples::build_samples(rec, &proto, &assign);
+            let mut s = samples::build_samples(rec, &proto, &assign);
+            if kind == SplitKind::FileGroups && file_split.is_none() {
+                s.dropped.shares_vehicles += s.samples.len() as u64;
+                s.samples = SampleBuffers::new(s.samples.history_len, s.samples.future_len);
+            }
             progress.advance(1);
             s
         })

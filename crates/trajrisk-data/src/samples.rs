@@ -37,6 +37,9 @@ pub struct DropCounts {
     pub incomplete_future: u64,
     /// The window's frames fall into two blocks of the time-block split.
     pub crosses_split_block: u64,
+    /// The window's file may share vehicles with a validation or test file (file-group split).
+    #[serde(default)]
+    pub shares_vehicles: u64,
 }
 
 impl DropCounts {
@@ -45,6 +48,7 @@ impl DropCounts {
         self.incomplete_history += o.incomplete_history;
         self.incomplete_future += o.incomplete_future;
         self.crosses_split_block += o.crosses_split_block;
+        self.shares_vehicles += o.shares_vehicles;
     }
 }
 
