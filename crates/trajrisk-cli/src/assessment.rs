@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use serde_json::json;
+use serde::Serialize;
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::predictor::Predictor;
-use trajrisk_risk::{RiskConfig, assess};
+use trajrisk_risk::{Lateral, RiskConfig, assess};
 
 use crate::decision::DecisionJson;
 use crate::figures::scene::{scene_figure, write_scene_figure};
@@ -16,11 +16,90 @@ use crate::pipeline::{
     PredictedScene, SceneOptions, assess_uncertain, ground_truth, max_errors_m, predict_scene,
 };
 
+/// The `--json` object of `assess` (also written next to the figure).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AssessJson {
+    /// Recording id.
+    pub recording: i64,
+    /// Vehicle id of the ego.
+    pub ego_id: i64,
+    /// Native frame of t0.
+    pub frame: i64,
+    /// The model that predicted (run directory or `models/NAME`).
+    pub model: String,
+    /// The other vehicles of the scene.
+    pub vehicles: Vec<VehicleJson>,
+    /// The risk assessment.
+    pub risk: RiskJson,
+    /// Path of the PNG figure.
+    pub figure: String,
+    /// Wall-clock times.
+    pub timing_ms: TimingJson,
+}
+
+/// One other vehicle: how it was predicted and how far the prediction was off.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VehicleJson {
+    /// Vehicle id.
+    pub id: i64,
+    /// `model`, or `constant_velocity` for a vehicle without a full history.
+    pub predicted_by: &'static str,
+    /// Largest longitudinal error of the predicted mean over the horizon against the ground
+    /// truth, m (none without prediction or truth).
+    pub max_long_error_m: Option<f64>,
+    /// Largest lateral error, m.
+    pub max_lat_error_m: Option<f64>,
+}
+
+/// The `risk` section: the decision, then every candidate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RiskJson {
+    /// Recommendation, optional behaviours, the union's members.
+    #[serde(flatten)]
+    pub decision: DecisionJson,
+    /// Trajectories drawn per vehicle in the uncertainty-aware mode (0: mean mode only).
+    pub samples: usize,
+    /// Every ego candidate.
+    pub candidates: Vec<CandidateJson>,
+}
+
+/// One ego candidate, in both modes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateJson {
+    /// Lateral behaviour.
+    pub lateral: Lateral,
+    /// Longitudinal acceleration, m/s².
+    pub accel_mps2: f64,
+    /// Peak risk over the horizon (mean mode).
+    pub max_risk: f64,
+    /// Whether it is admissible.
+    pub admissible: bool,
+    /// First contact, s since t0.
+    pub first_contact_s: Option<f64>,
+    /// Peak of the expected risk (uncertainty-aware mode).
+    pub max_expected_risk: Option<f64>,
+    /// Expected peak risk.
+    pub expected_max_risk: Option<f64>,
+    /// Probability of a contact.
+    pub collision_probability: Option<f64>,
+}
+
+/// Wall-clock times of one assessment, ms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimingJson {
+    /// Batched prediction of the other vehicles.
+    pub predict: f64,
+    /// Mean-mode risk maps.
+    pub risk_mean: f64,
+    /// Uncertainty-aware risk.
+    pub risk_uncertain: f64,
+}
+
 /// What one assessment produced.
 #[derive(Debug)]
 pub struct Outcome {
     /// The `--json` object (also written next to the figure).
-    pub json: serde_json::Value,
+    pub result: AssessJson,
     /// The figure's path without extension (`.png`, `.svg`, `.json` beside it).
     pub stem: PathBuf,
     /// The predicted scene.
@@ -70,39 +149,43 @@ pub fn assess_to_files(
     let uncertain_ms = t.elapsed().as_secs_f64() * 1e3;
 
     // Prediction errors against the ground truth.
-    let vehicles: Vec<serde_json::Value> = ps
+    let vehicles: Vec<VehicleJson> = ps
         .others
         .iter()
         .zip(&ps.predictions)
         .map(|(&k, p)| {
             let truth = ground_truth(rec, proto, k, ps.frame);
             let errors = p.as_ref().and_then(|p| max_errors_m(p, &truth));
-            json!({
-                "id": rec.tracks[k].track_id,
-                "predicted_by": if p.is_some() { "model" } else { "constant_velocity" },
-                "max_long_error_m": errors.map(|e| e.0),
-                "max_lat_error_m": errors.map(|e| e.1),
-            })
+            VehicleJson {
+                id: rec.tracks[k].track_id,
+                predicted_by: if p.is_some() {
+                    "model"
+                } else {
+                    "constant_velocity"
+                },
+                max_long_error_m: errors.map(|e| e.0),
+                max_lat_error_m: errors.map(|e| e.1),
+            }
         })
         .collect();
     let recommended = mean.recommended();
     let decision = DecisionJson::new(&mean, risk_config);
-    let candidates: Vec<serde_json::Value> = mean
+    let candidates: Vec<CandidateJson> = mean
         .candidates
         .iter()
         .enumerate()
         .map(|(i, c)| {
             let u = uncertain.as_ref().map(|u| &u.candidates[i]);
-            json!({
-                "lateral": c.lateral,
-                "accel_mps2": c.accel_mps2,
-                "max_risk": c.max_risk,
-                "admissible": c.admissible,
-                "first_contact_s": c.first_contact_s,
-                "max_expected_risk": u.map(|u| u.max_expected_risk),
-                "expected_max_risk": u.map(|u| u.expected_max_risk),
-                "collision_probability": u.map(|u| u.collision_probability),
-            })
+            CandidateJson {
+                lateral: c.lateral,
+                accel_mps2: c.accel_mps2,
+                max_risk: c.max_risk,
+                admissible: c.admissible,
+                first_contact_s: c.first_contact_s,
+                max_expected_risk: u.map(|u| u.max_expected_risk),
+                expected_max_risk: u.map(|u| u.expected_max_risk),
+                collision_probability: u.map(|u| u.collision_probability),
+            }
         })
         .collect();
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
@@ -112,30 +195,29 @@ pub fn assess_to_files(
     ));
     let figure = scene_figure(rec, proto, &ps, &mean, uncertain.as_ref(), model_label);
     write_scene_figure(&stem, &figure)?;
-    let result = json!({
-        "recording": rec.recording_id,
-        "ego_id": rec.tracks[ps.ego].track_id,
-        "frame": ps.frame,
-        "model": model_label,
-        "vehicles": vehicles,
-        "risk": {
-            "recommended": &decision.recommended,
-            "optional": &decision.optional,
-            "admissible_rise": decision.admissible_rise,
-            "lowest_peak_risk": decision.lowest_peak_risk,
-            "in_union": &decision.in_union,
-            "out_of_reach": &decision.out_of_reach,
-            "samples": uncertain.as_ref().map_or(0, |u| u.samples),
-            "candidates": candidates,
+    let result = AssessJson {
+        recording: rec.recording_id,
+        ego_id: rec.tracks[ps.ego].track_id,
+        frame: ps.frame,
+        model: model_label.to_owned(),
+        vehicles,
+        risk: RiskJson {
+            decision: decision.clone(),
+            samples: uncertain.as_ref().map_or(0, |u| u.samples),
+            candidates,
         },
-        "figure": stem.with_extension("png").display().to_string(),
-        "timing_ms": { "predict": predict_ms, "risk_mean": risk_ms, "risk_uncertain": uncertain_ms },
-    });
+        figure: stem.with_extension("png").display().to_string(),
+        timing_ms: TimingJson {
+            predict: predict_ms,
+            risk_mean: risk_ms,
+            risk_uncertain: uncertain_ms,
+        },
+    };
     let json_path = stem.with_extension("json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&result)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
     Ok(Outcome {
-        json: result,
+        result,
         stem,
         recommended: recommended.clone(),
         decision,

@@ -52,14 +52,14 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         args.seed,
         &args.out,
     )?;
-    let (result, stem) = (&outcome.json, &outcome.stem);
+    let (result, stem) = (&outcome.result, &outcome.stem);
     let ps = &outcome.scene;
     let recommended = &outcome.recommended;
     let ego_id = rec.tracks[ps.ego].track_id;
     let (predict_ms, risk_ms, uncertain_ms) = outcome.timing_ms;
     let mut out = std::io::stdout().lock();
     if args.json {
-        writeln!(out, "{result}")?;
+        writeln!(out, "{}", serde_json::to_string(result)?)?;
     } else {
         writeln!(
             out,

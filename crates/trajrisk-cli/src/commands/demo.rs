@@ -209,18 +209,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             .file_name()
             .map(|f| f.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let errors: Vec<String> = o.json["vehicles"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter(|v| v["max_long_error_m"].is_number())
-            .map(|v| {
-                format!(
-                    "{}: {:.2} / {:.2}",
-                    v["id"],
-                    v["max_long_error_m"].as_f64().unwrap_or(f64::NAN),
-                    v["max_lat_error_m"].as_f64().unwrap_or(f64::NAN)
-                )
+        let errors: Vec<String> = o
+            .result
+            .vehicles
+            .iter()
+            .filter_map(|v| {
+                let (long, lat) = (v.max_long_error_m?, v.max_lat_error_m?);
+                Some(format!("{}: {long:.2} / {lat:.2}", v.id))
             })
             .collect();
         println!(
