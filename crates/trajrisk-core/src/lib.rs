@@ -19,4 +19,4 @@ pub use metrics::{HorizonMetrics, MetricsAccumulator};
 pub use prediction::{Gaussian2, Prediction};
 pub use protocol::{ProtocolMismatch, TimeProtocol};
 pub use state::{VehicleSize, VehicleState};
-pub use track::{Carriageway, Recording, Track};
+pub use track::{Carriageway, RecordedTrack, Recording};

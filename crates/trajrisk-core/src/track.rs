@@ -15,10 +15,11 @@ pub struct Carriageway {
     pub markings_y_m: Vec<f64>,
 }
 
-/// A vehicle's track: one state per native frame, contiguous frames only (readers split a
-/// track at gaps).
+/// A vehicle's recorded track: one state per native frame, contiguous frames only (readers
+/// split a track at gaps). Named apart from `trajrisk_risk::track::Track`, a motion sampled
+/// on the risk engine's time grid.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Track {
+pub struct RecordedTrack {
     /// Dataset id of the vehicle within its recording.
     pub track_id: i64,
     /// Index into [`Recording::carriageways`].
@@ -33,7 +34,7 @@ pub struct Track {
     pub lane: Vec<i16>,
 }
 
-impl Track {
+impl RecordedTrack {
     /// Native frame number of the last state.
     pub fn last_frame(&self) -> i64 {
         self.first_frame + self.states.len() as i64 - 1
@@ -62,5 +63,5 @@ pub struct Recording {
     /// Carriageways, one per driving direction.
     pub carriageways: Vec<Carriageway>,
     /// All tracks; a track split at gaps appears as several tracks with the same `track_id`.
-    pub tracks: Vec<Track>,
+    pub tracks: Vec<RecordedTrack>,
 }

@@ -9,7 +9,7 @@
 //! `positions[t0 ..= t0 + horizon]`), which never feeds an input.
 
 use serde::{Deserialize, Serialize};
-use trajrisk_core::{Track, VehicleState};
+use trajrisk_core::{RecordedTrack, VehicleState};
 
 use crate::filter::{Butterworth1, derivative};
 
@@ -61,7 +61,7 @@ pub enum HistorySmoothing {
 /// the estimates and the estimates; `None` when the track has no state at or before `t0`
 /// inside the window.
 pub fn history_states(
-    track: &Track,
+    track: &RecordedTrack,
     t0: i64,
     history_frames: i64,
     c: &CausalSmoothing,
@@ -255,7 +255,7 @@ fn quad_fit(v: &[f64], dt: f64) -> [f64; 3] {
 /// `k = 1..=steps`, smoothed zero phase over `positions[t0 ..= t0 + steps * step_frames]` on
 /// its own; `None` when the track does not cover it.
 pub fn future_positions(
-    track: &Track,
+    track: &RecordedTrack,
     t0: i64,
     step_frames: i64,
     steps: usize,
@@ -286,8 +286,8 @@ mod tests {
     use super::*;
     use trajrisk_core::VehicleSize;
 
-    fn track(x: impl Fn(f64) -> f64, n: usize) -> Track {
-        Track {
+    fn track(x: impl Fn(f64) -> f64, n: usize) -> RecordedTrack {
+        RecordedTrack {
             track_id: 1,
             carriageway: 0,
             first_frame: 100,

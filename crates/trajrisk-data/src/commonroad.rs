@@ -26,7 +26,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use roxmltree::{Document, Node};
-use trajrisk_core::{Carriageway, Recording, Track, VehicleSize};
+use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize};
 
 use crate::assemble::states_from_positions;
 use crate::error::{DataError, Result};
@@ -838,7 +838,7 @@ fn build_tracks(
     dt_s: f64,
     resample_to: Option<f64>,
     filter: Option<&Butterworth1>,
-) -> Vec<Track> {
+) -> Vec<RecordedTrack> {
     let mut out = Vec::new();
     let mut start = 0;
     for i in 1..=raw.len() {
@@ -903,7 +903,7 @@ fn build_tracks(
                 r[3] = ay[k];
             }
         }
-        out.push(Track {
+        out.push(RecordedTrack {
             track_id: id,
             carriageway: 0,
             first_frame,

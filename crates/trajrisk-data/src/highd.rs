@@ -15,7 +15,7 @@
 
 use std::path::{Path, PathBuf};
 
-use trajrisk_core::{Carriageway, Recording, Track, VehicleSize};
+use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize};
 
 use crate::assemble::{Assembler, states_from_positions};
 use crate::error::{DataError, Result};
@@ -376,7 +376,7 @@ pub fn read_recording(
             let recorded: Vec<[f64; 4]> = rows.iter().map(|r| road.derivatives(r.d)).collect();
             let states = states_from_positions(x, y, Some(&recorded), filter.as_ref(), frame_dt_s);
             let lane = states.iter().map(|s| road.lane_index(s.y_m)).collect();
-            tracks.push(Track {
+            tracks.push(RecordedTrack {
                 track_id: t.track_id,
                 carriageway,
                 first_frame: t.frames[seg.start],

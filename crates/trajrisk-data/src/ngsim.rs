@@ -18,7 +18,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use trajrisk_core::{Carriageway, Recording, Track, VehicleSize};
+use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize};
 
 use crate::assemble::{Assembler, states_from_positions};
 use crate::error::{DataError, Result};
@@ -326,7 +326,7 @@ fn build_recording(
                 e.0 += -r.lateral_m;
                 e.1 += 1;
             }
-            tracks.push(Track {
+            tracks.push(RecordedTrack {
                 track_id: t.track_id,
                 carriageway: 0,
                 first_frame: t.frames[seg.start],

@@ -12,7 +12,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use trajrisk_core::{Recording, Track, VehicleState};
+use trajrisk_core::{RecordedTrack, Recording, VehicleState};
 
 use crate::causal::{self, HistorySmoothing};
 
@@ -265,26 +265,28 @@ pub fn push_window(
 
     // History states: as read, or estimated per window from positions at or before t0.
     let hist_frames = proto.history_steps as i64 * proto.step_frames;
-    let estimate = |t: &Track| -> Option<(i64, Vec<VehicleState>)> {
+    let estimate = |t: &RecordedTrack| -> Option<(i64, Vec<VehicleState>)> {
         match &proto.history {
             HistorySmoothing::AsRead => None,
             HistorySmoothing::Causal(c) => causal::history_states(t, t0, hist_frames, c),
         }
     };
     let causal = matches!(proto.history, HistorySmoothing::Causal(_));
-    let lookup =
-        |t: &Track, est: &Option<(i64, Vec<VehicleState>)>, f: i64| -> Option<VehicleState> {
-            if f > t0 {
-                return None;
-            }
-            match est {
-                Some((first, states)) => usize::try_from(f - first)
-                    .ok()
-                    .and_then(|k| states.get(k).copied()),
-                None if causal => None,
-                None => t.state_at(f).copied(),
-            }
-        };
+    let lookup = |t: &RecordedTrack,
+                  est: &Option<(i64, Vec<VehicleState>)>,
+                  f: i64|
+     -> Option<VehicleState> {
+        if f > t0 {
+            return None;
+        }
+        match est {
+            Some((first, states)) => usize::try_from(f - first)
+                .ok()
+                .and_then(|k| states.get(k).copied()),
+            None if causal => None,
+            None => t.state_at(f).copied(),
+        }
+    };
     let ov_est = estimate(ov);
     let Some(ov0) = lookup(ov, &ov_est, t0) else {
         return;

@@ -11,7 +11,7 @@
 //! prediction can be compared with the ground truth.
 
 use serde::{Deserialize, Serialize};
-use trajrisk_core::{Recording, Track};
+use trajrisk_core::{RecordedTrack, Recording};
 
 use crate::config::FrameProtocol;
 use crate::neighbours::{self, Placed, Slot};
@@ -99,13 +99,13 @@ impl Finder<'_> {
         neighbours::select(&target, &others)[Slot::Ef as usize]
     }
 
-    fn gap_m(&self, a: &Track, b: &Track, frame: i64) -> Option<f64> {
+    fn gap_m(&self, a: &RecordedTrack, b: &RecordedTrack, frame: i64) -> Option<f64> {
         let (sa, sb) = (a.state_at(frame)?, b.state_at(frame)?);
         Some((sb.x_m - sa.x_m).abs() - 0.5 * (a.size.length_m + b.size.length_m))
     }
 }
 
-fn covers(t: &Track, first: i64, last: i64) -> bool {
+fn covers(t: &RecordedTrack, first: i64, last: i64) -> bool {
     t.first_frame <= first && t.last_frame() >= last
 }
 

@@ -1,12 +1,12 @@
 //! The scene finder on hand-built traffic.
 
-use trajrisk_core::{Carriageway, Recording, Track, VehicleSize, VehicleState};
+use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize, VehicleState};
 use trajrisk_data::DataConfig;
 use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
 
 /// A 25 Hz track from frame 0 with x(f), lane(f), at constant speed `v`.
-fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -> Track {
-    Track {
+fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -> RecordedTrack {
+    RecordedTrack {
         track_id: id,
         carriageway: 0,
         first_frame: 0,
@@ -23,7 +23,7 @@ fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -
     }
 }
 
-fn recording(tracks: Vec<Track>) -> Recording {
+fn recording(tracks: Vec<RecordedTrack>) -> Recording {
     Recording {
         recording_id: 9,
         frame_rate_hz: 25.0,

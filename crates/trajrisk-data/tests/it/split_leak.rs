@@ -2,7 +2,7 @@
 //! window of another split of the same recording.
 
 use proptest::prelude::*;
-use trajrisk_core::{Carriageway, Recording, Track, VehicleSize, VehicleState};
+use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize, VehicleState};
 use trajrisk_data::config::{DataConfig, SplitConfig};
 use trajrisk_data::prepare::{NoProgress, cut_samples};
 
@@ -19,7 +19,7 @@ fn recording(id: i64, tracks: &[(i64, usize)]) -> Recording {
         tracks: tracks
             .iter()
             .enumerate()
-            .map(|(k, &(first_frame, len))| Track {
+            .map(|(k, &(first_frame, len))| RecordedTrack {
                 track_id: k as i64 + 1,
                 carriageway: 0,
                 first_frame,
