@@ -245,8 +245,10 @@ impl Scene {
                     });
                 }
                 for (k, p) in points.iter().enumerate() {
-                    finite(&format!("{prefix}.predicted[{k}][0]"), p[0])?;
-                    finite(&format!("{prefix}.predicted[{k}][1]"), p[1])?;
+                    if !(p[0].is_finite() && p[1].is_finite()) {
+                        finite(&format!("{prefix}.predicted[{k}][0]"), p[0])?;
+                        finite(&format!("{prefix}.predicted[{k}][1]"), p[1])?;
+                    }
                 }
             }
         }
@@ -280,7 +282,10 @@ fn positive(field: &str, value: f64) -> Result<(), SceneError> {
 fn check_state(prefix: &str, state: &VehicleState) -> Result<(), SceneError> {
     const NAMES: [&str; 6] = ["x_m", "y_m", "vx_mps", "vy_mps", "ax_mps2", "ay_mps2"];
     for (name, value) in NAMES.iter().zip(state.to_array()) {
-        finite(&format!("{prefix}.{name}"), value)?;
+        // The field name is only built for an error: validation runs on every assessment.
+        if !value.is_finite() {
+            finite(&format!("{prefix}.{name}"), value)?;
+        }
     }
     Ok(())
 }

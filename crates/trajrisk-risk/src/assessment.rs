@@ -12,7 +12,7 @@ use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
     Context, PreparedOthers, Scratch, accumulate_pair, candidate_grid, ego_envelope, ego_track,
-    relevant_vehicles, temporal_terms,
+    pair_margins, relevant_vehicles, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
 use crate::ttc::time_to_collision;
@@ -326,9 +326,10 @@ pub fn assess_expected(
                     vec![0f32; n],
                     Vec::new(),
                     vec![1f32; n * n_scenes],
+                    vec![0f32; n],
                 )
             },
-            |(slot, keep_one, mean_keep, lb_sq, temporal, scene_keep), &(m, accel)| {
+            |(slot, keep_one, mean_keep, lb_sq, temporal, scene_keep, exponent), &(m, accel)| {
                 let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
                 let mut keep_all = vec![1.0f64; n];
                 let mut no_collision = 1.0;
@@ -337,7 +338,20 @@ pub fn assess_expected(
                     mean_keep.iter_mut().for_each(|v| *v = 0.0);
                     let mut hits = 0usize;
                     for (k, other) in draws.iter().enumerate() {
-                        let hit = time_to_collision(&ctx.grid, track, other, &ctx.ttc);
+                        let may_touch = pair_margins(
+                            &ctx.weights,
+                            track,
+                            other,
+                            &ctx.step_s,
+                            ctx.ttc.contact_tolerance_m as f32,
+                            exponent,
+                            lb_sq,
+                        );
+                        let hit = if may_touch {
+                            time_to_collision(&ctx.grid, track, other, &ctx.ttc)
+                        } else {
+                            None
+                        };
                         hits += usize::from(hit.is_some());
                         let temporal: &[f32] = match hit {
                             None => &ctx.temporal_no_contact,
@@ -347,7 +361,7 @@ pub fn assess_expected(
                             }
                         };
                         keep_one.iter_mut().for_each(|v| *v = 1.0);
-                        accumulate_pair(&ctx.weights, track, other, temporal, keep_one, lb_sq);
+                        accumulate_pair(&ctx.weights, exponent, temporal, keep_one);
                         for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {
                             *a += k;
                         }

@@ -170,6 +170,8 @@ pub(crate) struct Context<'a> {
     pub(crate) weights: RiskWeights,
     pub(crate) ttc: TtcParams,
     others: &'a PreparedOthers,
+    /// Per sample, the step to the next one (0 at the last), s.
+    pub(crate) step_s: Vec<f32>,
     /// Indices into `others` of the vehicles in the union (the relevance filter).
     pub(crate) relevant: Vec<usize>,
     /// The temporal term over the grid for a vehicle that does not collide: zero, or with
@@ -185,6 +187,7 @@ pub(crate) struct Context<'a> {
 pub(crate) struct Scratch {
     keep: Vec<f32>,
     temporal: Vec<f32>,
+    exponent: Vec<f32>,
     lb_sq_m2: Vec<f32>,
     candidates: Vec<usize>,
 }
@@ -208,9 +211,13 @@ impl<'a> Context<'a> {
             ),
             NoContactTtc::None => temporal_no_contact.resize(times_s.len(), 0.0),
         }
+        let step_s = (0..times_s.len())
+            .map(|j| times_s.get(j + 1).map_or(0.0, |t| (t - times_s[j]) as f32))
+            .collect();
         Self {
             grid,
             times_s,
+            step_s,
             weights,
             ttc: TtcParams {
                 tolerance_s: config.ttc_tolerance_s,
@@ -235,6 +242,7 @@ impl<'a> Context<'a> {
         let Scratch {
             keep,
             temporal,
+            exponent,
             lb_sq_m2,
             candidates,
         } = scratch;
@@ -242,10 +250,18 @@ impl<'a> Context<'a> {
         keep.clear();
         keep.resize(n, 1.0);
         lb_sq_m2.resize(n, 0.0);
+        exponent.resize(n, 0.0);
+        let tol_m = self.ttc.contact_tolerance_m as f32;
         let mut vehicles = Vec::with_capacity(self.relevant.len());
         for &i in &self.relevant {
             let (other, id) = (&self.others.tracks[i], self.others.ids[i]);
-            let hit = time_to_collision(grid, ego, other, &self.ttc);
+            // Margins first: when they prove the boxes apart, the TTC search is skipped.
+            let may_touch = pair_margins(w, ego, other, &self.step_s, tol_m, exponent, lb_sq_m2);
+            let hit = if may_touch {
+                time_to_collision(grid, ego, other, &self.ttc)
+            } else {
+                None
+            };
             let ttc_s = hit.unwrap_or(grid.horizon_s());
             let temporal: &[f32] = match hit {
                 None => &self.temporal_no_contact,
@@ -254,9 +270,7 @@ impl<'a> Context<'a> {
                     temporal
                 }
             };
-            // Exponents of the spatial term, and the squared margin norm (a lower bound of
-            // the squared distance) at each sample.
-            accumulate_pair(w, ego, other, temporal, keep, lb_sq_m2);
+            accumulate_pair(w, exponent, temporal, keep);
             let min_distance_m = if hit.is_some() {
                 0.0
             } else {
@@ -334,20 +348,29 @@ pub(crate) fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: 
     }));
 }
 
-/// One vehicle's contribution at every sample: `keep[j] *= 1 - risk_i(t_j)`, with the
-/// spatial term from the margins on the ego's axes (the arithmetic of [`margins_obb_obb`],
-/// written over arrays so that it vectorises) and `temporal[j]` the temporal term; also stores
-/// the squared margin norm, a lower bound of the squared box distance.
+/// The margins of one pair at every sample, and whether the boxes can touch at all.
+///
+/// Stores the spatial term's exponent `MDM_x² / (2σ3²) + MDM_y² / (2σ4²)` of eq. 20 (from the
+/// gaps between the boxes' projections on the ego's axes, the arithmetic of
+/// [`margins_obb_obb`] written over arrays so that it vectorises) and the squared margin norm
+/// (a lower bound of the squared box distance). Returns `false` when a separating-axis
+/// certificate proves that the boxes never touch within the horizon: on every sub-step
+/// `[t_j, t_j+1]` the gap on one of the ego's axes at t_j exceeds what the pair can close in
+/// it, `|v_rel(t_j)| h + slack_ego + slack_other` (see [`crate::track::SoaPoses::slack_m`]),
+/// plus the contact tolerance and a margin for single precision. A fixed axis that separates
+/// the projections separates the boxes, so the TTC search can be skipped; `true` means "may
+/// touch" and the search decides.
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
-pub(crate) fn accumulate_pair(
+pub(crate) fn pair_margins(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
-    temporal: &[f32],
-    keep: &mut [f32],
+    step_s: &[f32],
+    tolerance_m: f32,
+    exponent: &mut [f32],
     lb_sq_m2: &mut [f32],
-) {
-    let n = keep.len();
+) -> bool {
+    let n = exponent.len();
     let (ex, ey, eux, euy) = (
         &ego.soa.x_m[..n],
         &ego.soa.y_m[..n],
@@ -360,7 +383,17 @@ pub(crate) fn accumulate_pair(
         &other.soa.ux[..n],
         &other.soa.uy[..n],
     );
-    let (temporal, lb_sq_m2) = (&temporal[..n], &mut lb_sq_m2[..n]);
+    let (evx, evy, es) = (
+        &ego.soa.vx_mps[..n],
+        &ego.soa.vy_mps[..n],
+        &ego.soa.slack_m[..n],
+    );
+    let (ovx, ovy, os) = (
+        &other.soa.vx_mps[..n],
+        &other.soa.vy_mps[..n],
+        &other.soa.slack_m[..n],
+    );
+    let (step_s, lb_sq_m2) = (&step_s[..n], &mut lb_sq_m2[..n]);
     // The arrays are relative to each track's origin; the offset between the origins is
     // taken once, in f64.
     let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
@@ -368,7 +401,9 @@ pub(crate) fn accumulate_pair(
     let (le, we) = (ego.half_length_m as f32, ego.half_width_m as f32);
     let (lo, wo) = (other.half_length_m as f32, other.half_width_m as f32);
     let (k3, k4) = (w.inv_2s3_sq as f32, w.inv_2s4_sq as f32);
-    let w_mdm = w.weight_mdm as f32;
+    // f32 positions a few hundred metres from their origin resolve about 3e-5 m.
+    let tol = tolerance_m + 1e-3;
+    let mut may_touch = 0u32;
     for j in 0..n {
         let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
         let c = (ca * cb + sa * sb).abs();
@@ -377,13 +412,35 @@ pub(crate) fn accumulate_pair(
         let dy = (oy[j] - ey[j]) + off_y;
         let tx = ca * dx + sa * dy;
         let ty = ca * dy - sa * dx;
-        let mx = (tx.abs() - (le + lo * c + wo * s)).max(0.0);
-        let my = (ty.abs() - (we + lo * s + wo * c)).max(0.0);
+        let gx = tx.abs() - (le + lo * c + wo * s);
+        let gy = ty.abs() - (we + lo * s + wo * c);
+        let (vx, vy) = (ovx[j] - evx[j], ovy[j] - evy[j]);
+        let closing = (vx * vx + vy * vy).sqrt() * step_s[j] + es[j] + os[j] + tol;
+        may_touch |= u32::from(gx.max(gy) <= closing);
+        let (mx, my) = (gx.max(0.0), gy.max(0.0));
         let (mx2, my2) = (mx * mx, my * my);
-        let spatial = exp_neg_f32(-(mx2 * k3 + my2 * k4));
+        exponent[j] = mx2 * k3 + my2 * k4;
+        lb_sq_m2[j] = mx2 + my2;
+    }
+    may_touch != 0
+}
+
+/// One vehicle's contribution at every sample: `keep[j] *= 1 - risk_i(t_j)`, with the spatial
+/// term from the exponents of [`pair_margins`] and `temporal[j]` the temporal term.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn accumulate_pair(
+    w: &RiskWeights,
+    exponent: &[f32],
+    temporal: &[f32],
+    keep: &mut [f32],
+) {
+    let n = keep.len();
+    let (exponent, temporal) = (&exponent[..n], &temporal[..n]);
+    let w_mdm = w.weight_mdm as f32;
+    for j in 0..n {
+        let spatial = exp_neg_f32(-exponent[j]);
         // Clamped so that rounding can never push a factor below 0 (a risk above 1).
         keep[j] *= (1.0 - (temporal[j] + w_mdm * spatial)).max(0.0);
-        lb_sq_m2[j] = mx2 + my2;
     }
 }
 
@@ -398,12 +455,20 @@ fn min_distance(
     candidates: &mut Vec<usize>,
 ) -> f64 {
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
-    let (mut start, mut min_lb_sq) = (0, f32::INFINITY);
-    for (j, &v) in lb_sq_m2.iter().enumerate() {
-        if v < min_lb_sq {
-            (start, min_lb_sq) = (j, v);
+    // The smallest bound, lane-wise over chunks of 8 so that the loop vectorises, then its
+    // first position.
+    let mut lanes = [f32::INFINITY; 8];
+    let mut chunks = lb_sq_m2.chunks_exact(8);
+    for c in &mut chunks {
+        for (l, &v) in lanes.iter_mut().zip(c) {
+            *l = l.min(v);
         }
     }
+    let min_lb_sq = chunks.remainder().iter().fold(
+        lanes.iter().copied().fold(f32::INFINITY, f32::min),
+        |a, &v| a.min(v),
+    );
+    let start = lb_sq_m2.iter().position(|&v| v == min_lb_sq).unwrap_or(0);
     // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
     // the distance itself; evaluated again in f64.
     let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);

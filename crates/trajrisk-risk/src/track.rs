@@ -198,7 +198,7 @@ impl<M: Motion> Track<M> {
         self.samples = track.samples;
         self.max_accel_mps2 = max_a;
         self.max_turn_rate_radps = max_w;
-        self.soa.fill(&self.samples);
+        self.soa.fill(&self.samples, grid, self.radius_m);
     }
 
     fn fill(
@@ -215,7 +215,7 @@ impl<M: Motion> Track<M> {
         self.samples = track.samples;
         self.max_accel_mps2 = max_a;
         self.max_turn_rate_radps = max_w;
-        self.soa.fill(&self.samples);
+        self.soa.fill(&self.samples, grid, self.radius_m);
     }
 
     /// The box at sample `j`.
@@ -268,22 +268,50 @@ pub struct SoaPoses {
     pub ux: Vec<f32>,
     /// Axis y component.
     pub uy: Vec<f32>,
+    /// Velocity x, m/s.
+    pub vx_mps: Vec<f32>,
+    /// Velocity y, m/s.
+    pub vy_mps: Vec<f32>,
+    /// Per sub-step `[t_j, t_j+1]`: how far the box's projection on any fixed axis can move
+    /// beyond what the velocity at t_j explains, `A h²/2 + min(r ω h, 2 r)` (acceleration
+    /// bound A, turn-rate bound ω, circumradius r, step h), m; 0 at the last sample.
+    pub slack_m: Vec<f32>,
 }
 
 impl SoaPoses {
-    fn fill(&mut self, samples: &[Sample]) {
+    fn fill(&mut self, samples: &[Sample], grid: &TimeGrid, radius_m: f64) {
         let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
         self.origin_m = origin;
-        self.x_m.clear();
-        self.x_m
-            .extend(samples.iter().map(|s| (s.centre_m[0] - origin[0]) as f32));
-        self.y_m.clear();
-        self.y_m
-            .extend(samples.iter().map(|s| (s.centre_m[1] - origin[1]) as f32));
-        self.ux.clear();
-        self.ux.extend(samples.iter().map(|s| s.axis[0] as f32));
-        self.uy.clear();
-        self.uy.extend(samples.iter().map(|s| s.axis[1] as f32));
+        let n = samples.len();
+        // One pass over the samples, writing every array (the ego's tracks are rebuilt per
+        // candidate, so this runs 303 times per assessment).
+        for v in [
+            &mut self.x_m,
+            &mut self.y_m,
+            &mut self.ux,
+            &mut self.uy,
+            &mut self.vx_mps,
+            &mut self.vy_mps,
+            &mut self.slack_m,
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        let two_r = 2.0 * radius_m;
+        for (j, s) in samples.iter().enumerate() {
+            self.x_m[j] = (s.centre_m[0] - origin[0]) as f32;
+            self.y_m[j] = (s.centre_m[1] - origin[1]) as f32;
+            self.ux[j] = s.axis[0] as f32;
+            self.uy[j] = s.axis[1] as f32;
+            self.vx_mps[j] = s.velocity_mps[0] as f32;
+            self.vy_mps[j] = s.velocity_mps[1] as f32;
+            if j + 1 < n {
+                let h = grid.time_s(j + 1) - grid.time_s(j);
+                // An infinite turn-rate bound gives min(inf, 2r) = 2r.
+                let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
+                self.slack_m[j] = (0.5 * s.accel_bound_mps2 * h * h + turn) as f32;
+            }
+        }
     }
 }
 

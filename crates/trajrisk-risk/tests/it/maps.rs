@@ -274,3 +274,46 @@ fn repeat_busy_map_for_timing() {
     });
     assert!(total.is_finite());
 }
+
+proptest! {
+    #![proptest_config(Config { cases: 40, rng_seed: RngSeed::Fixed(0x5A7_0010), ..Config::default() })]
+
+    /// The engine skips the TTC search for pairs whose margins prove them apart: its contacts
+    /// must be exactly those of the search run on every pair.
+    #[test]
+    fn skipping_the_search_never_changes_a_contact(
+        x in -40.0..60.0f64, y in 0.0..8.0f64, vx in 0.0..45.0f64, vy in -1.5..1.5f64,
+        ego_v in 0.0..40.0f64, ego_vy in -1.0..1.0f64, ego_ay in -0.5..0.5f64,
+    ) {
+        use trajrisk_risk::candidate::{EgoCandidate, Quintic};
+        use trajrisk_risk::track::{OtherMotion, TimeGrid, Track};
+        use trajrisk_risk::ttc::{TtcParams, time_to_collision};
+        let others = format!(
+            r#"{{ "id": 1, "x_m": {x}, "y_m": {y}, "vx_mps": {vx}, "vy_mps": {vy}, "ax_mps2": 0, "ay_mps2": 0 }}"#
+        );
+        let mut scene = scene_with(&others);
+        scene.ego.vx_mps = ego_v;
+        scene.ego.vy_mps = ego_vy;
+        scene.ego.ay_mps2 = ego_ay;
+        let config = RiskConfig { accel_step_mps2: 0.5, ..RiskConfig::default() };
+        let result = assess(&scene, &config).unwrap();
+        let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+        let other = Track::new(
+            OtherMotion::ConstantVelocity { position_m: [x, y], velocity_mps: [vx, vy] },
+            5.21, 2.04, &grid, 0.5,
+        );
+        for c in &result.candidates {
+            let e = &scene.ego;
+            let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, c.target_y_m, scene.horizon_s);
+            let ego = Track::new(EgoCandidate::new(e.x_m, e.vx_mps, c.accel_mps2, lat), 5.21, 2.04, &grid, 0.5);
+            let direct = time_to_collision(&grid, &ego, &other, &TtcParams::default());
+            let engine = c.vehicles.iter().find(|v| v.id == 1);
+            match (direct, engine) {
+                (Some(t), Some(v)) => prop_assert!(v.collides && (v.ttc_s - t).abs() < 1e-9, "{t} vs {v:?}"),
+                (Some(t), None) => prop_assert!(false, "contact at {t} but vehicle out of reach"),
+                (None, Some(v)) => prop_assert!(!v.collides, "{v:?}"),
+                (None, None) => {}
+            }
+        }
+    }
+}
