@@ -2,8 +2,7 @@
 //! predicted in one batched call and the full risk map (3 lateral behaviours x 101 a_x, 5 s,
 //! TTC to 1 ms); then the same with the uncertainty-aware mode at K = 100. The scene is the
 //! first one of the embedded sample recording with 12 fully observed neighbours; the model is
-//! the shipped one when present, else a randomly initialised network of the same size (same
-//! cost per call).
+//! the shipped one (embedded in the binary).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
@@ -14,24 +13,13 @@ use trajrisk_data::DataConfig;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::prepare::{Format, NoProgress, read_recordings};
 use trajrisk_data::samples::FrameIndex;
-use trajrisk_model::config::RunConfig;
-use trajrisk_model::inputs::Normalization;
-use trajrisk_model::model::CspGanLstm;
 use trajrisk_model::predictor::Predictor;
 use trajrisk_risk::{RiskConfig, assess};
 
 fn predictor() -> Predictor {
-    let shipped =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/csp-gan-lstm-highd-sim");
-    if shipped.join("model.safetensors").is_file() {
-        eprintln!("model: {}", shipped.display());
-        return Predictor::load(&shipped, 64).unwrap();
-    }
-    eprintln!("model: randomly initialised (no shipped model yet)");
-    let config = RunConfig::default();
-    let params = CspGanLstm::new(&config.model).init_params(1);
-    let norm = Normalization::identity(25, config.model.target);
-    Predictor::from_parts(config, params, norm, 64)
+    let shipped = trajrisk_model::shipped::default_model();
+    eprintln!("model: {} (embedded)", shipped.label());
+    shipped.predictor(64).unwrap()
 }
 
 fn bench_assess(c: &mut Criterion) {

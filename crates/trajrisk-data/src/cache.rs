@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use trajrisk_core::TimeProtocol;
 
 use crate::error::{DataError, Result};
-use crate::samples::SampleBuffers;
+use crate::samples::{OV_FEATURES, SV_FEATURES, SampleBuffers};
 use crate::split::Split;
 
 /// File name of the arrays inside a cache directory.
@@ -150,13 +150,13 @@ pub fn write_samples(path: &Path, parts: &[&SampleBuffers]) -> Result<usize> {
         (
             "ov_hist",
             Dtype::F32,
-            vec![n, h, 6],
+            vec![n, h, OV_FEATURES.len()],
             chunks(parts, |p| &p.ov_hist),
         ),
         (
             "sv_hist",
             Dtype::F32,
-            vec![n, s, h, 12],
+            vec![n, s, h, SV_FEATURES.len()],
             chunks(parts, |p| &p.sv_hist),
         ),
         (
@@ -280,8 +280,8 @@ impl SampleCache {
             crate::neighbours::N_SLOTS,
         );
         let expected: [(&str, Dtype, Vec<usize>); 10] = [
-            ("ov_hist", Dtype::F32, vec![n, h, 6]),
-            ("sv_hist", Dtype::F32, vec![n, s, h, 12]),
+            ("ov_hist", Dtype::F32, vec![n, h, OV_FEATURES.len()]),
+            ("sv_hist", Dtype::F32, vec![n, s, h, SV_FEATURES.len()]),
             ("sv_mask", Dtype::F32, vec![n, s]),
             ("sv_hist_valid", Dtype::F32, vec![n, s, h]),
             ("sv_id", Dtype::I32, vec![n, s]),

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use safetensors::SafeTensors;
 use trajrisk_model::checkpoint::Loaded;
-use trajrisk_model::config::ModelConfig;
+use trajrisk_model::config::{ModelConfig, SV_SLOTS};
 use trajrisk_model::inputs::{Normalization, SampleArrays};
 use trajrisk_model::model::{CspGanLstm, LossKind};
 
@@ -55,7 +55,7 @@ fn forward_and_losses_match_pytorch() {
         f32s(&st, "sv_hist_valid"),
         f32s(&st, "fut"),
     );
-    let n = mask.len() / 11;
+    let n = mask.len() / SV_SLOTS;
     let arrays = SampleArrays {
         n,
         history_len: config.history_len,
