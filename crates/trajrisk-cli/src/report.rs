@@ -441,6 +441,8 @@ mod tests {
             horizons_s: (1..=rmse.len()).map(|h| h as f64).collect(),
             rmse_m: rmse.to_vec(),
             nll: None,
+            coverage_1sigma: None,
+            coverage_2sigma: None,
             ade_m: 0.0,
             fde_m: 0.0,
         }

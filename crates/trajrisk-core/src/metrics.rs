@@ -3,10 +3,21 @@
 //! RMSE at horizon `h` is `sqrt(mean over samples of (dx² + dy²))` at the step `h / step_s`,
 //! in metres, as in the CS-LSTM literature. ADE is the mean Euclidean error over all future steps
 //! and samples, FDE the mean Euclidean error at the last step.
+//!
+//! Coverage at horizon `h` (only for Gaussian predictions) is the fraction of samples whose true
+//! position at `h` lies inside the predicted 1-σ (2-σ) ellipse, i.e. whose squared Mahalanobis
+//! distance is `<= 1` (`<= 4`). For a calibrated bivariate Gaussian it is
+//! [`CALIBRATED_COVERAGE_1SIGMA`] (0.393) and [`CALIBRATED_COVERAGE_2SIGMA`] (0.865); higher
+//! means the sigmas are too wide, lower too narrow.
 
 use serde::{Deserialize, Serialize};
 
 use crate::prediction::Gaussian2;
+
+/// Probability mass of a bivariate Gaussian inside its 1-σ ellipse, `1 - exp(-1/2)`.
+pub const CALIBRATED_COVERAGE_1SIGMA: f64 = 0.393_469_340_287_366_6;
+/// Probability mass of a bivariate Gaussian inside its 2-σ ellipse, `1 - exp(-2)`.
+pub const CALIBRATED_COVERAGE_2SIGMA: f64 = 0.864_664_716_763_387_3;
 
 /// Errors from feeding the accumulator inconsistent samples.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -36,6 +47,13 @@ pub struct HorizonMetrics {
     pub rmse_m: Vec<f64>,
     /// Mean NLL at each horizon (only when Gaussians were scored).
     pub nll: Option<Vec<f64>>,
+    /// Fraction of samples whose true position lies within the predicted 1-σ ellipse
+    /// (squared Mahalanobis distance <= 1), at each horizon (only when Gaussians were scored).
+    #[serde(default)]
+    pub coverage_1sigma: Option<Vec<f64>>,
+    /// The same within the 2-σ ellipse (squared Mahalanobis distance <= 4).
+    #[serde(default)]
+    pub coverage_2sigma: Option<Vec<f64>>,
     /// Average displacement error over all steps, m.
     pub ade_m: f64,
     /// Final displacement error (last step), m.
@@ -55,6 +73,9 @@ pub struct MetricsAccumulator {
     sum_final_m: f64,
     nll_sum: Vec<f64>,
     nll_samples: usize,
+    /// Samples within the 1-σ / 2-σ ellipse, per step.
+    within_1sigma: Vec<usize>,
+    within_2sigma: Vec<usize>,
 }
 
 impl MetricsAccumulator {
@@ -83,6 +104,8 @@ impl MetricsAccumulator {
             sum_final_m: 0.0,
             nll_sum: vec![0.0; n_steps],
             nll_samples: 0,
+            within_1sigma: vec![0; n_steps],
+            within_2sigma: vec![0; n_steps],
         })
     }
 
@@ -98,6 +121,8 @@ impl MetricsAccumulator {
             sum_final_m: 0.0,
             nll_sum: vec![0.0; 25],
             nll_samples: 0,
+            within_1sigma: vec![0; 25],
+            within_2sigma: vec![0; 25],
         }
     }
 
@@ -115,7 +140,7 @@ impl MetricsAccumulator {
     }
 
     /// Adds one sample scored by its Gaussians: the means give the position errors, the
-    /// densities the NLL.
+    /// densities the NLL, the ellipses the coverage.
     pub fn add_gaussian(
         &mut self,
         pred: &[Gaussian2],
@@ -130,6 +155,9 @@ impl MetricsAccumulator {
         );
         for (k, (g, t)) in pred.iter().zip(truth_m).enumerate() {
             self.nll_sum[k] += g.nll(t[0], t[1]);
+            let d2 = g.mahalanobis_sq(t[0], t[1]);
+            self.within_1sigma[k] += usize::from(d2 <= 1.0);
+            self.within_2sigma[k] += usize::from(d2 <= 4.0);
         }
         self.nll_samples += 1;
         Ok(())
@@ -149,6 +177,12 @@ impl MetricsAccumulator {
             *a += b;
         }
         self.nll_samples += other.nll_samples;
+        for (a, b) in self.within_1sigma.iter_mut().zip(&other.within_1sigma) {
+            *a += b;
+        }
+        for (a, b) in self.within_2sigma.iter_mut().zip(&other.within_2sigma) {
+            *a += b;
+        }
     }
 
     /// Number of samples added so far.
@@ -164,17 +198,23 @@ impl MetricsAccumulator {
             .iter()
             .map(|&k| (self.sum_sq_m2[k] / n).sqrt())
             .collect();
-        let nll = (self.nll_samples > 0 && self.nll_samples == self.samples).then(|| {
-            self.horizon_steps
-                .iter()
-                .map(|&k| self.nll_sum[k] / self.nll_samples as f64)
-                .collect()
-        });
+        let gaussians = self.nll_samples > 0 && self.nll_samples == self.samples;
+        let per_horizon = |sums: &[f64]| -> Option<Vec<f64>> {
+            gaussians.then(|| {
+                self.horizon_steps
+                    .iter()
+                    .map(|&k| sums[k] / self.nll_samples as f64)
+                    .collect()
+            })
+        };
+        let as_f64 = |counts: &[usize]| counts.iter().map(|&c| c as f64).collect::<Vec<_>>();
         HorizonMetrics {
             samples: self.samples,
             horizons_s: self.horizons_s.clone(),
             rmse_m,
-            nll,
+            nll: per_horizon(&self.nll_sum),
+            coverage_1sigma: per_horizon(&as_f64(&self.within_1sigma)),
+            coverage_2sigma: per_horizon(&as_f64(&self.within_2sigma)),
             ade_m: self.sum_dist_m / (n * self.n_steps as f64),
             fde_m: self.sum_final_m / n,
         }
@@ -222,6 +262,7 @@ mod tests {
         assert_eq!(m.ade_m, 0.0);
         assert_eq!(m.fde_m, 0.0);
         assert!(m.nll.is_none());
+        assert!(m.coverage_1sigma.is_none() && m.coverage_2sigma.is_none());
     }
 
     #[test]
@@ -289,5 +330,116 @@ mod tests {
         let nll = acc.finish().nll.unwrap();
         let expected = (2.0 * std::f64::consts::PI).ln();
         assert!(nll.iter().all(|v| (v - expected).abs() < 1e-12));
+    }
+
+    /// Standard normal pairs by Box-Muller from a small fixed-seed generator (splitmix64), so
+    /// the oracle needs no dependency.
+    struct Normals(u64);
+    impl Normals {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        fn pair(&mut self) -> (f64, f64) {
+            let (u, v) = (self.uniform(), self.uniform());
+            let r = (-2.0 * u.ln()).sqrt();
+            let a = 2.0 * std::f64::consts::PI * v;
+            (r * a.cos(), r * a.sin())
+        }
+    }
+
+    /// Scores `n` samples whose truth at every step is drawn from `truth_g` (a correlated
+    /// Gaussian, via the Cholesky factor of its covariance) while `pred_g` is predicted.
+    fn coverage_of(truth_g: Gaussian2, pred_g: Gaussian2, n: usize) -> HorizonMetrics {
+        let mut normals = Normals(7);
+        let mut acc = MetricsAccumulator::paper();
+        let pred = vec![pred_g; 25];
+        let (sx, sy, r) = (truth_g.sigma_x_m, truth_g.sigma_y_m, truth_g.rho);
+        for _ in 0..n {
+            let truth: Vec<[f64; 2]> = (0..25)
+                .map(|_| {
+                    let (a, b) = normals.pair();
+                    [
+                        truth_g.mu_x_m + sx * a,
+                        truth_g.mu_y_m + sy * (r * a + (1.0 - r * r).sqrt() * b),
+                    ]
+                })
+                .collect();
+            acc.add_gaussian(&pred, &truth).unwrap();
+        }
+        acc.finish()
+    }
+
+    #[test]
+    fn coverage_of_a_calibrated_gaussian_matches_the_chi_square_law() {
+        let g = Gaussian2 {
+            mu_x_m: 3.0,
+            mu_y_m: -1.0,
+            sigma_x_m: 2.0,
+            sigma_y_m: 0.4,
+            rho: 0.7,
+        };
+        let n = 20_000;
+        let m = coverage_of(g, g, n);
+        // Binomial standard deviations at n = 20000: 0.0035 and 0.0024; allow about 3.5 of them.
+        for c in m.coverage_1sigma.unwrap() {
+            assert!((c - CALIBRATED_COVERAGE_1SIGMA).abs() < 0.012, "{c}");
+        }
+        for c in m.coverage_2sigma.unwrap() {
+            assert!((c - CALIBRATED_COVERAGE_2SIGMA).abs() < 0.009, "{c}");
+        }
+        assert!((CALIBRATED_COVERAGE_1SIGMA - (1.0 - (-0.5f64).exp())).abs() < 1e-15);
+        assert!((CALIBRATED_COVERAGE_2SIGMA - (1.0 - (-2.0f64).exp())).abs() < 1e-15);
+    }
+
+    #[test]
+    fn coverage_of_too_narrow_and_too_wide_sigmas() {
+        let truth = Gaussian2 {
+            mu_x_m: 0.0,
+            mu_y_m: 0.0,
+            sigma_x_m: 1.0,
+            sigma_y_m: 3.0,
+            rho: -0.4,
+        };
+        // Predicting half the true sigmas: inside the predicted 1-σ (2-σ) ellipse means inside
+        // the true 0.5-σ (1-σ) one, probability 1 - exp(-1/8) (1 - exp(-1/2)).
+        let narrow = coverage_of(truth, truth.with_variance_scaled(0.25), 20_000);
+        let c1 = narrow.coverage_1sigma.unwrap();
+        let c2 = narrow.coverage_2sigma.unwrap();
+        assert!((c1[4] - (1.0 - (-0.125f64).exp())).abs() < 0.01, "{c1:?}");
+        assert!((c2[4] - CALIBRATED_COVERAGE_1SIGMA).abs() < 0.012, "{c2:?}");
+        // Twice the true sigmas: inside the true 2-σ (4-σ) ellipse.
+        let wide = coverage_of(truth, truth.with_variance_scaled(4.0), 20_000);
+        let c1 = wide.coverage_1sigma.unwrap();
+        let c2 = wide.coverage_2sigma.unwrap();
+        assert!((c1[0] - CALIBRATED_COVERAGE_2SIGMA).abs() < 0.009, "{c1:?}");
+        assert!((c2[0] - (1.0 - (-8.0f64).exp())).abs() < 0.002, "{c2:?}");
+    }
+
+    #[test]
+    fn coverage_merges_like_the_other_sums() {
+        let g = Gaussian2 {
+            mu_x_m: 0.0,
+            mu_y_m: 0.0,
+            sigma_x_m: 1.0,
+            sigma_y_m: 1.0,
+            rho: 0.0,
+        };
+        let inside = vec![[0.5, 0.5]; 25]; // d² = 0.5
+        let between = vec![[1.5, 0.0]; 25]; // d² = 2.25
+        let outside = vec![[3.0, 0.0]; 25]; // d² = 9
+        let pred = vec![g; 25];
+        let (mut a, mut b) = (MetricsAccumulator::paper(), MetricsAccumulator::paper());
+        a.add_gaussian(&pred, &inside).unwrap();
+        b.add_gaussian(&pred, &between).unwrap();
+        b.add_gaussian(&pred, &outside).unwrap();
+        a.merge(&b);
+        let m = a.finish();
+        assert!(m.coverage_1sigma.unwrap().iter().all(|c| (c - 1.0 / 3.0).abs() < 1e-12));
+        assert!(m.coverage_2sigma.unwrap().iter().all(|c| (c - 2.0 / 3.0).abs() < 1e-12));
     }
 }

@@ -52,6 +52,33 @@ impl Gaussian2 {
             + z / (2.0 * one_minus_rho2)
     }
 
+    /// Squared Mahalanobis distance of `(x_m, y_m)` from the mean, `d' Σ⁻¹ d`
+    /// (dimensionless). The point lies inside the `n`-σ ellipse when it is `<= n²`; for a
+    /// point drawn from this Gaussian it follows a χ² law with 2 degrees of freedom, so
+    /// `P(d² <= n²) = 1 - exp(-n²/2)` (0.393 for 1 σ, 0.865 for 2 σ).
+    ///
+    /// ```
+    /// use trajrisk_core::Gaussian2;
+    /// let g = Gaussian2 { mu_x_m: 0.0, mu_y_m: 0.0, sigma_x_m: 2.0, sigma_y_m: 1.0, rho: 0.0 };
+    /// assert!((g.mahalanobis_sq(2.0, 1.0) - 2.0).abs() < 1e-12);
+    /// ```
+    pub fn mahalanobis_sq(&self, x_m: f64, y_m: f64) -> f64 {
+        let dx = (x_m - self.mu_x_m) / self.sigma_x_m;
+        let dy = (y_m - self.mu_y_m) / self.sigma_y_m;
+        (dx * dx + dy * dy - 2.0 * self.rho * dx * dy) / (1.0 - self.rho * self.rho)
+    }
+
+    /// The same Gaussian with its covariance multiplied by `variance_scale` (each sigma by
+    /// its square root; the correlation and the mean unchanged).
+    pub fn with_variance_scaled(&self, variance_scale: f64) -> Self {
+        let s = variance_scale.sqrt();
+        Self {
+            sigma_x_m: self.sigma_x_m * s,
+            sigma_y_m: self.sigma_y_m * s,
+            ..*self
+        }
+    }
+
     /// True when the parameters describe a proper distribution.
     pub fn is_valid(&self) -> bool {
         self.mu_x_m.is_finite()

@@ -293,6 +293,8 @@ mod tests {
                 horizons_s: vec![1.0],
                 rmse_m: vec![0.5],
                 nll: None,
+                coverage_1sigma: None,
+                coverage_2sigma: None,
                 ade_m: 0.0,
                 fde_m: 0.0,
             },
