@@ -439,7 +439,17 @@ mod tests {
         b.add_gaussian(&pred, &outside).unwrap();
         a.merge(&b);
         let m = a.finish();
-        assert!(m.coverage_1sigma.unwrap().iter().all(|c| (c - 1.0 / 3.0).abs() < 1e-12));
-        assert!(m.coverage_2sigma.unwrap().iter().all(|c| (c - 2.0 / 3.0).abs() < 1e-12));
+        assert!(
+            m.coverage_1sigma
+                .unwrap()
+                .iter()
+                .all(|c| (c - 1.0 / 3.0).abs() < 1e-12)
+        );
+        assert!(
+            m.coverage_2sigma
+                .unwrap()
+                .iter()
+                .all(|c| (c - 2.0 / 3.0).abs() < 1e-12)
+        );
     }
 }

@@ -146,6 +146,23 @@ pub struct ModelConfig {
     pub step_s: f64,
     /// What the means are relative to.
     pub target: TargetMode,
+    /// Floor added to every predicted sigma, m (0: none, the paper's head). Without one the
+    /// NLL of a nearly deterministic target (simulated traffic over the first steps, positions
+    /// quantised to 1 cm) is unbounded below and NLL training shrinks sigma towards the
+    /// quantisation on the training windows, far below the errors on unseen ones.
+    pub min_sigma_m: f64,
+    /// How the target is scaled per future step before the head predicts it.
+    pub target_scale: TargetScale,
+}
+
+/// How targets are scaled (the head predicts `target / scale_m[k]`, and sigma in those units).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetScale {
+    /// Root mean square of the target at each step (fitted on the training split).
+    PerStep,
+    /// One scale for all steps: the largest per-step root mean square (usually the last step's).
+    Global,
 }
 
 impl Default for ModelConfig {
@@ -164,6 +181,8 @@ impl Default for ModelConfig {
             future_len: 25,
             step_s: 0.2,
             target: TargetMode::Position,
+            min_sigma_m: 0.0,
+            target_scale: TargetScale::PerStep,
         }
     }
 }
@@ -223,6 +242,8 @@ pub struct TrainConfig {
     pub patience: usize,
     /// Adam's hyper-parameters.
     pub adam: AdamConfig,
+    /// Learning rate of the NLL epochs (unset: `adam.lr` for both phases).
+    pub nll_lr: Option<f32>,
     /// Global gradient-norm bound (CS-LSTM's 10).
     pub grad_clip_norm: f32,
     /// Use every `train_stride`-th training sample (1 = all).
@@ -243,6 +264,7 @@ impl Default for TrainConfig {
             nll_epochs: 10,
             patience: 3,
             adam: AdamConfig::default(),
+            nll_lr: None,
             grad_clip_norm: 10.0,
             train_stride: 1,
             max_train_samples: None,

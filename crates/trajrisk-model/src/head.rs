@@ -7,6 +7,11 @@
 //! positions) or a constant-velocity extrapolation (it predicts the residual); `scale_m` comes
 //! from the target normalisation. The head outputs sigma itself, never 1/sigma.
 //!
+//! With a floor `min_sigma_m > 0` the spread is `sigma_m = min_sigma_m + scale_m[k] * exp(s)`:
+//! the NLL of a nearly deterministic target is then bounded below, so the network cannot buy
+//! ever lower training loss by shrinking sigma towards the data's quantisation (see
+//! [`crate::config::ModelConfig::min_sigma_m`]). A floor of 0 is the paper's head.
+//!
 //! Numerics: `s` is clamped to `[-LOG_SIGMA_CLAMP, LOG_SIGMA_CLAMP]` and `r` to
 //! `[-RHO_PRE_CLAMP, RHO_PRE_CLAMP]` (so `|rho| <= 0.999`, `1 - rho^2 >= 0.002`); outside the
 //! clamps the gradient is zero, as for `torch.clamp`.
@@ -29,6 +34,8 @@ pub struct OutputMap<'a> {
     pub base_m: Option<&'a [f32]>,
     /// Scale per step and axis, `[steps, 2]`, m per normalised unit.
     pub scale_m: &'a [f32],
+    /// Added to every sigma, m (0: none).
+    pub min_sigma_m: f32,
 }
 
 /// The output head.
@@ -73,8 +80,8 @@ impl GaussianHead {
                 let o = &mut out[row..row + OUT_COLS];
                 o[0] = bx + sx * v[0];
                 o[1] = by + sy * v[1];
-                o[2] = lsx + v[2].clamp(-LOG_SIGMA_CLAMP, LOG_SIGMA_CLAMP);
-                o[3] = lsy + v[3].clamp(-LOG_SIGMA_CLAMP, LOG_SIGMA_CLAMP);
+                o[2] = log_sigma(lsx, v[2], map.min_sigma_m);
+                o[3] = log_sigma(lsy, v[3], map.min_sigma_m);
                 o[4] = tanh(v[4].clamp(-RHO_PRE_CLAMP, RHO_PRE_CLAMP));
             }
         }
@@ -106,8 +113,16 @@ impl GaussianHead {
                 let g = &mut draw[row..row + 5];
                 g[0] = sx * d[0];
                 g[1] = sy * d[1];
-                g[2] = d[2] * pass(v[2], LOG_SIGMA_CLAMP);
-                g[3] = d[3] * pass(v[3], LOG_SIGMA_CLAMP);
+                // d ln(m + e^(ln_scale + s)) / ds = 1 - m / sigma_m.
+                let floor_share = |o: f32| {
+                    if map.min_sigma_m > 0.0 {
+                        1.0 - map.min_sigma_m * (-o).exp()
+                    } else {
+                        1.0
+                    }
+                };
+                g[2] = d[2] * floor_share(o[2]) * pass(v[2], LOG_SIGMA_CLAMP);
+                g[3] = d[3] * floor_share(o[3]) * pass(v[3], LOG_SIGMA_CLAMP);
                 g[4] = d[4] * (1.0 - o[4] * o[4]) * pass(v[4], RHO_PRE_CLAMP);
             }
         }
@@ -122,6 +137,17 @@ impl GaussianHead {
     }
 }
 
+/// `ln(min_sigma_m + exp(ln_scale + s))` with `s` clamped; exactly `ln_scale + s` without a
+/// floor.
+fn log_sigma(ln_scale: f32, s: f32, min_sigma_m: f32) -> f32 {
+    let ls = ln_scale + s.clamp(-LOG_SIGMA_CLAMP, LOG_SIGMA_CLAMP);
+    if min_sigma_m > 0.0 {
+        (min_sigma_m + ls.exp()).ln()
+    } else {
+        ls
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,6 +155,15 @@ mod tests {
 
     #[test]
     fn head_gradients_match_finite_differences() {
+        gradients_match(0.0);
+    }
+
+    #[test]
+    fn head_gradients_with_a_sigma_floor_match_finite_differences() {
+        gradients_match(0.3);
+    }
+
+    fn gradients_match(min_sigma_m: f32) {
         let mut r = rng(9);
         let (steps, rows, h) = (3, 2, 4);
         let mut layout = ParamLayout::default();
@@ -140,6 +175,7 @@ mod tests {
         let map = OutputMap {
             base_m: Some(&base),
             scale_m: &scale,
+            min_sigma_m,
         };
         let w = random_vec(&mut r, steps * rows * 5, 1.0);
         let n = steps * rows * 5;
@@ -149,8 +185,8 @@ mod tests {
             (raw, out)
         };
         let (raw, out) = run(&params, &x);
-        // sigma_m = scale * exp(s): check one entry against the definition.
-        assert!((out[2].exp() - scale[0] * raw[2].exp()).abs() < 1e-5);
+        // sigma_m = floor + scale * exp(s): check one entry against the definition.
+        assert!((out[2].exp() - (min_sigma_m + scale[0] * raw[2].exp())).abs() < 1e-5);
         let mut grads = vec![0.0; layout.len()];
         let (mut draw, mut dh) = (vec![0.0; n], vec![0.0; steps * rows * h]);
         head.backward(

@@ -9,7 +9,7 @@ use trajrisk_data::cache::SampleCache;
 use trajrisk_data::samples::{OV_FEATURES, SV_FEATURES};
 
 use crate::config::{
-    ModelConfig, OV_RAW_FEATURES, SLOT_NAMES, SV_RAW_FEATURES, SV_SLOTS, TargetMode,
+    ModelConfig, OV_RAW_FEATURES, SLOT_NAMES, SV_RAW_FEATURES, SV_SLOTS, TargetMode, TargetScale,
 };
 use crate::error::ModelError;
 
@@ -253,6 +253,21 @@ impl Normalization {
             }
         }
         let count = indices.len().max(1) as f64;
+        let mut target_scale_m: Vec<[f32; 2]> = sq
+            .iter()
+            .map(|s| {
+                [
+                    ((s[0] / count).sqrt() as f32).max(MIN_SCALE),
+                    ((s[1] / count).sqrt() as f32).max(MIN_SCALE),
+                ]
+            })
+            .collect();
+        if config.target_scale == TargetScale::Global {
+            let largest = target_scale_m
+                .iter()
+                .fold([MIN_SCALE; 2], |a, s| [a[0].max(s[0]), a[1].max(s[1])]);
+            target_scale_m.fill(largest);
+        }
         let (ov_mean, ov_std) = ov.finish();
         let (sv_mean, sv_std) = sv.finish();
         Self {
@@ -261,15 +276,7 @@ impl Normalization {
             sv_mean,
             sv_std,
             target: config.target,
-            target_scale_m: sq
-                .iter()
-                .map(|s| {
-                    [
-                        ((s[0] / count).sqrt() as f32).max(MIN_SCALE),
-                        ((s[1] / count).sqrt() as f32).max(MIN_SCALE),
-                    ]
-                })
-                .collect(),
+            target_scale_m,
         }
     }
 }

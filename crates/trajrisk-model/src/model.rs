@@ -447,6 +447,7 @@ impl CspGanLstm {
         let map = OutputMap {
             base_m: Some(&ws.base[..b * f * 2]),
             scale_m: &ws.scale,
+            min_sigma_m: self.config.min_sigma_m as f32,
         };
         self.head.forward(
             params,
@@ -489,6 +490,7 @@ impl CspGanLstm {
         let map = OutputMap {
             base_m: Some(&ws.base[..b * f * 2]),
             scale_m: &ws.scale,
+            min_sigma_m: self.config.min_sigma_m as f32,
         };
         let dec_h = &ws.dec_lstm.hidden[..f * b * c.decoder_size];
         self.head.backward(
