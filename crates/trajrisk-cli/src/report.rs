@@ -100,15 +100,21 @@ pub fn metrics_table(name: &str, m: &HorizonMetrics) -> String {
     out
 }
 
-/// The NLL row under [`metrics_table`] (empty when the metrics have no NLL).
+/// The NLL and 1-σ / 2-σ coverage rows under [`metrics_table`] (empty when the metrics have
+/// no Gaussians).
 pub fn nll_line(m: &HorizonMetrics) -> String {
-    match &m.nll {
-        Some(nll) => {
-            let cells: Vec<String> = nll.iter().map(|v| format!("{v:>7.3}")).collect();
-            format!("{:<16} {:>8} {}\n", "NLL", "", cells.join(""))
+    let mut out = String::new();
+    for (name, values) in [
+        ("NLL", &m.nll),
+        ("coverage 1σ", &m.coverage_1sigma),
+        ("coverage 2σ", &m.coverage_2sigma),
+    ] {
+        if let Some(values) = values {
+            let cells: Vec<String> = values.iter().map(|v| format!("{v:>7.3}")).collect();
+            out.push_str(&format!("{name:<16} {:>8} {}\n", "", cells.join("")));
         }
-        None => String::new(),
     }
+    out
 }
 
 /// One named row of a Markdown metrics table.

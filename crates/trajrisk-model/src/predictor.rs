@@ -4,6 +4,7 @@ use std::path::Path;
 
 use trajrisk_core::{HorizonMetrics, Prediction};
 
+use crate::calibration::{self, Calibration};
 use crate::config::RunConfig;
 use crate::engine::Engine;
 use crate::error::ModelError;
@@ -18,21 +19,33 @@ pub struct Predictor {
     engine: Engine,
     params: Vec<f32>,
     norm: Normalization,
+    calibration: Option<Calibration>,
 }
 
 impl Predictor {
-    /// Loads `model.safetensors`, the configuration and the normalisation of a run directory.
-    /// Batches of up to `max_batch` targets run in one call, split over the rayon threads.
+    /// Loads `model.safetensors`, the configuration, the normalisation and, when there is
+    /// one, `calibration.json` of a run directory (without it every variance scale is 1; see
+    /// [`crate::calibration`] for why that is not an error). Batches of up to `max_batch`
+    /// targets run in one call, split over the rayon threads.
     pub fn load(run: &Path, max_batch: usize) -> Result<Self, ModelError> {
         let config = train::read_config(run)?;
         let norm = train::read_normalization(run)?;
         let engine = Self::engine(&config, max_batch);
         let params = train::read_weights(&run.join(files::WEIGHTS), &engine.model)?;
+        let calibration = Calibration::read(run)?;
+        if let Some(c) = &calibration {
+            c.check(
+                &run.join(calibration::FILE),
+                config.model.future_len,
+                config.model.step_s,
+            )?;
+        }
         Ok(Self {
             config,
             engine,
             params,
             norm,
+            calibration,
         })
     }
 
@@ -50,7 +63,20 @@ impl Predictor {
             engine,
             params,
             norm,
+            calibration: None,
         }
+    }
+
+    /// The same predictor with `calibration`'s variance scales applied to every prediction
+    /// (`None`: the network's own sigmas).
+    pub fn with_calibration(mut self, calibration: Option<Calibration>) -> Self {
+        self.calibration = calibration;
+        self
+    }
+
+    /// The variance scales applied to the predictions, if the run has them.
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
     }
 
     fn engine(config: &RunConfig, max_batch: usize) -> Engine {
@@ -77,6 +103,13 @@ impl Predictor {
                     out.extend(model.predictions(ws));
                 });
         }
+        if let Some(c) = &self.calibration {
+            for p in &mut out {
+                for (k, g) in p.steps.iter_mut().enumerate() {
+                    *g = c.apply(k, *g);
+                }
+            }
+        }
         Ok(out)
     }
 
@@ -98,7 +131,14 @@ impl Predictor {
     ) -> Result<HorizonMetrics, ModelError> {
         arrays.validate()?;
         arrays.check_config(&self.config.model)?;
-        train::evaluate(&mut self.engine, &self.params, &self.norm, arrays, indices)
+        train::evaluate(
+            &mut self.engine,
+            &self.params,
+            &self.norm,
+            arrays,
+            indices,
+            self.calibration.as_ref(),
+        )
     }
 }
 

@@ -10,7 +10,13 @@
 //! - `model.safetensors`: the weights with the best validation loss of the last phase so far;
 //! - `checkpoint.safetensors`: the state after the last finished epoch (weights, Adam moments,
 //!   shuffling RNG position, early-stopping state);
-//! - `metrics.jsonl`: one [`EpochMetrics`] line per finished epoch.
+//! - `metrics.jsonl`: one [`EpochMetrics`] line per finished epoch;
+//! - `calibration.json`: per-step variance scales of the kept weights, fitted on the
+//!   validation split when training ends ([`crate::calibration`]).
+//!
+//! The kept weights (`model.safetensors`) are those of the epoch with the best validation loss
+//! of the last phase; in the NLL phase an epoch is kept only when its validation NLL beats
+//! that of the weights kept before it, the RMSE phase's best included.
 //!
 //! Determinism: the initial weights and the shuffling come from `train.seed`; shards have a
 //! fixed size (see [`crate::engine`]), so the weights do not depend on the thread count. A
@@ -29,6 +35,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use trajrisk_core::{HorizonMetrics, MetricsAccumulator};
 
+use crate::calibration::{Calibration, CalibrationFit};
 use crate::checkpoint::{Loaded, NamedBuffer, save, write_atomic};
 use crate::config::RunConfig;
 use crate::engine::Engine;
@@ -66,6 +73,12 @@ pub struct EpochMetrics {
     pub val_rmse_m: Vec<f64>,
     /// Validation NLL at the reported horizons.
     pub val_nll: Vec<f64>,
+    /// Validation 1-σ coverage at the reported horizons (calibrated: 0.393).
+    #[serde(default)]
+    pub val_coverage_1sigma: Vec<f64>,
+    /// Validation 2-σ coverage at the reported horizons (calibrated: 0.865).
+    #[serde(default)]
+    pub val_coverage_2sigma: Vec<f64>,
     /// True when this epoch improved the phase's best validation loss (weights saved).
     pub improved: bool,
     /// Training samples per second over the epoch (wall clock).
@@ -133,6 +146,8 @@ pub struct TrainSummary {
     pub epochs: usize,
     /// Best validation loss of the last phase.
     pub best_val: f64,
+    /// The variance scales fitted on the validation split (also in `calibration.json`).
+    pub calibration: Calibration,
 }
 
 fn format_err(path: &Path, e: impl std::fmt::Display) -> ModelError {
@@ -181,13 +196,15 @@ fn shuffle(indices: &mut [usize], rng: &mut ChaCha8Rng) {
     }
 }
 
-/// Scores `indices` with the shared metrics (RMSE and NLL per horizon, ADE, FDE).
+/// Scores `indices` with the shared metrics (RMSE, NLL and coverage per horizon, ADE, FDE),
+/// with the Gaussians scaled by `calibration` when given.
 pub fn evaluate(
     engine: &mut Engine,
     params: &[f32],
     norm: &Normalization,
     arrays: &SampleArrays<'_>,
     indices: &[usize],
+    calibration: Option<&Calibration>,
 ) -> Result<HorizonMetrics, ModelError> {
     let config = engine.model.config.clone();
     let f = config.future_len;
@@ -209,7 +226,11 @@ pub fn evaluate(
                 gaussians.clear();
                 for (k, t) in truth.iter_mut().enumerate() {
                     *t = [fut[(i * f + k) * 2] as f64, fut[(i * f + k) * 2 + 1] as f64];
-                    gaussians.push(model.gaussian(ws, row, k));
+                    let g = model.gaussian(ws, row, k);
+                    gaussians.push(match calibration {
+                        Some(c) => c.apply(k, g),
+                        None => g,
+                    });
                 }
                 if let Err(e) = acc.add_gaussian(&gaussians, &truth) {
                     failure = Some(e);
@@ -355,11 +376,23 @@ pub fn train(
             }
             state.phase += 1;
             state.phase_epochs_done = 0;
-            state.best_val = f64::INFINITY;
             state.epochs_since_best = 0;
+            // The NLL phase has to beat the validation NLL of the weights kept so far (the
+            // RMSE phase's best, whose sigmas are the untrained head's): an NLL epoch that
+            // makes the sigmas worse is never kept.
+            state.best_val = if state.phase == 1 && weights_path.exists() {
+                let kept = read_weights(&weights_path, &engine.model)?;
+                engine.mean_loss(&kept, &norm, &data.arrays, &val_idx, LossKind::Nll)
+            } else {
+                f64::INFINITY
+            };
             continue;
         }
         let kind = phase_kind(state.phase);
+        adam.config.lr = match (kind, tc.nll_lr) {
+            (LossKind::Nll, Some(lr)) => lr,
+            _ => tc.adam.lr,
+        };
         let epoch = state.next_epoch;
         let mut order = train_idx.clone();
         shuffle(&mut order, &mut rng);
@@ -396,7 +429,7 @@ pub fn train(
         }
         let samples_per_s = order.len() as f64 / start.elapsed().as_secs_f64().max(1e-9);
         let val_loss = engine.mean_loss(&params, &norm, &data.arrays, &val_idx, kind);
-        let val = evaluate(&mut engine, &params, &norm, &data.arrays, &val_idx)?;
+        let val = evaluate(&mut engine, &params, &norm, &data.arrays, &val_idx, None)?;
         let improved = val_loss < state.best_val;
         if improved {
             state.best_val = val_loss;
@@ -420,6 +453,8 @@ pub fn train(
             val_loss,
             val_rmse_m: val.rmse_m.clone(),
             val_nll: val.nll.clone().unwrap_or_default(),
+            val_coverage_1sigma: val.coverage_1sigma.clone().unwrap_or_default(),
+            val_coverage_2sigma: val.coverage_2sigma.clone().unwrap_or_default(),
             improved,
             samples_per_s,
         };
@@ -454,9 +489,50 @@ pub fn train(
             meta,
         )?;
     }
+    // Variance calibration of the kept weights on the whole validation split (one forward
+    // pass; `max_val_samples` only caps the per-epoch validation).
+    let kept = read_weights(&weights_path, &engine.model)?;
+    let calibration = fit_calibration(&mut engine, &kept, &norm, &data.arrays, &data.val)?;
+    calibration.write(run)?;
     Ok(TrainSummary {
         epochs: state.next_epoch,
         best_val: last_phase_best,
+        calibration,
+    })
+}
+
+/// Fits the per-step variance scales of `params` on `indices` (see [`crate::calibration`]).
+pub fn fit_calibration(
+    engine: &mut Engine,
+    params: &[f32],
+    norm: &Normalization,
+    arrays: &SampleArrays<'_>,
+    indices: &[usize],
+) -> Result<Calibration, ModelError> {
+    let f = engine.model.config.future_len;
+    let step_s = engine.model.config.step_s;
+    let fut = arrays.fut.ok_or(ModelError::NoSamples {
+        split: "labelled",
+        purpose: "calibrate on",
+    })?;
+    let mut fit = CalibrationFit::new(f);
+    let mut truth = vec![[0.0f64; 2]; f];
+    let mut gaussians = Vec::with_capacity(f);
+    for batch in indices.chunks(engine.max_batch()) {
+        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
+            for (row, &i) in idx.iter().enumerate() {
+                gaussians.clear();
+                for (k, t) in truth.iter_mut().enumerate() {
+                    *t = [fut[(i * f + k) * 2] as f64, fut[(i * f + k) * 2 + 1] as f64];
+                    gaussians.push(model.gaussian(ws, row, k));
+                }
+                fit.add(&gaussians, &truth);
+            }
+        });
+    }
+    fit.finish("val", step_s).ok_or(ModelError::NoSamples {
+        split: "val",
+        purpose: "calibrate on (or their errors are not finite)",
     })
 }
 
@@ -617,5 +693,56 @@ mod tests {
             "{epochs:?}"
         );
         assert_eq!(read_config(dir.path()).unwrap(), config);
+    }
+
+    #[test]
+    fn kept_weights_have_the_best_validation_nll_and_are_calibrated() {
+        let (mut config, samples) = tiny_run();
+        config.train.adam.lr = 5e-3;
+        let d = data(&samples);
+        // The same seed without NLL epochs: its kept weights are the RMSE phase's best.
+        let mut rmse_only = config.clone();
+        rmse_only.train.nll_epochs = 0;
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        train(
+            a.path(),
+            &rmse_only,
+            &d,
+            &TrainOptions::default(),
+            &mut Silent,
+        )
+        .unwrap();
+        train(b.path(), &config, &d, &TrainOptions::default(), &mut Silent).unwrap();
+        let mut engine = Engine::new(&config.model, 8, 4);
+        let norm = read_normalization(b.path()).unwrap();
+        let nll_of = |engine: &mut Engine, dir: &Path| {
+            let w = read_weights(&dir.join(files::WEIGHTS), &engine.model).unwrap();
+            engine.mean_loss(&w, &norm, &d.arrays, &d.val, LossKind::Nll)
+        };
+        let kept = nll_of(&mut engine, b.path());
+        assert!(kept <= nll_of(&mut engine, a.path()) + 1e-9);
+        let text = fs::read_to_string(b.path().join(files::METRICS)).unwrap();
+        for line in text.lines() {
+            let m: EpochMetrics = serde_json::from_str(line).unwrap();
+            if m.phase == LossKind::Nll {
+                assert!(kept <= m.val_loss + 1e-9, "{kept} > {m:?}");
+            }
+        }
+        // calibration.json is written and applied by the predictor; on the split it was
+        // fitted on it never raises the NLL at any reported horizon.
+        let mut predictor = crate::predictor::Predictor::load(b.path(), 8).unwrap();
+        let cal = predictor.calibration().cloned().unwrap();
+        assert_eq!(cal.variance_scale.len(), config.model.future_len);
+        let calibrated = predictor.evaluate(&d.arrays, &d.val).unwrap();
+        let mut raw = predictor.with_calibration(None);
+        let uncalibrated = raw.evaluate(&d.arrays, &d.val).unwrap();
+        for (c, u) in calibrated
+            .nll
+            .unwrap()
+            .iter()
+            .zip(uncalibrated.nll.unwrap())
+        {
+            assert!(*c <= u + 1e-9, "{c} > {u}");
+        }
     }
 }

@@ -1,10 +1,13 @@
-//! `trajrisk eval`: score a trained run on a split of a sample cache with the shared metrics.
+//! `trajrisk eval`: score a trained run on a split of a sample cache with the shared metrics
+//! (RMSE, NLL and 1-σ / 2-σ coverage per horizon, ADE, FDE), with the run's variance
+//! calibration applied when it has one (`"calibrated"` in the JSON says whether).
 
 use anyhow::Result;
 use serde_json::json;
 use trajrisk_cli::report::{metrics_table, nll_line};
 use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache};
 use trajrisk_data::Split;
+use trajrisk_model::calibration::Calibration;
 
 use crate::cli::EvalArgs;
 
@@ -23,6 +26,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             "samples": m.samples,
             "rmse_m": m.rmse_m,
             "nll": m.nll,
+            "coverage_1sigma": m.coverage_1sigma,
+            "coverage_2sigma": m.coverage_2sigma,
+            "calibrated": Calibration::read(&args.run)?.is_some(),
             "ade_m": m.ade_m,
             "fde_m": m.fde_m,
         });

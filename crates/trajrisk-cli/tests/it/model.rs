@@ -72,7 +72,12 @@ fn train_then_eval_json_and_learning_curve() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for file in ["model.safetensors", "config.toml", "normalization.json"] {
+    for file in [
+        "model.safetensors",
+        "config.toml",
+        "normalization.json",
+        "calibration.json",
+    ] {
         assert!(run.join(file).is_file(), "{file} missing");
     }
     let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
@@ -95,6 +100,47 @@ fn train_then_eval_json_and_learning_curve() {
     );
     assert!(rmse[0].as_f64().unwrap().is_finite());
     assert_eq!(v["nll"].as_array().unwrap().len(), 1);
+    for key in ["coverage_1sigma", "coverage_2sigma"] {
+        let c = v[key].as_array().unwrap();
+        assert_eq!(c.len(), 1, "{key}: {v}");
+        assert!((0.0..=1.0).contains(&c[0].as_f64().unwrap()), "{key}: {v}");
+    }
+    assert_eq!(v["calibrated"], true, "{v}");
+
+    // The variance scales are fitted on the validation split by maximum likelihood, so there
+    // the calibrated NLL is never above the network's own; without calibration.json the run
+    // still loads and says so.
+    let nll_val = |run: &std::path::Path| {
+        let v = json_of(&trajrisk(&[
+            "eval",
+            "--run",
+            s(run),
+            "--data",
+            s(&data.join("cache")),
+            "--split",
+            "val",
+            "--json",
+        ]));
+        (v["nll"][0].as_f64().unwrap(), v["calibrated"].clone())
+    };
+    let (calibrated, flag) = nll_val(&run);
+    assert_eq!(flag, true);
+    std::fs::rename(
+        run.join("calibration.json"),
+        d.path().join("calibration.json"),
+    )
+    .unwrap();
+    let (raw, flag) = nll_val(&run);
+    assert_eq!(flag, false);
+    assert!(
+        calibrated <= raw + 1e-9,
+        "calibrated {calibrated} > raw {raw}"
+    );
+    std::fs::rename(
+        d.path().join("calibration.json"),
+        run.join("calibration.json"),
+    )
+    .unwrap();
 
     let out = trajrisk(&["experiment", "curve", "--out", s(&run)]);
     assert!(
