@@ -73,7 +73,7 @@ pub fn score(
                     message: e.to_string(),
                 })?;
             }
-            Ok(acc)
+            Ok::<_, DataError>(acc)
         })
         .try_reduce(
             || empty.clone(),

@@ -1,6 +1,7 @@
 //! The on-disk sample cache: a directory with `samples.safetensors` (the arrays, little-endian,
 //! memory-mappable, loadable with Python's `safetensors` package as it is) and `manifest.json`
-//! (resolved configuration, counts, input files with sizes and SHA-256 hashes).
+//! (resolved configuration, counts, input files with sizes and SHA-256 hashes, and the size and
+//! xxh3-128 checksum of `samples.safetensors`, checked on every open; see [`crate::artefact`]).
 //!
 //! Tensors, for N samples, H history points, F future points, 11 SV slots
 //! (order [`crate::neighbours::SLOTS`]):
@@ -26,6 +27,7 @@ use safetensors::tensor::{Dtype, View};
 use serde::{Deserialize, Serialize};
 use trajrisk_core::TimeProtocol;
 
+use crate::artefact::{self, FileChecksum};
 use crate::error::{DataError, Result};
 use crate::samples::{OV_FEATURES, SV_FEATURES, SampleBuffers};
 use crate::split::Split;
@@ -36,8 +38,8 @@ pub const SAMPLES_FILE: &str = "samples.safetensors";
 pub const MANIFEST_FILE: &str = "manifest.json";
 /// Identifies the manifest format.
 pub const FORMAT: &str = "trajrisk-sample-cache";
-/// Version of the cache layout; bumped on any incompatible change.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the cache layout; bumped on any incompatible change (2: checksums of the files).
+pub const FORMAT_VERSION: u32 = 2;
 
 #[cfg(target_endian = "big")]
 compile_error!("the sample cache is written by reinterpreting native f32/i32 as little-endian");
@@ -71,6 +73,8 @@ pub struct Manifest {
     pub summary: serde_json::Value,
     /// Input files.
     pub inputs: Vec<InputFile>,
+    /// Size and checksum of each file of the cache besides the manifest, checked on open.
+    pub files: Vec<FileChecksum>,
 }
 
 impl Manifest {
@@ -133,8 +137,10 @@ impl View for Chunked<'_> {
     }
 }
 
-/// Writes the cache arrays of `parts` (concatenated in order) to `path`.
-pub fn write_samples(path: &Path, parts: &[&SampleBuffers]) -> Result<usize> {
+/// Writes the cache arrays of `parts` (concatenated in order) to `path`, with a canonical
+/// header (the same samples give the same bytes), and returns the file's size and checksum
+/// for the manifest.
+pub fn write_samples(path: &Path, parts: &[&SampleBuffers]) -> Result<FileChecksum> {
     let n: usize = parts.iter().map(|p| p.len()).sum();
     let (h, f) = parts
         .first()
@@ -213,7 +219,13 @@ pub fn write_samples(path: &Path, parts: &[&SampleBuffers]) -> Result<usize> {
         path: path.to_owned(),
         message: format!("writing safetensors: {e}"),
     })?;
-    Ok(n)
+    artefact::canonicalize_safetensors_file(path).map_err(|e| DataError::io(path, e))?;
+    let name = path.file_name().map_or_else(
+        || SAMPLES_FILE.to_owned(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let dir = path.parent().unwrap_or(Path::new("."));
+    Ok(FileChecksum::of_file(dir, &name)?)
 }
 
 /// A memory-mapped sample cache.
@@ -232,22 +244,14 @@ impl SampleCache {
         let manifest_path = dir.join(MANIFEST_FILE);
         let text = std::fs::read_to_string(&manifest_path)
             .map_err(|e| DataError::io(&manifest_path, e))?;
-        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| DataError::Cache {
-            path: manifest_path.clone(),
-            message: format!("not a trajrisk manifest: {e}"),
-        })?;
-        if manifest.format != FORMAT || manifest.version != FORMAT_VERSION {
-            return Err(DataError::Cache {
-                path: manifest_path,
-                message: format!(
-                    "cache format {} v{} is not {FORMAT} v{FORMAT_VERSION}; run `trajrisk prepare` again",
-                    manifest.format, manifest.version
-                ),
-            });
-        }
+        let manifest = parse_manifest(&manifest_path, &text)?;
         let path = dir.join(SAMPLES_FILE);
+        let record = artefact::find(&manifest.files, SAMPLES_FILE, &manifest_path)?;
+        // The size first: a cut-short copy is named as such before anything is mapped.
+        record.check_size(&path, &manifest_path)?;
         let file = std::fs::File::open(&path).map_err(|e| DataError::io(&path, e))?;
         let map = map_readonly(&file).map_err(|e| DataError::io(&path, e))?;
+        record.verify_bytes(&path, &manifest_path, &map)?;
         let (header_len, meta) =
             safetensors::SafeTensors::read_metadata(&map).map_err(|e| DataError::Cache {
                 path: path.clone(),
@@ -269,7 +273,25 @@ impl SampleCache {
             tensors,
         };
         cache.check_shapes()?;
+        cache.check_values()?;
         Ok(cache)
+    }
+
+    /// Refuses values no `prepare` writes: a non-finite feature or target, a split code other
+    /// than 0, 1, 2 (a cache whose checksum matches can only hold them if it was written by
+    /// something else).
+    fn check_values(&self) -> Result<()> {
+        for name in ["ov_hist", "sv_hist", "sv_mask", "sv_hist_valid", "fut"] {
+            if let Some(k) = self.f32s(name)?.iter().position(|v| !v.is_finite()) {
+                return Err(self.error(format!(
+                    "tensor `{name}`: element {k} is not finite; run `trajrisk prepare` again"
+                )));
+            }
+        }
+        if let Some(k) = self.split_codes()?.iter().position(|&c| c > 2) {
+            return Err(self.error(format!("tensor `split`: element {k} is not 0, 1 or 2")));
+        }
+        Ok(())
     }
 
     fn check_shapes(&self) -> Result<()> {
@@ -404,6 +426,52 @@ impl SampleCache {
             .collect())
     }
 }
+
+/// Parses a manifest: its format and version first, so a cache of another version is named as
+/// such rather than as a missing field.
+fn parse_manifest(path: &Path, text: &str) -> Result<Manifest> {
+    let not_manifest = |e: serde_json::Error| DataError::Cache {
+        path: path.to_owned(),
+        message: format!("not a trajrisk manifest: {e}"),
+    };
+    #[derive(Deserialize)]
+    struct Head {
+        format: String,
+        version: u32,
+    }
+    let head: Head = serde_json::from_str(text).map_err(not_manifest)?;
+    if head.format != FORMAT || head.version != FORMAT_VERSION {
+        return Err(DataError::Cache {
+            path: path.to_owned(),
+            message: format!(
+                "cache format {} v{} is not {FORMAT} v{FORMAT_VERSION}; run `trajrisk prepare` again",
+                head.format, head.version
+            ),
+        });
+    }
+    let manifest: Manifest = serde_json::from_str(text).map_err(not_manifest)?;
+    // Far beyond any dataset (2^31 windows would be terabytes; the sample indices are i32),
+    // so no shape arithmetic downstream can overflow.
+    let sizes = [
+        ("samples", manifest.samples, MAX_SAMPLES),
+        ("history_len", manifest.history_len, MAX_SEQUENCE_LEN),
+        ("future_len", manifest.future_len, MAX_SEQUENCE_LEN),
+    ];
+    for (field, v, limit) in sizes {
+        if v > limit {
+            return Err(DataError::Cache {
+                path: path.to_owned(),
+                message: format!("`{field}` = {v} is beyond the limit of {limit}"),
+            });
+        }
+    }
+    Ok(manifest)
+}
+
+/// Largest sample count a manifest may state.
+pub const MAX_SAMPLES: usize = i32::MAX as usize;
+/// Largest history or future length (points) a manifest may state.
+pub const MAX_SEQUENCE_LEN: usize = 1 << 16;
 
 /// Maps a file read-only.
 #[allow(unsafe_code)]

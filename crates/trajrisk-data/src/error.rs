@@ -103,6 +103,9 @@ pub enum DataError {
     /// The sample cache is malformed or from another version.
     #[error("{path}: {message}")]
     Cache { path: PathBuf, message: String },
+    /// A file of the cache changed since it was written (size or checksum).
+    #[error(transparent)]
+    Integrity(#[from] crate::artefact::IntegrityError),
 }
 
 impl DataError {

@@ -5,6 +5,7 @@
 //! driving directions) into [`trajrisk_core::Recording`]s in the road frame; everything after
 //! them is dataset-agnostic.
 
+pub mod artefact;
 mod assemble;
 pub mod baseline;
 pub mod cache;

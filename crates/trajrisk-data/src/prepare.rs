@@ -173,7 +173,7 @@ pub fn prepare(
 
     progress.stage("writing cache", 1);
     let parts: Vec<&SampleBuffers> = built.iter().map(|(_, b)| b).collect();
-    let manifest = Manifest {
+    let mut manifest = Manifest {
         format: cache::FORMAT.to_owned(),
         version: cache::FORMAT_VERSION,
         created_by: format!("trajrisk {}", env!("CARGO_PKG_VERSION")),
@@ -190,9 +190,13 @@ pub fn prepare(
         sv_features: SV_FEATURES.iter().map(|s| (*s).to_owned()).collect(),
         summary: serde_json::to_value(&summary).unwrap_or_default(),
         inputs: input_files,
+        files: Vec::new(),
     };
     publish(out, |tmp| {
-        cache::write_samples(&tmp.join(cache::SAMPLES_FILE), &parts)?;
+        manifest.files = vec![cache::write_samples(
+            &tmp.join(cache::SAMPLES_FILE),
+            &parts,
+        )?];
         let text = serde_json::to_string_pretty(&manifest).map_err(|e| DataError::Cache {
             path: tmp.join(cache::MANIFEST_FILE),
             message: e.to_string(),

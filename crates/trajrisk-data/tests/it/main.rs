@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod bad_input;
+mod cache_integrity;
 mod cache_roundtrip;
 mod commonroad;
 mod commonroad_full;
