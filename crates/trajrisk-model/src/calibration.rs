@@ -14,13 +14,11 @@
 //! predicting exactly what they predicted, and their lack of calibration is reported (`eval`
 //! says `"calibrated": false`).
 
-use std::fs;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use trajrisk_core::Gaussian2;
 
-use crate::checkpoint::write_atomic;
 use crate::error::ModelError;
 
 /// File name inside a run directory.
@@ -154,18 +152,31 @@ impl Calibration {
     }
 
     /// Reads `calibration.json` of a run directory; `Ok(None)` when there is none.
+    /// Checked against the run's `checksums.json` like every run file; a calibration the
+    /// checksums list but that is missing (a partial copy) is an error, not silently none.
     pub fn read(run: &Path) -> Result<Option<Self>, ModelError> {
         let path = run.join(FILE);
-        match fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text)
-                .map(Some)
-                .map_err(|e| ModelError::Format {
+        if !path.exists() {
+            let recorded = crate::artefact::read_checksums(run)?
+                .is_some_and(|r| r.files.iter().any(|f| f.name == FILE));
+            if recorded {
+                return Err(ModelError::RunDir {
                     path,
-                    message: e.to_string(),
-                }),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(ModelError::io(&path, e)),
+                    message: format!(
+                        "missing, but {} records it (a partial copy?)",
+                        crate::artefact::CHECKSUMS_FILE
+                    ),
+                });
+            }
+            return Ok(None);
         }
+        let bytes = crate::artefact::read_verified(run, FILE)?;
+        serde_json::from_slice(&bytes)
+            .map(Some)
+            .map_err(|e| ModelError::Format {
+                path,
+                message: e.to_string(),
+            })
     }
 
     /// Writes `calibration.json` into a run directory (atomically).
@@ -175,7 +186,7 @@ impl Calibration {
             path: path.clone(),
             message: e.to_string(),
         })?;
-        write_atomic(&path, text.as_bytes())
+        crate::artefact::write_recorded(run, FILE, text.as_bytes())
     }
 }
 

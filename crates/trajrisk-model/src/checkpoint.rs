@@ -24,10 +24,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
-    let mut file = File::create(&tmp).map_err(|e| ModelError::io(&tmp, e))?;
-    file.write_all(bytes).map_err(|e| ModelError::io(&tmp, e))?;
-    file.sync_all().map_err(|e| ModelError::io(&tmp, e))?;
-    drop(file);
+    let written = File::create(&tmp).and_then(|mut file| {
+        file.write_all(bytes)?;
+        file.sync_all()
+    });
+    if let Err(e) = written {
+        // A full disk: leave the previous file as it was and no half-written temporary.
+        let _ = fs::remove_file(&tmp);
+        return Err(ModelError::io(&tmp, e));
+    }
     fs::rename(&tmp, path).map_err(|e| ModelError::io(path, e))?;
     if let Some(dir) = path.parent() {
         let dir = if dir.as_os_str().is_empty() {
@@ -70,6 +75,17 @@ pub fn save(
     buffers: &[NamedBuffer<'_>],
     metadata: HashMap<String, String>,
 ) -> Result<(), ModelError> {
+    write_atomic(path, &serialize(path, specs, buffers, metadata)?)
+}
+
+/// Serialises flat buffers as named tensors plus string metadata into safetensors bytes with
+/// a canonical header (equal content, equal bytes). `path` is only for error messages.
+pub fn serialize(
+    path: &Path,
+    specs: &[TensorSpec],
+    buffers: &[NamedBuffer<'_>],
+    metadata: HashMap<String, String>,
+) -> Result<Vec<u8>, ModelError> {
     let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
     for buf in buffers {
         for spec in specs {
@@ -88,9 +104,10 @@ pub fn save(
             TensorView::new(Dtype::F32, shape.clone(), bytes).map_err(|e| st_err(path, e))?,
         ));
     }
-    let bytes =
+    let mut bytes =
         safetensors::tensor::serialize(views, Some(metadata)).map_err(|e| st_err(path, e))?;
-    write_atomic(path, &bytes)
+    trajrisk_data::artefact::canonicalize_safetensors(&mut bytes);
+    Ok(bytes)
 }
 
 /// A loaded safetensors file.
@@ -114,6 +131,38 @@ impl Loaded {
             bytes,
             path: path.to_owned(),
         })
+    }
+
+    /// Refuses tensors that `specs` under `prefixes` do not name (weights of another
+    /// configuration or a file from another program).
+    pub fn check_no_extra(
+        &self,
+        specs: &[TensorSpec],
+        prefixes: &[&str],
+    ) -> Result<(), ModelError> {
+        let st = SafeTensors::deserialize(&self.bytes).map_err(|e| st_err(&self.path, e))?;
+        let expected: std::collections::HashSet<String> = prefixes
+            .iter()
+            .flat_map(|p| specs.iter().map(move |s| format!("{p}{}", s.name)))
+            .collect();
+        let mut extra: Vec<String> = st
+            .names()
+            .into_iter()
+            .filter(|n| !expected.contains(*n))
+            .map(str::to_owned)
+            .collect();
+        extra.sort();
+        match extra.first() {
+            None => Ok(()),
+            Some(name) => Err(ModelError::Tensor {
+                path: self.path.clone(),
+                name: name.clone(),
+                problem: format!(
+                    "not a tensor of this model ({} unexpected in all; weights of another configuration?)",
+                    extra.len()
+                ),
+            }),
+        }
     }
 
     /// The string metadata.
@@ -152,6 +201,13 @@ impl Loaded {
             let dst = &mut flat[spec.offset..spec.offset + spec.len()];
             for (d, chunk) in dst.iter_mut().zip(view.data().chunks_exact(4)) {
                 *d = f32::from_le_bytes([chunk[0], chunk[1], chunk[2], chunk[3]]);
+            }
+            // A NaN or infinite weight would turn every prediction into NaN metrics.
+            if let Some(k) = dst.iter().position(|v| !v.is_finite()) {
+                return Err(problem(format!(
+                    "element {k} is {}, not a finite number",
+                    dst[k]
+                )));
             }
         }
         Ok(())

@@ -187,6 +187,94 @@ impl Default for ModelConfig {
     }
 }
 
+/// Largest layer size (hidden units, channels) a configuration may ask for: 16x the paper's
+/// largest, so a typo or a corrupt `config.toml` is refused instead of allocating gigabytes.
+pub const MAX_LAYER_SIZE: usize = 2048;
+/// Longest history or future (steps) a configuration may ask for (10x the paper's).
+pub const MAX_SEQUENCE_STEPS: usize = 256;
+/// Largest batch a configuration may ask for.
+pub const MAX_BATCH_SIZE: usize = 1 << 16;
+
+/// A configuration value outside what the network can use.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{field}` = {value}: {problem}")]
+pub struct ConfigError {
+    /// The field, as in the TOML file (`model.encoder_size`).
+    pub field: String,
+    /// The value, as written.
+    pub value: String,
+    /// What is wrong.
+    pub problem: String,
+}
+
+fn in_range(field: &str, value: usize, max: usize) -> Result<(), ConfigError> {
+    if value == 0 || value > max {
+        return Err(ConfigError {
+            field: field.to_owned(),
+            value: value.to_string(),
+            problem: format!("must be between 1 and {max}"),
+        });
+    }
+    Ok(())
+}
+
+impl ModelConfig {
+    /// Checks every size against [`MAX_LAYER_SIZE`] / [`MAX_SEQUENCE_STEPS`] and the step.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (field, v) in [
+            ("model.embedding_size", self.embedding_size),
+            ("model.encoder_size", self.encoder_size),
+            ("model.decoder_size", self.decoder_size),
+            ("model.dyn_embedding_size", self.dyn_embedding_size),
+            ("model.conv1_depth", self.conv1_depth),
+            ("model.conv2_depth", self.conv2_depth),
+            ("model.attention_size", self.attention_size),
+        ] {
+            in_range(field, v, MAX_LAYER_SIZE)?;
+        }
+        in_range("model.history_steps", self.history_len, MAX_SEQUENCE_STEPS)?;
+        in_range("model.future_len", self.future_len, MAX_SEQUENCE_STEPS)?;
+        if !(self.step_s.is_finite() && self.step_s > 0.0) {
+            return Err(ConfigError {
+                field: "model.step_s".to_owned(),
+                value: self.step_s.to_string(),
+                problem: "must be a positive number of seconds".to_owned(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl TrainConfig {
+    /// Checks the batch and shard sizes and the optimiser's numbers.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        in_range("train.batch_size", self.batch_size, MAX_BATCH_SIZE)?;
+        in_range("train.shard_size", self.shard_size, MAX_BATCH_SIZE)?;
+        let numbers = [
+            ("train.grad_clip_norm", f64::from(self.grad_clip_norm)),
+            ("train.adam.lr", f64::from(self.adam.lr)),
+        ];
+        for (field, v) in numbers {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError {
+                    field: field.to_owned(),
+                    value: v.to_string(),
+                    problem: "must be a positive number".to_owned(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl RunConfig {
+    /// Checks both tables.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.model.validate()?;
+        self.train.validate()
+    }
+}
+
 impl ModelConfig {
     /// The time protocol the network is built for: trained on a cache of this protocol, it
     /// refuses data of any other.

@@ -46,6 +46,25 @@ pub enum ModelError {
     /// Training produced a non-finite loss.
     #[error("non-finite training loss at epoch {epoch}, step {step}")]
     NonFinite { epoch: usize, step: usize },
+    /// A file of a run directory changed since it was written (size or checksum).
+    #[error(transparent)]
+    Integrity(#[from] trajrisk_data::artefact::IntegrityError),
+    /// A configuration value the network cannot use.
+    #[error("{path}: {source}")]
+    Config {
+        path: PathBuf,
+        #[source]
+        source: crate::config::ConfigError,
+    },
+    /// A file holds a value that cannot be right (a zero scale, a NaN weight, ...).
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+    /// Finite weights whose prediction overflows (weights far outside anything training
+    /// produces); refused rather than scored as NaN.
+    #[error(
+        "{path}: the weights give a non-finite prediction for sample {sample}; they are unusable"
+    )]
+    NonFinitePrediction { path: PathBuf, sample: usize },
     /// Training was stopped on purpose (the test hook that simulates a kill).
     #[error("training aborted after {steps} steps")]
     Aborted { steps: usize },

@@ -220,6 +220,46 @@ impl Normalization {
         }
     }
 
+    /// Checks that this normalisation fits `config` and holds only usable numbers: one mean
+    /// and one positive, finite scale per feature, one positive scale per future step and axis,
+    /// the same target mode. Returns what is wrong, naming the field.
+    pub fn validate(&self, config: &ModelConfig) -> Result<(), String> {
+        let groups: [(&str, &[f32], usize, bool); 4] = [
+            ("ov_mean", &self.ov_mean, OV_RAW_FEATURES, false),
+            ("ov_std", &self.ov_std, OV_RAW_FEATURES, true),
+            ("sv_mean", &self.sv_mean, SV_RAW_FEATURES, false),
+            ("sv_std", &self.sv_std, SV_RAW_FEATURES, true),
+        ];
+        for (field, values, len, scale) in groups {
+            if values.len() != len {
+                return Err(format!(
+                    "`{field}` has {} values, expected {len}",
+                    values.len()
+                ));
+            }
+            check_numbers(field, values.iter().copied(), scale)?;
+        }
+        if self.target_scale_m.len() != config.future_len {
+            return Err(format!(
+                "`target_scale_m` has {} steps, the model predicts {}",
+                self.target_scale_m.len(),
+                config.future_len
+            ));
+        }
+        check_numbers(
+            "target_scale_m",
+            self.target_scale_m.iter().flatten().copied(),
+            true,
+        )?;
+        if self.target != config.target {
+            return Err(format!(
+                "`target` is {:?} but the model's configuration says {:?}",
+                self.target, config.target
+            ));
+        }
+        Ok(())
+    }
+
     /// Fits on the samples `indices` of `arrays` (which must carry `fut`).
     pub fn fit(arrays: &SampleArrays<'_>, indices: &[usize], config: &ModelConfig) -> Self {
         let t = arrays.history_len;
@@ -315,4 +355,21 @@ impl Moments {
             .collect();
         (mean, std)
     }
+}
+
+/// Every value finite, and positive when it is a scale.
+fn check_numbers(
+    field: &str,
+    values: impl Iterator<Item = f32>,
+    scale: bool,
+) -> Result<(), String> {
+    for (k, v) in values.enumerate() {
+        if !v.is_finite() {
+            return Err(format!("`{field}`[{k}] = {v} is not finite"));
+        }
+        if scale && v <= 0.0 {
+            return Err(format!("`{field}`[{k}] = {v}: a scale must be positive"));
+        }
+    }
+    Ok(())
 }

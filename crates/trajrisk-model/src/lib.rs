@@ -16,6 +16,7 @@
 //! same forward/backward signatures over device buffers (none is built).
 
 pub mod activation;
+pub mod artefact;
 pub mod attention;
 pub mod bench;
 pub mod calibration;

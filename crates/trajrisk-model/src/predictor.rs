@@ -20,6 +20,8 @@ pub struct Predictor {
     params: Vec<f32>,
     norm: Normalization,
     calibration: Option<Calibration>,
+    /// Where the weights came from, for errors.
+    weights_path: std::path::PathBuf,
 }
 
 impl Predictor {
@@ -29,9 +31,10 @@ impl Predictor {
     /// targets run in one call, split over the rayon threads.
     pub fn load(run: &Path, max_batch: usize) -> Result<Self, ModelError> {
         let config = train::read_config(run)?;
-        let norm = train::read_normalization(run)?;
+        let norm = train::read_normalization(run, &config.model)?;
         let engine = Self::engine(&config, max_batch);
-        let params = train::read_weights(&run.join(files::WEIGHTS), &engine.model)?;
+        let weights_path = run.join(files::WEIGHTS);
+        let params = train::read_weights(&weights_path, &engine.model)?;
         let calibration = Calibration::read(run)?;
         if let Some(c) = &calibration {
             c.check(
@@ -46,6 +49,7 @@ impl Predictor {
             params,
             norm,
             calibration,
+            weights_path,
         })
     }
 
@@ -64,6 +68,7 @@ impl Predictor {
             params,
             norm,
             calibration: None,
+            weights_path: std::path::PathBuf::from("(weights in memory)"),
         }
     }
 
@@ -110,6 +115,15 @@ impl Predictor {
                 }
             }
         }
+        if let Some(sample) = out
+            .iter()
+            .position(|p| !p.steps.iter().all(train::gaussian_is_finite))
+        {
+            return Err(ModelError::NonFinitePrediction {
+                path: self.weights_path.clone(),
+                sample,
+            });
+        }
         Ok(out)
     }
 
@@ -139,6 +153,13 @@ impl Predictor {
             indices,
             self.calibration.as_ref(),
         )
+        .map_err(|e| match e {
+            ModelError::NonFinitePrediction { sample, .. } => ModelError::NonFinitePrediction {
+                path: self.weights_path.clone(),
+                sample,
+            },
+            other => other,
+        })
     }
 }
 

@@ -12,7 +12,10 @@
 //!   shuffling RNG position, early-stopping state);
 //! - `metrics.jsonl`: one [`EpochMetrics`] line per finished epoch;
 //! - `calibration.json`: per-step variance scales of the kept weights, fitted on the
-//!   validation split when training ends ([`crate::calibration`]).
+//!   validation split when training ends ([`crate::calibration`]);
+//! - `checksums.json`: size and xxh3-128 of every file above but the metrics log, checked
+//!   whenever the run is loaded ([`crate::artefact`]); impossible values (a non-positive scale,
+//!   a NaN weight, a size beyond the limits of [`crate::config`]) are refused on load too.
 //!
 //! The kept weights (`model.safetensors`) are those of the epoch with the best validation loss
 //! of the last phase; in the NLL phase an epoch is kept only when its validation NLL beats
@@ -35,9 +38,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use trajrisk_core::{HorizonMetrics, MetricsAccumulator};
 
+use crate::artefact::{read_verified, write_recorded};
 use crate::calibration::{Calibration, CalibrationFit};
-use crate::checkpoint::{Loaded, NamedBuffer, save, write_atomic};
-use crate::config::RunConfig;
+use crate::checkpoint::{Loaded, NamedBuffer, serialize, write_atomic};
+use crate::config::{ModelConfig, RunConfig};
 use crate::engine::Engine;
 use crate::error::ModelError;
 use crate::inputs::{Normalization, SampleArrays};
@@ -157,25 +161,132 @@ fn format_err(path: &Path, e: impl std::fmt::Display) -> ModelError {
     }
 }
 
-/// Reads a run's resolved configuration.
+/// Reads a run's resolved configuration (checksum checked, sizes within the limits).
 pub fn read_config(run: &Path) -> Result<RunConfig, ModelError> {
     let path = run.join(files::CONFIG);
-    let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
-    toml::from_str(&text).map_err(|e| format_err(&path, e))
+    let bytes = read_verified(run, files::CONFIG)?;
+    let text = String::from_utf8(bytes).map_err(|e| format_err(&path, e))?;
+    let config: RunConfig = toml::from_str(&text).map_err(|e| format_err(&path, e))?;
+    config
+        .validate()
+        .map_err(|source| ModelError::Config { path, source })?;
+    Ok(config)
 }
 
-/// Reads a run's normalisation.
-pub fn read_normalization(run: &Path) -> Result<Normalization, ModelError> {
+/// Reads a run's normalisation (checksum checked) and checks it against the model's
+/// configuration: a zero, negative or non-finite scale is refused here rather than turning
+/// into NaN predictions.
+pub fn read_normalization(run: &Path, config: &ModelConfig) -> Result<Normalization, ModelError> {
     let path = run.join(files::NORMALIZATION);
-    let text = fs::read_to_string(&path).map_err(|e| ModelError::io(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| format_err(&path, e))
+    let bytes = read_verified(run, files::NORMALIZATION)?;
+    let norm: Normalization = serde_json::from_slice(&bytes).map_err(|e| format_err(&path, e))?;
+    norm.validate(config)
+        .map_err(|message| ModelError::Invalid { path, message })?;
+    Ok(norm)
 }
 
-/// Reads weights (`model.safetensors` or a checkpoint) into a fresh flat buffer.
+/// Reads weights (`model.safetensors` or a checkpoint of a run directory) into a fresh flat
+/// buffer: checksum checked, every tensor present with its shape, no tensor the model does not
+/// have, every weight finite.
 pub fn read_weights(path: &Path, model: &CspGanLstm) -> Result<Vec<f32>, ModelError> {
+    let loaded = read_loaded(path)?;
     let mut params = vec![0.0; model.num_params()];
-    Loaded::read(path)?.fill(model.tensor_specs(), "", &mut params)?;
+    loaded.fill(model.tensor_specs(), "", &mut params)?;
+    if path.file_name().is_some_and(|n| n == files::WEIGHTS) {
+        loaded.check_no_extra(model.tensor_specs(), &[""])?;
+    }
     Ok(params)
+}
+
+/// Reads a safetensors file of a run directory, checking it against the run's checksums.
+fn read_loaded(path: &Path) -> Result<Loaded, ModelError> {
+    let (run, name) = match (path.parent(), path.file_name()) {
+        (Some(run), Some(name)) => (run, name.to_string_lossy()),
+        _ => {
+            return Err(ModelError::RunDir {
+                path: path.to_owned(),
+                message: "not a file in a run directory".to_owned(),
+            });
+        }
+    };
+    let run = if run.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        run
+    };
+    Loaded::from_bytes(read_verified(run, &name)?, path)
+}
+
+/// The state a resumed run continues from.
+#[derive(Debug, Clone)]
+pub struct Resumed {
+    /// The normalisation the run was started with.
+    pub norm: Normalization,
+    /// Weights after the last finished epoch.
+    pub params: Vec<f32>,
+    /// Adam's state.
+    pub adam: Adam,
+    /// The shuffling RNG, positioned after the last finished epoch.
+    rng: ChaCha8Rng,
+    state: TrainState,
+}
+
+/// Reads and checks everything `train --resume` continues from: the saved configuration
+/// (which must equal `config`), the normalisation and `checkpoint.safetensors` (checksums,
+/// every tensor with its shape and nothing else, finite weights and moments, a consistent
+/// training state). Nothing is written, so a bad checkpoint leaves the run as it was.
+pub fn read_checkpoint(run: &Path, config: &RunConfig) -> Result<Resumed, ModelError> {
+    let saved = read_config(run)?;
+    if &saved != config {
+        return Err(ModelError::RunDir {
+            path: run.to_owned(),
+            message: "the configuration differs from the one the run was started with".to_owned(),
+        });
+    }
+    let norm = read_normalization(run, &config.model)?;
+    let ckpt_path = run.join(files::CHECKPOINT);
+    let model = CspGanLstm::new(&config.model);
+    let specs = model.tensor_specs();
+    let n_params = model.num_params();
+    let loaded = read_loaded(&ckpt_path)?;
+    let prefixes = ["", "adam.exp_avg.", "adam.exp_avg_sq."];
+    loaded.check_no_extra(specs, &prefixes)?;
+    let meta = loaded.metadata()?;
+    let state: TrainState =
+        serde_json::from_str(meta.get("train_state").map(String::as_str).unwrap_or(""))
+            .map_err(|e| format_err(&ckpt_path, format!("train_state: {e}")))?;
+    if state.phase > 2 || state.best_val.is_nan() {
+        return Err(ModelError::Invalid {
+            path: ckpt_path,
+            message: format!("train_state: impossible state {state:?}"),
+        });
+    }
+    let mut params = vec![0.0; n_params];
+    loaded.fill(specs, prefixes[0], &mut params)?;
+    let tc = &config.train;
+    let mut adam = Adam::new(tc.adam, n_params);
+    loaded.fill(specs, prefixes[1], &mut adam.m)?;
+    loaded.fill(specs, prefixes[2], &mut adam.v)?;
+    if let Some(k) = adam.v.iter().position(|&v| v < 0.0) {
+        return Err(ModelError::Invalid {
+            path: ckpt_path,
+            message: format!("adam.exp_avg_sq: element {k} is negative"),
+        });
+    }
+    adam.step = state.adam_step;
+    let mut rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
+    let pos: u128 = state
+        .rng_word_pos
+        .parse()
+        .map_err(|e| format_err(&ckpt_path, format!("train_state.rng_word_pos: {e}")))?;
+    rng.set_word_pos(pos);
+    Ok(Resumed {
+        norm,
+        params,
+        adam,
+        rng,
+        state,
+    })
 }
 
 fn weights_metadata(config: &RunConfig) -> HashMap<String, String> {
@@ -232,16 +343,29 @@ pub fn evaluate(
                         None => g,
                     });
                 }
-                if let Err(e) = acc.add_gaussian(&gaussians, &truth) {
-                    failure = Some(e);
+                if !gaussians.iter().all(gaussian_is_finite) {
+                    // The caller knows which file the weights came from and fills it in.
+                    failure.get_or_insert(ModelError::NonFinitePrediction {
+                        path: std::path::PathBuf::new(),
+                        sample: i,
+                    });
+                } else if let Err(e) = acc.add_gaussian(&gaussians, &truth) {
+                    failure.get_or_insert(e.into());
                 }
             }
         });
     }
     if let Some(e) = failure {
-        return Err(e.into());
+        return Err(e);
     }
     Ok(acc.finish())
+}
+
+/// True when every parameter of a predicted Gaussian is a finite number.
+pub(crate) fn gaussian_is_finite(g: &trajrisk_core::Gaussian2) -> bool {
+    [g.mu_x_m, g.mu_y_m, g.sigma_x_m, g.sigma_y_m, g.rho]
+        .iter()
+        .all(|v| v.is_finite())
 }
 
 fn phase_kind(phase: usize) -> LossKind {
@@ -260,6 +384,10 @@ pub fn train(
     options: &TrainOptions,
     progress: &mut dyn Progress,
 ) -> Result<TrainSummary, ModelError> {
+    config.validate().map_err(|source| ModelError::Config {
+        path: run.join(files::CONFIG),
+        source,
+    })?;
     data.arrays.validate()?;
     data.arrays.check_config(&config.model)?;
     let tc = &config.train;
@@ -300,33 +428,9 @@ pub fn train(
             .protocol()
             .check_data(&data.arrays.protocol())
             .map_err(crate::inputs::InputError::from)?;
-        if &saved != config {
-            return Err(ModelError::RunDir {
-                path: run.to_owned(),
-                message: "the configuration differs from the one the run was started with"
-                    .to_owned(),
-            });
-        }
-        let norm = read_normalization(run)?;
-        let loaded = Loaded::read(&ckpt_path)?;
-        let meta = loaded.metadata()?;
-        let state: TrainState =
-            serde_json::from_str(meta.get("train_state").map(String::as_str).unwrap_or(""))
-                .map_err(|e| format_err(&ckpt_path, e))?;
-        let mut params = vec![0.0; n_params];
-        loaded.fill(&specs, "", &mut params)?;
-        let mut adam = Adam::new(tc.adam, n_params);
-        loaded.fill(&specs, "adam.exp_avg.", &mut adam.m)?;
-        loaded.fill(&specs, "adam.exp_avg_sq.", &mut adam.v)?;
-        adam.step = state.adam_step;
-        let mut rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
-        let pos: u128 = state
-            .rng_word_pos
-            .parse()
-            .map_err(|e| format_err(&ckpt_path, e))?;
-        rng.set_word_pos(pos);
-        truncate_metrics(&metrics_path, state.next_epoch)?;
-        (norm, params, adam, rng, state)
+        let r = read_checkpoint(run, config)?;
+        truncate_metrics(&metrics_path, r.state.next_epoch)?;
+        (r.norm, r.params, r.adam, r.rng, r.state)
     } else {
         if ckpt_path.exists() {
             return Err(ModelError::RunDir {
@@ -338,10 +442,10 @@ pub fn train(
         let norm = Normalization::fit(&data.arrays, &train_idx, &config.model);
         let toml_text =
             toml::to_string(config).map_err(|e| format_err(&run.join(files::CONFIG), e))?;
-        write_atomic(&run.join(files::CONFIG), toml_text.as_bytes())?;
+        write_recorded(run, files::CONFIG, toml_text.as_bytes())?;
         let norm_text = serde_json::to_string_pretty(&norm)
             .map_err(|e| format_err(&run.join(files::NORMALIZATION), e))?;
-        write_atomic(&run.join(files::NORMALIZATION), norm_text.as_bytes())?;
+        write_recorded(run, files::NORMALIZATION, norm_text.as_bytes())?;
         if metrics_path.exists() {
             fs::remove_file(&metrics_path).map_err(|e| ModelError::io(&metrics_path, e))?;
         }
@@ -434,7 +538,7 @@ pub fn train(
         if improved {
             state.best_val = val_loss;
             state.epochs_since_best = 0;
-            save(
+            let bytes = serialize(
                 &weights_path,
                 &specs,
                 &[NamedBuffer {
@@ -443,6 +547,7 @@ pub fn train(
                 }],
                 weights_metadata(config),
             )?;
+            write_recorded(run, files::WEIGHTS, &bytes)?;
         } else {
             state.epochs_since_best += 1;
         }
@@ -469,7 +574,7 @@ pub fn train(
             "train_state".to_owned(),
             serde_json::to_string(&state).map_err(|e| format_err(&ckpt_path, e))?,
         );
-        save(
+        let bytes = serialize(
             &ckpt_path,
             &specs,
             &[
@@ -488,6 +593,7 @@ pub fn train(
             ],
             meta,
         )?;
+        write_recorded(run, files::CHECKPOINT, &bytes)?;
     }
     // Variance calibration of the kept weights on the whole validation split (one forward
     // pass; `max_val_samples` only caps the per-epoch validation).
