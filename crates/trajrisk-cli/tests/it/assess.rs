@@ -121,6 +121,12 @@ fn assess_errors_say_which() {
         config.replace("encoder_size = 64", "encoder_size = 32"),
     )
     .unwrap();
+    // Recorded as intact, so the shapes are what is wrong (not the checksum).
+    trajrisk_model::artefact::record_files(
+        &bad,
+        &["model.safetensors", "normalization.json", "config.toml"],
+    )
+    .unwrap();
     let e = err(assess(&[
         "--ego",
         "185",

@@ -1,6 +1,7 @@
 //! End-to-end tests of the `trajrisk` binary: argument handling, JSON shapes, exit codes.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod artefacts;
 mod assess;
 mod data;
 mod installed;
