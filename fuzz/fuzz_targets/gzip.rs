@@ -1,0 +1,9 @@
+//! Fuzzes the NGSIM reader with the fuzz input as `trajectories.csv.gz` (seeded with gzip files: the decompression path of every reader).
+#![no_main]
+
+mod common;
+mod ngsim_common;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    ngsim_common::run("trajectories.csv.gz", data);
+});

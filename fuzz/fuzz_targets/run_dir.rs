@@ -1,0 +1,43 @@
+//! Fuzzes loading a run directory as `eval`, `assess --run` and the demo do: the input is
+//! `config.toml`, `normalization.json` and `model.safetensors` joined by the separator (seeds:
+//! a tiny run trained on `testdata/`). A run that loads must predict finite Gaussians.
+#![no_main]
+
+mod common;
+
+use trajrisk_model::predictor::Predictor;
+use trajrisk_model::train::files;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    let parts = common::split(data, 3);
+    let dir = common::scratch().join("run");
+    let config = common::put(&dir, files::CONFIG, parts[0]);
+    let norm = common::put(&dir, files::NORMALIZATION, parts[1]);
+    let weights = common::put(&dir, files::WEIGHTS, parts[2]);
+    // Record the checksums of the fuzzed files, so the parsers behind the check are reached
+    // (the check itself has its own tests in the normal suite).
+    common::put(&dir, trajrisk_model::artefact::CHECKSUMS_FILE, None);
+    let names = [files::CONFIG, files::NORMALIZATION, files::WEIGHTS];
+    let present: Vec<&str> = names
+        .iter()
+        .zip(&parts)
+        .filter(|(_, p)| p.is_some())
+        .map(|(n, _)| *n)
+        .collect();
+    trajrisk_model::artefact::record_files(&dir, &present).expect("record checksums");
+    match Predictor::load(&dir, 2) {
+        Ok(mut p) => {
+            let m = &p.config.model;
+            let samples =
+                trajrisk_model::synthetic::OwnedSamples::highway(2, m.history_steps, m.future_steps, 1);
+            if let Ok(preds) = p.predict(&samples.arrays()) {
+                for pred in preds {
+                    for g in &pred.steps {
+                        assert!([g.mu_x_m, g.mu_y_m, g.sigma_x_m, g.sigma_y_m, g.rho].iter().all(|v| v.is_finite()), "non-finite prediction");
+                    }
+                }
+            }
+        }
+        Err(e) => common::assert_names_file(&e, &[&config, &norm, &weights, &dir]),
+    }
+});
