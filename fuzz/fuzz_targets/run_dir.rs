@@ -29,7 +29,7 @@ libfuzzer_sys::fuzz_target!(|data: &[u8]| {
         Ok(mut p) => {
             let m = &p.config.model;
             let samples =
-                trajrisk_model::synthetic::OwnedSamples::highway(2, m.history_steps, m.future_steps, 1);
+                trajrisk_model::synthetic::OwnedSamples::highway(2, m.history_len, m.future_len, 1);
             if let Ok(preds) = p.predict(&samples.arrays()) {
                 for pred in preds {
                     for g in &pred.steps {

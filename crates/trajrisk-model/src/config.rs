@@ -232,7 +232,7 @@ impl ModelConfig {
         ] {
             in_range(field, v, MAX_LAYER_SIZE)?;
         }
-        in_range("model.history_steps", self.history_len, MAX_SEQUENCE_STEPS)?;
+        in_range("model.history_len", self.history_len, MAX_SEQUENCE_STEPS)?;
         in_range("model.future_len", self.future_len, MAX_SEQUENCE_STEPS)?;
         if !(self.step_s.is_finite() && self.step_s > 0.0) {
             return Err(ConfigError {

@@ -13,7 +13,7 @@ const CONFIG: &str = "[data]\nhistory_s = 0.6\nfuture_s = 1.0\nstride_s = 10.0\n
     [data.split]\nkind = \"legacy\"\n\
     [model]\nembedding_size = 4\nencoder_size = 5\ndecoder_size = 6\n\
     dyn_embedding_size = 3\nconv1_depth = 4\nconv2_depth = 3\nattention_size = 4\n\
-    history_steps = 4\nfuture_steps = 5\ntarget = \"cv_residual\"\n\
+    history_len = 4\nfuture_len = 5\ntarget = \"cv_residual\"\n\
     [train]\nbatch_size = 16\nshard_size = 8\nrmse_epochs = 1\nnll_epochs = 1\n\
     max_train_samples = 32\nmax_val_samples = 16\n";
 

@@ -31,7 +31,7 @@ fn tiny_config() -> RunConfig {
 
 fn samples() -> OwnedSamples {
     let m = ModelConfig::tiny();
-    OwnedSamples::highway(24, m.history_steps, m.future_steps, 3)
+    OwnedSamples::highway(24, m.history_len, m.future_len, 3)
 }
 
 fn train_into(dir: &Path, config: &RunConfig, options: &TrainOptions) -> Result<(), String> {
@@ -220,7 +220,7 @@ fn finite_weights_that_overflow_are_refused_on_prediction() {
     });
     let mut p = Predictor::load(run.path(), 4).unwrap();
     let m = ModelConfig::tiny();
-    let s = OwnedSamples::highway(3, m.history_steps, m.future_steps, 9);
+    let s = OwnedSamples::highway(3, m.history_len, m.future_len, 9);
     let err = p.predict(&s.arrays()).unwrap_err().to_string();
     assert_names(&err, &["model.safetensors", "non-finite prediction"]);
     let err = p.evaluate(&s.arrays(), &[0, 1, 2]).unwrap_err().to_string();
@@ -432,7 +432,7 @@ fn fuzz_findings_replay_without_panics() {
             }
             if let Ok(mut p) = Predictor::load(run.path(), 2) {
                 let m = p.config.model.clone();
-                let s = OwnedSamples::highway(2, m.history_steps, m.future_steps, 1);
+                let s = OwnedSamples::highway(2, m.history_len, m.future_len, 1);
                 if let Ok(preds) = p.predict(&s.arrays()) {
                     for g in preds.iter().flat_map(|p| &p.steps) {
                         assert!(g.mu_x_m.is_finite() && g.sigma_x_m.is_finite());
