@@ -148,6 +148,25 @@ pub fn read_verified(run: &Path, name: &str) -> Result<Vec<u8>, ModelError> {
         }))
 }
 
+/// Checks files held in memory (an embedded run directory: `(name, label in errors, bytes)`)
+/// against `checksums_json`, the content of its `checksums.json` (`record_label` in errors).
+pub fn verify_embedded(
+    checksums_json: &str,
+    record_label: &Path,
+    files: &[(&str, &Path, &[u8])],
+) -> Result<(), ModelError> {
+    let record: RunChecksums = serde_json::from_str(checksums_json)
+        .map_err(|e| format_err(record_label, e.to_string()))?;
+    for (name, label, bytes) in files {
+        trajrisk_data::artefact::find(&record.files, name, record_label)?.verify_bytes(
+            label,
+            record_label,
+            bytes,
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,6 +27,9 @@ pub struct ShippedModel {
     pub normalization_json: &'static str,
     /// `model.safetensors`.
     pub weights: &'static [u8],
+    /// `checksums.json`: the three files above are checked against it before use, as a run
+    /// directory's are.
+    pub checksums_json: &'static str,
 }
 
 /// Embeds `models/$name` (the files [`ShippedModel`] holds) at compile time.
@@ -51,6 +54,12 @@ macro_rules! shipped_model {
                 "/../../models/",
                 $name,
                 "/model.safetensors"
+            )),
+            checksums_json: include_str!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../models/",
+                $name,
+                "/checksums.json"
             )),
         }
     };
@@ -80,12 +89,41 @@ impl ShippedModel {
         PathBuf::from(format!("models/{}/{file} (embedded)", self.name))
     }
 
-    /// Its run configuration.
+    /// Checks the embedded files against the embedded `checksums.json` (a file of
+    /// `models/NAME` edited without recording its checksum again is refused, as on disk).
+    fn verify(&self) -> Result<(), ModelError> {
+        crate::artefact::verify_embedded(
+            self.checksums_json,
+            &self.file(crate::artefact::CHECKSUMS_FILE),
+            &[
+                (
+                    files::CONFIG,
+                    &self.file(files::CONFIG),
+                    self.config_toml.as_bytes(),
+                ),
+                (
+                    files::NORMALIZATION,
+                    &self.file(files::NORMALIZATION),
+                    self.normalization_json.as_bytes(),
+                ),
+                (files::WEIGHTS, &self.file(files::WEIGHTS), self.weights),
+            ],
+        )
+    }
+
+    /// Its run configuration (checksum checked, sizes within the limits).
     pub fn config(&self) -> Result<RunConfig, ModelError> {
-        toml::from_str(self.config_toml).map_err(|e| ModelError::Format {
-            path: self.file(files::CONFIG),
-            message: e.to_string(),
-        })
+        self.verify()?;
+        let path = self.file(files::CONFIG);
+        let config: RunConfig =
+            toml::from_str(self.config_toml).map_err(|e| ModelError::Format {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        config
+            .validate()
+            .map_err(|source| ModelError::Config { path, source })?;
+        Ok(config)
     }
 
     /// A predictor of it, batches of up to `max_batch` targets per call.
@@ -96,13 +134,16 @@ impl ShippedModel {
                 path: self.file(files::NORMALIZATION),
                 message: e.to_string(),
             })?;
+        norm.validate(&config.model)
+            .map_err(|message| ModelError::Invalid {
+                path: self.file(files::NORMALIZATION),
+                message,
+            })?;
         let model = CspGanLstm::new(&config.model);
         let mut params = vec![0.0; model.num_params()];
-        Loaded::from_bytes(self.weights.to_vec(), &self.file(files::WEIGHTS))?.fill(
-            model.tensor_specs(),
-            "",
-            &mut params,
-        )?;
+        let loaded = Loaded::from_bytes(self.weights.to_vec(), &self.file(files::WEIGHTS))?;
+        loaded.fill(model.tensor_specs(), "", &mut params)?;
+        loaded.check_no_extra(model.tensor_specs(), &[""])?;
         Ok(Predictor::from_parts(config, params, norm, max_batch))
     }
 }
