@@ -820,7 +820,7 @@ mod tests {
         .unwrap();
         train(b.path(), &config, &d, &TrainOptions::default(), &mut Silent).unwrap();
         let mut engine = Engine::new(&config.model, 8, 4);
-        let norm = read_normalization(b.path()).unwrap();
+        let norm = read_normalization(b.path(), &config.model).unwrap();
         let nll_of = |engine: &mut Engine, dir: &Path| {
             let w = read_weights(&dir.join(files::WEIGHTS), &engine.model).unwrap();
             engine.mean_loss(&w, &norm, &d.arrays, &d.val, LossKind::Nll)
