@@ -152,22 +152,11 @@ impl Calibration {
     }
 
     /// Reads `calibration.json` of a run directory; `Ok(None)` when there is none.
-    /// Checked against the run's `checksums.json` like every run file; a calibration the
-    /// checksums list but that is missing (a partial copy) is an error, not silently none.
+    /// Checked against the run's `checksums.json` like every run file. A run without one is
+    /// uncalibrated, which `eval` reports (so removing it is how to score the raw network).
     pub fn read(run: &Path) -> Result<Option<Self>, ModelError> {
         let path = run.join(FILE);
         if !path.exists() {
-            let recorded = crate::artefact::read_checksums(run)?
-                .is_some_and(|r| r.files.iter().any(|f| f.name == FILE));
-            if recorded {
-                return Err(ModelError::RunDir {
-                    path,
-                    message: format!(
-                        "missing, but {} records it (a partial copy?)",
-                        crate::artefact::CHECKSUMS_FILE
-                    ),
-                });
-            }
             return Ok(None);
         }
         let bytes = crate::artefact::read_verified(run, FILE)?;
