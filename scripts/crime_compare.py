@@ -68,6 +68,29 @@ def main():
     from commonroad.common.file_reader import CommonRoadFileReader
     from commonroad_crime.data_structure.configuration import CriMeConfiguration
     from commonroad_crime.measure import TTC
+    import commonroad_crime.utility.general as crime_general
+
+    # CriMe re-derives every state's acceleration from the speeds (np.gradient) when a measure
+    # is built, and its TTC is then constant-acceleration; zero the accelerations after that
+    # step so it assumes constant velocity, as trajrisk does here.
+    original_list, original_one = crime_general.check_elements_state_list, crime_general.check_elements_state
+
+    def zero_accel(states):
+        for st in states:
+            if st is not None:
+                st.acceleration = 0.0
+                st.acceleration_y = 0.0
+
+    def list_cv(state_list, dt):
+        original_list(state_list, dt)
+        zero_accel(state_list)
+
+    def one_cv(state, *a, **k):
+        original_one(state, *a, **k)
+        zero_accel([state])
+
+    crime_general.check_elements_state_list = list_cv
+    crime_general.check_elements_state = one_cv
 
     rows = []
     t_crime, n_crime, t_ours, n_ours = 0.0, 0, 0.0, 0
@@ -80,13 +103,14 @@ def main():
         sce, _ = CommonRoadFileReader(f.name).open(lanelet_assignment=True)
         os.unlink(f.name)
         dt = sce.dt
-        # Constant velocity for CriMe too: no acceleration anywhere.
+        # CriMe rewrites states in place (speed split into x and y components): keep the
+        # states as read for trajrisk and the oracle.
+        snap = {}
         for ob in sce.dynamic_obstacles:
             for st in [ob.initial_state] + list(ob.prediction.trajectory.state_list):
-                if hasattr(st, "acceleration"):
-                    st.acceleration = 0.0
-                if hasattr(st, "acceleration_y"):
-                    st.acceleration_y = 0.0
+                snap[(ob.obstacle_id, st.time_step)] = (
+                    float(st.position[0]), float(st.position[1]), float(st.orientation),
+                    float(st.velocity), ob.obstacle_shape.length, ob.obstacle_shape.width)
         T = int(round(args.horizon_s / dt)) + 1
         ts = np.arange(T) * dt
         name = os.path.basename(path)
@@ -99,22 +123,18 @@ def main():
                 print(f"{name} ego {ego.obstacle_id}: CriMe TTC not available: {e}", file=sys.stderr)
                 continue
             first = ego.initial_state.time_step
-            last = ego.prediction.final_time_step
+            last = max(k for (i, k) in snap if i == ego.obstacle_id)
             for step in range(first, last + 1, args.every):
-                es = ego.state_at_time(step)
-                if es is None:
+                e = snap.get((ego.obstacle_id, step))
+                if e is None:
                     continue
-                e = (es.position[0], es.position[1], es.orientation, es.velocity,
-                     ego.obstacle_shape.length, ego.obstacle_shape.width)
                 others = []
                 for ob in sce.dynamic_obstacles:
                     if ob.obstacle_id == ego.obstacle_id:
                         continue
-                    s = ob.state_at_time(step)
-                    if s is None:
-                        continue
-                    others.append((ob, (s.position[0], s.position[1], s.orientation, s.velocity,
-                                        ob.obstacle_shape.length, ob.obstacle_shape.width)))
+                    v = snap.get((ob.obstacle_id, step))
+                    if v is not None:
+                        others.append((ob, v))
                 if not others:
                     continue
 
@@ -141,27 +161,55 @@ def main():
                     if crime > args.horizon_s:
                         crime = math.inf
                     rows.append((name, ego.obstacle_id, step, ob.obstacle_id, crime, float(our), e, v))
-    # Agreement.
-    both_inf = [r for r in rows if math.isinf(r[4]) and math.isinf(r[5])]
-    nan = [r for r in rows if math.isnan(r[4])]
-    finite = [r for r in rows if not math.isnan(r[4]) and not (math.isinf(r[4]) and math.isinf(r[5]))]
-    agree = [r for r in finite if abs(r[4] - r[5]) <= 0.05 or (math.isinf(r[4]) and math.isinf(r[5]))]
-    dis = [r for r in finite if r not in agree]
-    print(f"pairs (ego, step, other): {len(rows)}; both no contact within {args.horizon_s} s: {len(both_inf)}; "
-          f"CriMe NaN (no lanelet / projection): {len(nan)}; a contact in at least one: {len(finite)}, "
-          f"of which agree within 0.05 s: {len(agree)}")
-    print(f"time per call: CriMe TTC.compute {1e3 * t_crime / max(n_crime, 1):.3f} ms per pair ({n_crime} calls); "
-          f"trajrisk.ttc {1e3 * t_ours / max(n_ours, 1):.3f} ms per call of all others of one ego "
-          f"({n_ours} calls, {len(rows) / max(n_ours, 1):.1f} others per call)")
-    print()
-    print("| file | ego | step | other | CriMe TTC (s) | trajrisk TTC (s) | oracle, boxes every 1 ms (s) | lateral offset (m) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in dis:
+    # Agreement, by kind of pair.
+    def geometry(r):
         e, v = r[6], r[7]
-        # Lateral offset of the other's centre from the ego's heading line.
-        lat = -(v[0] - e[0]) * math.sin(e[2]) + (v[1] - e[1]) * math.cos(e[2])
-        orc = oracle_ttc(e, v, args.horizon_s)
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3f} | {r[5]:.3f} | {orc:.3f} | {lat:.2f} |")
+        c, sn = math.cos(e[2]), math.sin(e[2])
+        lon = (v[0] - e[0]) * c + (v[1] - e[1]) * sn
+        lat = -(v[0] - e[0]) * sn + (v[1] - e[1]) * c
+        closing = e[3] - v[3] * math.cos(v[2] - e[2])
+        centre = lon / closing if lon > 0 and closing > 0 else math.inf
+        bumper_gap = lon - (e[4] + v[4]) / 2
+        bumper = bumper_gap / closing if bumper_gap > 0 and closing > 0 else math.inf
+        return lon, lat, centre, bumper
+
+    def close(a, b):
+        return (math.isinf(a) and math.isinf(b)) or abs(a - b) <= 0.05
+
+    crime_finite = [r for r in rows if math.isfinite(r[4])]
+    ours_only = [r for r in rows if math.isinf(r[4]) and math.isfinite(r[5])]
+    behind = [r for r in ours_only if geometry(r)[0] <= 0]
+    nan = [r for r in rows if math.isnan(r[4])]
+    print(f"pairs (ego, step, other): {len(rows)}; no contact within {args.horizon_s} s for either: "
+          f"{sum(1 for r in rows if math.isinf(r[4]) and math.isinf(r[5]))}; CriMe NaN: {len(nan)}")
+    print(f"CriMe finite: {len(crime_finite)}, of which trajrisk within 0.05 s: "
+          f"{sum(1 for r in crime_finite if close(r[4], r[5]))}, trajrisk no contact: "
+          f"{sum(1 for r in crime_finite if math.isinf(r[5]))}")
+    print(f"trajrisk finite, CriMe inf: {len(ours_only)}, of which the other is behind the ego "
+          f"(CriMe's TTC looks ahead only): {len(behind)}; ahead: {len(ours_only) - len(behind)}")
+    print(f"time per call: CriMe TTC.compute {1e3 * t_crime / max(n_crime, 1):.3f} ms per pair ({n_crime} calls); "
+          f"trajrisk.ttc {1e3 * t_ours / max(n_ours, 1):.3f} ms per call for all others of one ego "
+          f"({n_ours} calls, {len(rows) / max(n_ours, 1):.1f} others per call, "
+          f"{1e3 * t_ours / max(len(rows), 1):.4f} ms per pair)")
+    print()
+    print("Pairs where CriMe's TTC is finite, with the 1-D constant-velocity TTC along the ego's heading from "
+          "the centre gap and from the bumper gap, and the oracle (boxes every 1 ms):")
+    print()
+    print("| file | ego | step | other | lateral offset (m) | CriMe (s) | trajrisk (s) | oracle (s) | 1-D centre gap (s) | 1-D bumper gap (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in crime_finite:
+        lon, lat, centre, bumper = geometry(r)
+        orc = oracle_ttc(r[6], r[7], args.horizon_s)
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {lat:.2f} | {r[4]:.3f} | {r[5]:.3f} | {orc:.3f} | {centre:.3f} | {bumper:.3f} |")
+    print()
+    print("Pairs where only trajrisk finds a contact and the other is ahead (first 15), with the oracle:")
+    print()
+    print("| file | ego | step | other | lateral offset (m) | heading difference (rad) | trajrisk (s) | oracle (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in [r for r in ours_only if geometry(r)[0] > 0][:15]:
+        lon, lat, centre, bumper = geometry(r)
+        orc = oracle_ttc(r[6], r[7], args.horizon_s)
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {lat:.2f} | {r[7][2] - r[6][2]:+.3f} | {r[5]:.3f} | {orc:.3f} |")
 
 
 if __name__ == "__main__":
