@@ -487,10 +487,11 @@ fn min_distance(
         return best;
     }
     // Collect first, then measure: keeps the scan free of calls (and register spills).
+    // In single precision, with the threshold rounded up: a superset of the samples whose
+    // deflated bound is below the distance found.
+    let threshold = ((best_sq / deflate) * (1.0 + 1e-6)) as f32;
     candidates.clear();
-    candidates.extend(
-        (0..lb_sq_m2.len()).filter(|&j| f64::from(lb_sq_m2[j]) * deflate < best_sq && j != start),
-    );
+    candidates.extend((0..lb_sq_m2.len()).filter(|&j| lb_sq_m2[j] < threshold && j != start));
     for &j in candidates.iter() {
         if f64::from(lb_sq_m2[j]) * deflate < best * best {
             best = best.min(dist(j));

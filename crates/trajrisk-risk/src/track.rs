@@ -298,7 +298,10 @@ impl SoaPoses {
             v.resize(n, 0.0);
         }
         let two_r = 2.0 * radius_m;
+        let mut t_next = 0.0;
         for (j, s) in samples.iter().enumerate() {
+            let t = t_next;
+            t_next = grid.time_s(j + 1);
             self.x_m[j] = (s.centre_m[0] - origin[0]) as f32;
             self.y_m[j] = (s.centre_m[1] - origin[1]) as f32;
             self.ux[j] = s.axis[0] as f32;
@@ -306,7 +309,7 @@ impl SoaPoses {
             self.vx_mps[j] = s.velocity_mps[0] as f32;
             self.vy_mps[j] = s.velocity_mps[1] as f32;
             if j + 1 < n {
-                let h = grid.time_s(j + 1) - grid.time_s(j);
+                let h = t_next - t;
                 // An infinite turn-rate bound gives min(inf, 2r) = 2r.
                 let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
                 self.slack_m[j] = (0.5 * s.accel_bound_mps2 * h * h + turn) as f32;
@@ -332,8 +335,11 @@ impl TrackFill {
         let hold = self.hold_speed_mps;
         let mut axis = [1.0, 0.0];
         let (mut max_a, mut max_w) = (0.0f64, 0.0f64);
+        let mut t_next = 0.0;
         for j in 0..grid.len() {
-            let t = grid.time_s(j);
+            // Each sample time is computed once (the grid's last step may be shorter).
+            let t = t_next;
+            t_next = grid.time_s(j + 1);
             let (centre_m, velocity_mps, [ax, ay]) = state(j, t);
             let accel = (ax * ax + ay * ay).sqrt();
             let speed =
@@ -342,7 +348,7 @@ impl TrackFill {
                 axis = [velocity_mps[0] / speed, velocity_mps[1] / speed];
             }
             let (accel, turn) = if j < grid.n_steps() {
-                let h = grid.time_s(j + 1) - t;
+                let h = t_next - t;
                 // While the heading follows the velocity it turns at |v x a| / |v|², bounded
                 // with the per-axis bounds over the sub-step; it is constant while held; it
                 // may jump when the speed crosses the hold speed.
