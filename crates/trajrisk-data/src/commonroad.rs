@@ -42,6 +42,9 @@ pub const NEW_VERSIONS: [&str; 11] = [
     "2020a", "2020b", "2021a", "2021b", "2022a", "2022b", "2023a", "2023b", "2024a", "2024b",
     "2025a",
 ];
+/// The largest time step accepted (10^7 steps: 11.6 days at 0.1 s), so a corrupt time cannot
+/// make the frame index of a recording explode.
+pub const MAX_TIME_STEP: f64 = 1e7;
 /// Obstacle types read as vehicles; other dynamic types are skipped.
 pub const VEHICLE_TYPES: [&str; 8] = [
     "car",
@@ -559,6 +562,13 @@ fn read_state(ctx: &Ctx, node: Node, old_layout: bool, dt_s: f64) -> Result<RawS
     let time = ctx.required_exact(node, "time")?;
     let step_f = if old_layout { time / dt_s } else { time };
     let step = step_f.round();
+    if !(0.0..=MAX_TIME_STEP).contains(&step) {
+        let time_node = child(node, "time").unwrap_or(node);
+        return Err(ctx.err(
+            time_node,
+            format!("time step {step} is outside 0..={MAX_TIME_STEP} (a scenario of at most {MAX_TIME_STEP} steps)"),
+        ));
+    }
     if (step_f - step).abs() > 1e-3 {
         let time_node = child(node, "time").unwrap_or(node);
         return Err(ctx.err(
@@ -682,11 +692,11 @@ pub fn read_file(
         .trim()
         .parse()
         .ok()
-        .filter(|v: &f64| v.is_finite() && *v > 0.0)
+        .filter(|v: &f64| (0.001..=10.0).contains(v))
         .ok_or_else(|| {
             ctx.err(
                 root,
-                format!("attribute `timeStepSize`: `{dt_text}` is not a positive number"),
+                format!("attribute `timeStepSize`: `{dt_text}` is not a number of seconds in [0.001, 10]"),
             )
         })?;
 

@@ -224,6 +224,10 @@ fn interval_values_and_unknown_versions_are_errors() {
     );
     let bad = text.replacen("<exact>3</exact>", "<exact>3.5</exact>", 1);
     assert_names(&read_text(&bad), &["<time>", "not an integer time step"]);
+    let bad = text.replacen("<exact>3</exact>", "<exact>1e18</exact>", 1);
+    assert_names(&read_text(&bad), &["<time>", "outside 0..="]);
+    let bad = text.replacen("timeStepSize=\"0.1\"", "timeStepSize=\"1e-300\"", 1);
+    assert_names(&read_text(&bad), &["<commonRoad>", "timeStepSize"]);
 }
 
 #[test]
