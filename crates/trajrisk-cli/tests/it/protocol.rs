@@ -83,3 +83,87 @@ fn the_shipped_model_refuses_a_cache_and_a_scene_of_another_step() {
         d.path().join("assess").to_str().unwrap(),
     ]));
 }
+
+/// A tiny network, one epoch per phase on a few samples (as in `model.rs`).
+const TINY: &str = "[model]\nembedding_size = 4\nencoder_size = 5\ndecoder_size = 6\n\
+    dyn_embedding_size = 3\nconv1_depth = 4\nconv2_depth = 3\nattention_size = 4\n\
+    [train]\nbatch_size = 16\nshard_size = 8\nrmse_epochs = 1\nnll_epochs = 1\n\
+    max_train_samples = 32\nmax_val_samples = 16\n";
+
+fn prepare(dir: &std::path::Path, name: &str, data: &str) -> PathBuf {
+    let config = dir.join(format!("{name}.toml"));
+    std::fs::write(&config, data).unwrap();
+    let cache = dir.join(name);
+    let out = trajrisk(&[
+        "prepare",
+        "--format",
+        "highd",
+        "--input",
+        testdata("highd-sample").to_str().unwrap(),
+        "--out",
+        cache.to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    cache
+}
+
+#[test]
+fn train_takes_the_cache_protocol_and_resume_refuses_another() {
+    let d = tempfile::tempdir().unwrap();
+    // 4 history and 5 future points: 0.2 s steps, and 0.24 s steps.
+    let split = "stride_s = 10.0\n[data.split]\nkind = \"legacy\"\n";
+    let c02 = prepare(
+        d.path(),
+        "c02",
+        &format!("[data]\nhistory_s = 0.6\nfuture_s = 1.0\n{split}"),
+    );
+    let c024 = prepare(
+        d.path(),
+        "c024",
+        &format!("[data]\nstep_s = 0.24\nhistory_s = 0.72\nfuture_s = 1.2\n{split}"),
+    );
+    let model = d.path().join("tiny.toml");
+    std::fs::write(&model, TINY).unwrap();
+    let run = d.path().join("run");
+    let train = |cache: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--data",
+            cache.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--config",
+            model.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        trajrisk(&args)
+    };
+    let out = train(&c02, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // [model] did not state the protocol: the run records the cache's.
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        config.contains("history_len = 4") && config.contains("future_len = 5"),
+        "{config}"
+    );
+    let out = train(&c024, &["--resume"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("step_s = 0.2 s") && err.contains("step_s = 0.24 s"),
+        "{err}"
+    );
+}
