@@ -1,13 +1,17 @@
 //! The models shipped in the repository's `models/` directory, embedded in every binary that
 //! uses them (the CLI, the Python module), so that an installed binary finds them wherever it
 //! runs. Only what prediction reads is embedded: `config.toml`, `normalization.json`,
-//! `model.safetensors` (each directory's README and data manifest stay in the repository).
+//! `model.safetensors`, `checksums.json` and, for a calibrated run, `calibration.json` (each
+//! directory's README and data manifest stay in the repository).
 //!
 //! Embedding another model directory `models/NAME` is one line in [`MODELS`]:
-//! `shipped_model!("NAME"),`.
+//! `shipped_model!("NAME"),`, or `shipped_model!("NAME", calibrated),` when the directory holds
+//! a `calibration.json` (a test checks that every embedded model predicts exactly as its
+//! directory does, so a forgotten `calibrated` fails it).
 
 use std::path::PathBuf;
 
+use crate::calibration::{self, Calibration};
 use crate::checkpoint::Loaded;
 use crate::config::RunConfig;
 use crate::error::ModelError;
@@ -30,11 +34,25 @@ pub struct ShippedModel {
     /// `checksums.json`: the three files above are checked against it before use, as a run
     /// directory's are.
     pub checksums_json: &'static str,
+    /// `calibration.json`, for a calibrated run (checked against `checksums.json` too).
+    pub calibration_json: Option<&'static str>,
 }
 
-/// Embeds `models/$name` (the files [`ShippedModel`] holds) at compile time.
+/// Embeds `models/$name` (the files [`ShippedModel`] holds) at compile time; with
+/// `calibrated`, its `calibration.json` too.
 macro_rules! shipped_model {
     ($name:literal) => {
+        shipped_model!(@files $name, None)
+    };
+    ($name:literal, calibrated) => {
+        shipped_model!(@files $name, Some(include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../models/",
+            $name,
+            "/calibration.json"
+        ))))
+    };
+    (@files $name:literal, $calibration:expr) => {
         ShippedModel {
             name: $name,
             config_toml: include_str!(concat!(
@@ -61,6 +79,7 @@ macro_rules! shipped_model {
                 $name,
                 "/checksums.json"
             )),
+            calibration_json: $calibration,
         }
     };
 }
@@ -92,22 +111,28 @@ impl ShippedModel {
     /// Checks the embedded files against the embedded `checksums.json` (a file of
     /// `models/NAME` edited without recording its checksum again is refused, as on disk).
     fn verify(&self) -> Result<(), ModelError> {
+        let (config, norm, weights, calib) = (
+            self.file(files::CONFIG),
+            self.file(files::NORMALIZATION),
+            self.file(files::WEIGHTS),
+            self.file(calibration::FILE),
+        );
+        let mut checked: Vec<(&str, &std::path::Path, &[u8])> = vec![
+            (files::CONFIG, &config, self.config_toml.as_bytes()),
+            (
+                files::NORMALIZATION,
+                &norm,
+                self.normalization_json.as_bytes(),
+            ),
+            (files::WEIGHTS, &weights, self.weights),
+        ];
+        if let Some(text) = self.calibration_json {
+            checked.push((calibration::FILE, &calib, text.as_bytes()));
+        }
         crate::artefact::verify_embedded(
             self.checksums_json,
             &self.file(crate::artefact::CHECKSUMS_FILE),
-            &[
-                (
-                    files::CONFIG,
-                    &self.file(files::CONFIG),
-                    self.config_toml.as_bytes(),
-                ),
-                (
-                    files::NORMALIZATION,
-                    &self.file(files::NORMALIZATION),
-                    self.normalization_json.as_bytes(),
-                ),
-                (files::WEIGHTS, &self.file(files::WEIGHTS), self.weights),
-            ],
+            &checked,
         )
     }
 
@@ -144,7 +169,20 @@ impl ShippedModel {
         let loaded = Loaded::from_bytes(self.weights.to_vec(), &self.file(files::WEIGHTS))?;
         loaded.fill(model.tensor_specs(), "", &mut params)?;
         loaded.check_no_extra(model.tensor_specs(), &[""])?;
-        Ok(Predictor::from_parts(config, params, norm, max_batch))
+        let calibration = match self.calibration_json {
+            None => None,
+            Some(text) => {
+                let path = self.file(calibration::FILE);
+                let c: Calibration =
+                    serde_json::from_str(text).map_err(|e| ModelError::Format {
+                        path: path.clone(),
+                        message: e.to_string(),
+                    })?;
+                c.check(&path, config.model.future_len, config.model.step_s)?;
+                Some(c)
+            }
+        };
+        Ok(Predictor::from_parts(config, params, norm, max_batch).with_calibration(calibration))
     }
 }
 
@@ -156,20 +194,31 @@ mod tests {
     use crate::synthetic::OwnedSamples;
 
     #[test]
-    fn the_embedded_default_loads_and_predicts_like_its_directory() {
-        let shipped = default_model();
-        assert_eq!(find(shipped.name).map(|m| m.name), Some(shipped.name));
-        let mut embedded = shipped.predictor(8).unwrap();
-        // Trained on the paper's protocol (its data-manifest.json: 0.2 s, 16 + 25 points).
-        assert_eq!(embedded.config.model.protocol(), TimeProtocol::PAPER);
-        let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../../models")
-            .join(shipped.name);
-        let mut loaded = Predictor::load(&dir, 8).unwrap();
-        let s = OwnedSamples::highway(5, 16, 25, 3);
-        assert_eq!(
-            embedded.predict(&s.arrays()).unwrap(),
-            loaded.predict(&s.arrays()).unwrap()
-        );
+    fn every_embedded_model_loads_and_predicts_like_its_directory() {
+        for shipped in MODELS {
+            assert_eq!(find(shipped.name).map(|m| m.name), Some(shipped.name));
+            let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../../models")
+                .join(shipped.name);
+            assert_eq!(
+                shipped.calibration_json.is_some(),
+                dir.join(calibration::FILE).is_file(),
+                "{}: embed calibration.json exactly when the directory has one",
+                shipped.name
+            );
+            let mut embedded = shipped.predictor(8).unwrap();
+            let mut loaded = Predictor::load(&dir, 8).unwrap();
+            let arrays = OwnedSamples::highway_with(5, embedded.config.model.protocol(), 3);
+            assert_eq!(
+                embedded.predict(&arrays.arrays()).unwrap(),
+                loaded.predict(&arrays.arrays()).unwrap(),
+                "{}",
+                shipped.name
+            );
+        }
+        // The default was trained on the paper's protocol (its data-manifest.json: 0.2 s,
+        // 16 + 25 points).
+        let default = default_model().predictor(8).unwrap();
+        assert_eq!(default.config.model.protocol(), TimeProtocol::PAPER);
     }
 }
