@@ -17,6 +17,14 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let file = RunFile::load(args.config.as_deref())?;
     let (data, risk_config) = (file.data(), file.risk());
     let model = ModelSource::from_arg(args.run.as_deref());
+    if args.run.is_none() && args.format == crate::cli::DatasetFormat::Commonroad {
+        // No shipped model is trained on real traffic yet: say so rather than pick silently.
+        eprintln!(
+            "note: the default model was trained on simulated traffic only; on the real \
+             CommonRoad scenarios of real-us101 it scores 1.13 x constant velocity at 5 s \
+             (README, \"Real traffic\"); pass --run for a model trained on real traffic"
+        );
+    }
     let mut predictor = model.predictor(64)?;
     let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
