@@ -69,6 +69,12 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let data = train_data(&cache)?;
     let eval_dir = args.eval_data.as_ref().unwrap_or(data_dir);
     let eval_cache = open_cache(eval_dir)?;
+    // Fail before training, not after: the runs will be trained on the training cache's
+    // time protocol and would refuse an evaluation cache of another.
+    base.model
+        .protocol()
+        .check_data(&eval_cache.protocol())
+        .with_context(|| format!("--eval-data {} cannot score these runs", eval_dir.display()))?;
     let eval_arrays = sample_arrays(&eval_cache)?;
     let split = args.split.split();
     let eval_indices = eval_cache.indices(split)?;

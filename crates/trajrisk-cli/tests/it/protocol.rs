@@ -166,4 +166,26 @@ fn train_takes_the_cache_protocol_and_resume_refuses_another() {
         err.contains("step_s = 0.2 s") && err.contains("step_s = 0.24 s"),
         "{err}"
     );
+    // An experiment scored on a cache of another step stops before training anything.
+    let exp = d.path().join("exp");
+    let out = trajrisk(&[
+        "experiment",
+        "ablation",
+        "--data",
+        c02.to_str().unwrap(),
+        "--eval-data",
+        c024.to_str().unwrap(),
+        "--out",
+        exp.to_str().unwrap(),
+        "--config",
+        model.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--eval-data") && err.contains("step_s = 0.24 s"),
+        "{err}"
+    );
+    assert!(!exp.join("channels-1").exists(), "nothing trained");
 }
