@@ -56,7 +56,9 @@ fn bench_map(c: &mut Criterion) {
     let result = trajrisk_risk::assess(&scene, &config).unwrap();
     assert_eq!(result.maps.len(), 3);
     assert_eq!(result.candidates.len(), 303);
-    assert_eq!(result.candidates[0].vehicles.len(), 12);
+    // Vehicles 4 and 8 are out of every candidate's reach (see tests/it/maps.rs).
+    assert_eq!(result.out_of_reach, [4, 8]);
+    assert_eq!(result.candidates[0].vehicles.len(), 10);
     c.bench_function("risk_map_12_vehicles", |bench| {
         bench.iter(|| trajrisk_risk::assess(black_box(&scene), black_box(&config)).unwrap())
     });
