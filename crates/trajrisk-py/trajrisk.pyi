@@ -1,7 +1,8 @@
 """trajrisk: trajectory prediction (CSP-GAN-LSTM) and predictive collision risk for highway
 scenes, from numpy. Units are SI and carried by the names (``_m``, ``_s``, ``_mps``)."""
 
-from typing import Optional, Tuple
+import os
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -37,3 +38,73 @@ def ttc(
     Returns (ttc_s, min_distance_m), each [M] (or [C, M]): the first instant the boxes touch
     (inf when they do not within (T-1) dt_s; at most tolerance_s late) and the smallest box
     distance over the samples (0 when they touch)."""
+
+SceneLike = Union[Mapping[str, Any], str, "os.PathLike[str]"]
+ConfigLike = Union[None, Mapping[str, Any], "os.PathLike[str]", str]
+
+class Assessment:
+    """The result of ``assess``. Maps are [lateral, a_x, t]; lists and dicts are built on
+    each access."""
+
+    @property
+    def time_s(self) -> npt.NDArray[np.float64]:
+        """Times of the risk grid, s since t0: [n_t]."""
+    @property
+    def accel_mps2(self) -> npt.NDArray[np.float64]:
+        """Longitudinal accelerations of the candidates, m/s^2: [n_a]."""
+    @property
+    def laterals(self) -> List[str]:
+        """Lateral behaviour of each map: "keep", "left", "right"."""
+    @property
+    def target_y_m(self) -> List[float]:
+        """Lane centre each map's candidates end in, m."""
+    @property
+    def maps(self) -> npt.NDArray[np.float64]:
+        """Risk(t) of eq. 21: [lateral, a_x, t]."""
+    @property
+    def max_risk(self) -> npt.NDArray[np.float64]:
+        """max_t Risk(t) per candidate: [lateral, a_x]."""
+    @property
+    def candidates(self) -> List[Dict[str, Any]]:
+        """One dict per candidate, map-major: lateral, target_y_m, accel_mps2, longitudinal,
+        max_risk, risk_rise, first_contact_s, first_contact_id, admissible, vehicles (id,
+        ttc_s, collides, min_distance_m); with covariances also expected_max_risk and
+        collision_probability."""
+    @property
+    def recommended(self) -> Dict[str, Any]:
+        """The recommended candidate's dict with index, admissible and reason."""
+    @property
+    def optional(self) -> List[Dict[str, Any]]:
+        """Per lateral behaviour the admissible a_x interval: lateral, accel_min_mps2,
+        accel_max_mps2."""
+    @property
+    def lowest_peak_risk(self) -> Optional[float]:
+        """The lowest peak risk of a contact-free candidate, or None."""
+    @property
+    def in_union(self) -> List[int]:
+        """Ids of the vehicles in the union of eq. 21."""
+    @property
+    def out_of_reach(self) -> List[int]:
+        """Ids of the vehicles out of every candidate's reach."""
+    @property
+    def samples(self) -> int:
+        """Draws per vehicle in the uncertainty-aware mode (0 in the mean mode)."""
+    @property
+    def expected_maps(self) -> Optional[npt.NDArray[np.float64]]:
+        """E[Risk(t)] over the draws, [lateral, a_x, t]; None in the mean mode."""
+
+def assess(
+    scene: SceneLike,
+    config: ConfigLike = None,
+    *,
+    covariances: Optional[Mapping[int, npt.ArrayLike]] = None,
+    samples: int = 100,
+    seed: int = 0,
+) -> Assessment:
+    """Assesses every ego candidate of a scene (paper section V).
+
+    scene: a dict in the scene-JSON schema of ``trajrisk risk`` (numpy arrays allowed where
+    it has lists), a JSON string, or a path to a scene file. config: None (Table IV), a dict
+    of the [risk] table, or a path to a TOML run configuration. covariances: {vehicle id:
+    [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point} for the uncertainty-aware mode,
+    ``samples`` draws per listed vehicle, seeded by ``seed``."""

@@ -16,6 +16,7 @@ use pyo3::prelude::*;
 
 mod arrays;
 mod geometry;
+mod risk;
 
 pyo3::create_exception!(
     trajrisk,
@@ -24,6 +25,27 @@ pyo3::create_exception!(
     "An error of trajrisk: a bad data file, scene, configuration or model directory. The \
      message is the one the `trajrisk` command prints."
 );
+
+/// An error and its causes joined by ": ", as the CLI prints them (`error: A`, `caused by: B`).
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        out.push_str(": ");
+        out.push_str(&s.to_string());
+        source = s.source();
+    }
+    out
+}
+
+/// `FileNotFoundError` for a missing file, `trajrisk.Error` for any other I/O error.
+pub(crate) fn io_or_error(e: &std::io::Error, message: String) -> PyErr {
+    if e.kind() == std::io::ErrorKind::NotFound {
+        pyo3::exceptions::PyFileNotFoundError::new_err(message)
+    } else {
+        Error::new_err(message)
+    }
+}
 
 /// Threads per calling Python thread set by `set_num_threads` (0: rayon's global pool).
 static NUM_THREADS: AtomicUsize = AtomicUsize::new(0);
@@ -125,5 +147,7 @@ fn trajrisk_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::ttc, m)?)?;
+    m.add_function(wrap_pyfunction!(risk::assess, m)?)?;
+    m.add_class::<risk::Assessment>()?;
     Ok(())
 }
