@@ -68,8 +68,8 @@ class Assessment:
     def candidates(self) -> List[Dict[str, Any]]:
         """One dict per candidate, map-major: lateral, target_y_m, accel_mps2, longitudinal,
         max_risk, risk_rise, first_contact_s, first_contact_id, admissible, vehicles (id,
-        ttc_s, collides, min_distance_m); with covariances also expected_max_risk and
-        collision_probability."""
+        ttc_s, collides, min_distance_m); with covariances also max_expected_risk,
+        expected_max_risk and collision_probability."""
     @property
     def recommended(self) -> Dict[str, Any]:
         """The recommended candidate's dict with index, admissible and reason."""
@@ -108,3 +108,72 @@ def assess(
     of the [risk] table, or a path to a TOML run configuration. covariances: {vehicle id:
     [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point} for the uncertainty-aware mode,
     ``samples`` draws per listed vehicle, seeded by ``seed``."""
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+class Recording:
+    """A recording in the road frame (x along the driving direction, y to the left, m; box
+    centres) as the readers give it."""
+
+    @property
+    def recording_id(self) -> int: ...
+    @property
+    def frame_rate_hz(self) -> float: ...
+    @property
+    def files(self) -> List[str]: ...
+    @property
+    def lane_centres_y_m(self) -> List[List[float]]:
+        """Per carriageway, the lane centres (index 0 = leftmost lane), m."""
+    @property
+    def markings_y_m(self) -> List[List[float]]:
+        """Per carriageway, the lane markings from left to right, m."""
+    @property
+    def tracks(self) -> List[Dict[str, Any]]:
+        """One dict per track: track_id, carriageway, length_m, width_m, and arrays frame,
+        t_s, x_m, y_m, vx_mps, vy_mps, ax_mps2, ay_mps2, lane."""
+    def __len__(self) -> int: ...
+
+def read_recording(
+    path: Union[PathLike, List[PathLike]],
+    format: str = "highd",
+    *,
+    config: ConfigLike = None,
+    recording: Optional[int] = None,
+) -> Recording:
+    """Reads one recording ("highd", "ngsim" or "commonroad") as ``trajrisk assess`` does."""
+
+def prepare(
+    inputs: Union[PathLike, List[PathLike]],
+    out: PathLike,
+    config: ConfigLike = None,
+    *,
+    format: str = "highd",
+    progress: bool = True,
+) -> Dict[str, Any]:
+    """``trajrisk prepare``: writes the sample cache ``out``; returns the summary."""
+
+def load_cache(dir: PathLike) -> Dict[str, Any]:
+    """The cache's arrays, memory-mapped read-only (numpy.memmap), and "manifest"."""
+
+class Predictor:
+    """A trained CSP-GAN-LSTM; run_dir None: the shipped model."""
+
+    def __init__(self, run_dir: Optional[PathLike] = None, *, max_batch: int = 256) -> None: ...
+    @property
+    def run_dir(self) -> str: ...
+    @property
+    def protocol(self) -> Dict[str, Any]:
+        """step_s, history_len (t0 included), future_len."""
+    def predict(
+        self,
+        ov_hist: npt.ArrayLike,
+        sv_hist: npt.ArrayLike,
+        sv_mask: npt.ArrayLike,
+        sv_hist_valid: npt.ArrayLike,
+    ) -> npt.NDArray[np.float64]:
+        """[N, F, 5] (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho) in each target's frame at t0,
+        from arrays in the cache layout."""
+    def predict_scene(self, recording: Recording, ego_id: int, frame: int) -> Dict[str, Any]:
+        """Every vehicle around the ego predicted as ``trajrisk assess`` does: "scene" (for
+        assess), "covariances" ({id: [F, 3]}), "predictions" ({id: [F, 5] road frame}),
+        "frame", "ego_id"."""

@@ -83,6 +83,30 @@ pub fn f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f64>> {
     Ok(Owned { shape, data })
 }
 
+/// A real-valued argument as float32 (the model's precision), with every value finite.
+pub fn f32_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f32>> {
+    let array = contiguous(obj, name, "float32")?;
+    let array = array
+        .cast::<PyArrayDyn<f32>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float32")))?;
+    let shape = array.shape().to_vec();
+    let ro = array
+        .try_readonly()
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+    let data = ro
+        .as_slice()
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
+        .to_vec();
+    if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: {} at index {} (values must be finite)",
+            data[k],
+            shape_str(&unravel(k, &shape))
+        )));
+    }
+    Ok(Owned { shape, data })
+}
+
 /// The multi-index of flat index `k` in a row-major array of `shape`.
 pub fn unravel(mut k: usize, shape: &[usize]) -> Vec<usize> {
     let mut index = vec![0; shape.len()];

@@ -15,7 +15,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 mod arrays;
+mod data;
 mod geometry;
+mod model;
 mod risk;
 
 pyo3::create_exception!(
@@ -36,6 +38,73 @@ pub(crate) fn chain(e: &dyn std::error::Error) -> String {
         source = s.source();
     }
     out
+}
+
+/// `origin: field: message`, the field left out at the top level and where the parser lost
+/// track of it (the CLI's format for scene and configuration errors).
+pub(crate) fn located<E: std::fmt::Display>(
+    origin: &str,
+    e: serde_path_to_error::Error<E>,
+) -> String {
+    let field = e.path().to_string();
+    let inner = e.into_inner();
+    if field == "." || field.starts_with('?') {
+        format!("{origin}: {inner}")
+    } else {
+        format!("{origin}: {field}: {inner}")
+    }
+}
+
+/// Whether a missing file is the root of an error.
+pub(crate) fn is_not_found(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cur = Some(e);
+    while let Some(c) = cur {
+        if c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::NotFound)
+        {
+            return true;
+        }
+        cur = c.source();
+    }
+    false
+}
+
+/// A library error as Python sees it: `FileNotFoundError` when a missing file is its root,
+/// `trajrisk.Error` otherwise, with the CLI's message chain.
+pub(crate) fn lib_error(e: &(dyn std::error::Error + 'static)) -> PyErr {
+    if is_not_found(e) {
+        pyo3::exceptions::PyFileNotFoundError::new_err(chain(e))
+    } else {
+        Error::new_err(chain(e))
+    }
+}
+
+/// An error with the context the CLI adds to it (`context: error: causes`).
+#[derive(Debug)]
+pub(crate) struct WithContext<E> {
+    context: String,
+    error: E,
+}
+
+impl<E> WithContext<E> {
+    pub(crate) fn new(context: impl Into<String>, error: E) -> Self {
+        Self {
+            context: context.into(),
+            error,
+        }
+    }
+}
+
+impl<E> std::fmt::Display for WithContext<E> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.context)
+    }
+}
+
+impl<E: std::error::Error + 'static> std::error::Error for WithContext<E> {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.error)
+    }
 }
 
 /// `FileNotFoundError` for a missing file, `trajrisk.Error` for any other I/O error.
@@ -149,5 +218,10 @@ fn trajrisk_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(geometry::ttc, m)?)?;
     m.add_function(wrap_pyfunction!(risk::assess, m)?)?;
     m.add_class::<risk::Assessment>()?;
+    m.add_function(wrap_pyfunction!(data::read_recording, m)?)?;
+    m.add_function(wrap_pyfunction!(data::prepare, m)?)?;
+    m.add_function(wrap_pyfunction!(data::load_cache, m)?)?;
+    m.add_class::<data::Recording>()?;
+    m.add_class::<model::Predictor>()?;
     Ok(())
 }

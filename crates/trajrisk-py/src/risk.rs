@@ -15,7 +15,7 @@ use trajrisk_risk::{
 };
 
 use crate::arrays::{f64_array, shape_str};
-use crate::{Error, chain, compute, io_or_error};
+use crate::{Error, chain, compute, io_or_error, lib_error, located};
 
 /// A float64 numpy array of any shape.
 type F64Array<'py> = Bound<'py, PyArrayDyn<f64>>;
@@ -78,18 +78,6 @@ fn parse_json(text: &str, origin: &str) -> Result<Scene, String> {
     serde_path_to_error::deserialize(de).map_err(|e| located(origin, e))
 }
 
-/// `origin: field: message`, the field left out at the top level and where the parser lost
-/// track of it (the CLI's format).
-fn located<E: std::fmt::Display>(origin: &str, e: serde_path_to_error::Error<E>) -> String {
-    let field = e.path().to_string();
-    let inner = e.into_inner();
-    if field == "." || field.starts_with('?') {
-        format!("{origin}: {inner}")
-    } else {
-        format!("{origin}: {field}: {inner}")
-    }
-}
-
 /// The config argument: None (Table IV), a dict of the `[risk]` table, or a path to a TOML run
 /// configuration whose `[risk]` table is read (as `--config` of the CLI).
 pub fn risk_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RiskConfig> {
@@ -101,12 +89,9 @@ pub fn risk_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RiskConfig> 
         serde_path_to_error::deserialize(&mut de)
             .map_err(|e| PyValueError::new_err(located("config", e)))?
     } else if let Ok(path) = obj.extract::<PathBuf>() {
-        trajrisk_cli::config::load_table(Some(&path), "risk").map_err(|e| {
-            match e.chain().find_map(|c| c.downcast_ref::<std::io::Error>()) {
-                Some(io) => io_or_error(io, format!("{e:#}")),
-                None => Error::new_err(format!("{e:#}")),
-            }
-        })?
+        trajrisk_cli::config::RunFile::load(Some(&path))
+            .map(|f| f.risk().clone())
+            .map_err(|e| lib_error(e.as_ref()))?
     } else {
         return Err(PyTypeError::new_err(format!(
             "config: expected None, a dict of the [risk] table or a path to a TOML file, got {}",
@@ -282,6 +267,7 @@ fn candidate_dict<'py>(
         .collect::<PyResult<Vec<_>>>()?;
     d.set_item("vehicles", vehicles)?;
     if let Some(u) = u {
+        d.set_item("max_expected_risk", u.max_expected_risk)?;
         d.set_item("expected_max_risk", u.expected_max_risk)?;
         d.set_item("collision_probability", u.collision_probability)?;
     }
@@ -356,7 +342,8 @@ impl Assessment {
     /// One dict per candidate, map-major (all a_x of map 0, then map 1, ...): lateral,
     /// target_y_m, accel_mps2, longitudinal, max_risk, risk_rise, first_contact_s,
     /// first_contact_id, admissible, vehicles (id, ttc_s, collides, min_distance_m), and in
-    /// the uncertainty-aware mode expected_max_risk and collision_probability.
+    /// the uncertainty-aware mode max_expected_risk (the peak of E[Risk(t)]), expected_max_risk
+    /// (E[max_t Risk(t)]) and collision_probability.
     #[getter]
     fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let u = self.uncertain.as_ref().map(|u| &u.candidates);

@@ -26,3 +26,21 @@ def cli(repo) -> pathlib.Path:
         subprocess.run(["cargo", "build", "--release", "--locked", "-p", "trajrisk-cli"],
                        cwd=repo, check=True)
     return binary
+
+
+def cli_error(cli, *args) -> str:
+    """The message of a failing command as the module words it: the command prints
+    `error: A` and `  caused by: B` lines, the module raises "A: B"."""
+    import subprocess
+
+    run = subprocess.run([str(cli), *map(str, args)], capture_output=True, text=True)
+    assert run.returncode != 0, run.stdout
+    parts = []
+    for line in run.stderr.splitlines():
+        if line.startswith("error: "):
+            parts = [line[len("error: "):]]
+        elif line.startswith("  caused by: "):
+            parts.append(line[len("  caused by: "):])
+        elif parts:
+            parts[-1] += "\n" + line
+    return ": ".join(parts)

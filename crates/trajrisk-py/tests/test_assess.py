@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import trajrisk
+from conftest import cli_error
 
 SCENES = sorted(
     p.name for p in (__import__("conftest").REPO / "testdata" / "scenes").glob("*.json")
@@ -58,6 +59,9 @@ def test_assess_equals_the_command(name, repo, cli, tmp_path):
         compare({"candidates": summary["candidates"]}, {"candidates": r.candidates}, name,
                 missing)
         compare(summary["recommended"], r.recommended, f"{name}.recommended", missing)
+        for key in ("optional", "lowest_peak_risk", "in_union", "out_of_reach"):
+            if key in summary:
+                compare({key: summary[key]}, {key: getattr(r, key)}, name, missing)
         # The fields every version of the command has are all there.
         assert not missing & {"lateral", "target_y_m", "accel_mps2", "max_risk", "vehicles",
                               "id", "ttc_s", "min_distance_m"}, missing
@@ -170,7 +174,7 @@ def test_missing_scene_file_is_file_not_found(tmp_path):
         trajrisk.assess(tmp_path / "nope.json")
 
 
-def test_config_dict_and_errors(repo, tmp_path):
+def test_config_dict_and_errors(repo, cli, tmp_path):
     scene = cut_in(repo)
     default = trajrisk.assess(scene)
     literal = trajrisk.assess(scene, {"no_contact_ttc": "horizon"})
@@ -181,8 +185,10 @@ def test_config_dict_and_errors(repo, tmp_path):
     toml.write_text('[risk]\nno_contact_ttc = "horizon"\n')
     np.testing.assert_array_equal(trajrisk.assess(scene, toml).maps, literal.maps)
     toml.write_text("[risk]\nno_such_key = 1\n")
-    with pytest.raises(trajrisk.Error, match="in table `\\[risk\\]`"):
+    with pytest.raises(trajrisk.Error) as info:
         trajrisk.assess(scene, toml)
+    scene_file = repo / "testdata" / "scenes" / "cut_in.json"
+    assert str(info.value) == cli_error(cli, "risk", "--scene", scene_file, "--config", toml)
     with pytest.raises(FileNotFoundError):
         trajrisk.assess(scene, tmp_path / "missing.toml")
     with pytest.raises(TypeError, match="config: expected None"):

@@ -66,6 +66,8 @@ def _timed(target, threads):
 
 
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 cores")
+@pytest.mark.skipif(os.getloadavg()[0] > 2 * len(os.sched_getaffinity(0)),
+                    reason="needs 2 free cores; the machine is busy with other work")
 def test_two_threads_assess_in_parallel_faster_than_in_series(one_thread_per_call):
     # One rayon thread per call (set_num_threads(1)), so a call uses one core: two Python
     # threads finish two calls' work in less time than one thread doing both, only if the
@@ -83,7 +85,7 @@ def test_two_threads_assess_in_parallel_faster_than_in_series(one_thread_per_cal
             trajrisk.assess(scene)
 
     ratios = []
-    for _ in range(3):
+    for _ in range(5):
         series = _timed(both, 1)
         parallel = _timed(half, 2)
         ratios.append(parallel / series)

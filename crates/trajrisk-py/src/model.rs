@@ -1,0 +1,246 @@
+//! `trajrisk.Predictor`: a trained CSP-GAN-LSTM (by default the shipped model) predicting
+//! arrays in the cache layout, or every vehicle around an ego in a recorded scene.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use trajrisk_cli::pipeline::{SceneOptions, predict_scene};
+use trajrisk_core::Prediction;
+use trajrisk_model::config::{OV_RAW_FEATURES, SV_RAW_FEATURES, SV_SLOTS};
+use trajrisk_model::inputs::SampleArrays;
+
+use crate::arrays::{f32_array, shape_str};
+use crate::data::Recording;
+use crate::{Error, chain, compute, lib_error};
+
+/// Columns of a prediction row.
+const PREDICTION_COLUMNS: usize = 5;
+
+/// A trained model ready to predict.
+///
+/// run_dir: a `trajrisk train` run directory; None for the model shipped with trajrisk
+///     (models/csp-gan-lstm-highd-sim).
+/// max_batch: targets per batched call.
+#[pyclass(frozen, module = "trajrisk")]
+#[derive(Debug)]
+pub struct Predictor {
+    inner: Mutex<trajrisk_model::predictor::Predictor>,
+    run_dir: PathBuf,
+}
+
+/// Predictions as a float64 array [N, F, 5] of (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho).
+fn prediction_array<'py>(
+    py: Python<'py>,
+    predictions: &[Prediction],
+    future_len: usize,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let mut flat = Vec::with_capacity(predictions.len() * future_len * PREDICTION_COLUMNS);
+    for p in predictions {
+        for g in &p.steps {
+            flat.extend([g.mu_x_m, g.mu_y_m, g.sigma_x_m, g.sigma_y_m, g.rho]);
+        }
+    }
+    flat.into_pyarray(py)
+        .reshape(vec![predictions.len(), future_len, PREDICTION_COLUMNS])
+}
+
+#[pymethods]
+impl Predictor {
+    #[new]
+    #[pyo3(signature = (run_dir = None, *, max_batch = 256))]
+    fn new(py: Python<'_>, run_dir: Option<PathBuf>, max_batch: usize) -> PyResult<Self> {
+        if max_batch == 0 {
+            return Err(PyValueError::new_err("max_batch = 0 (must be at least 1)"));
+        }
+        let run_dir = match run_dir {
+            Some(r) => r,
+            None => trajrisk_cli::runs::default_run().map_err(|e| lib_error(e.as_ref()))?,
+        };
+        let dir = run_dir.clone();
+        let inner = compute(py, move || {
+            trajrisk_cli::runs::load_predictor(&dir, max_batch)
+        })?
+        .map_err(|e| lib_error(e.as_ref()))?;
+        Ok(Self {
+            inner: Mutex::new(inner),
+            run_dir,
+        })
+    }
+
+    /// The run directory the model was loaded from.
+    #[getter]
+    fn run_dir(&self) -> String {
+        self.run_dir.display().to_string()
+    }
+
+    /// The model's time protocol: dict of step_s, history_len (t0 included), future_len.
+    #[getter]
+    fn protocol<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.lock()?.config.model.protocol();
+        let d = PyDict::new(py);
+        d.set_item("step_s", p.step_s)?;
+        d.set_item("history_len", p.history_len)?;
+        d.set_item("future_len", p.future_len)?;
+        Ok(d)
+    }
+
+    /// Predicts every sample of arrays in the cache layout (see load_cache):
+    /// ov_hist [N, H, 6], sv_hist [N, 11, H, 12], sv_mask [N, 11], sv_hist_valid [N, 11, H]
+    /// (H = protocol["history_len"]).
+    ///
+    /// Returns a float64 array [N, F, 5]: (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho) per
+    /// future step, positions in each target's frame at t0 (road axes, the target at the
+    /// origin).
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        ov_hist: &Bound<'py, PyAny>,
+        sv_hist: &Bound<'py, PyAny>,
+        sv_mask: &Bound<'py, PyAny>,
+        sv_hist_valid: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let protocol = self.lock()?.config.model.protocol();
+        let h = protocol.history_len;
+        let ov = f32_array(ov_hist, "ov_hist")?;
+        let n = match ov.shape[..] {
+            [n, t, OV_RAW_FEATURES] if t == h => n,
+            _ => {
+                return Err(shape(
+                    "ov_hist",
+                    &format!("[N, {h}, {OV_RAW_FEATURES}]"),
+                    &ov.shape,
+                ));
+            }
+        };
+        let sv = f32_array(sv_hist, "sv_hist")?;
+        if sv.shape != [n, SV_SLOTS, h, SV_RAW_FEATURES] {
+            return Err(shape(
+                "sv_hist",
+                &format!("[{n}, {SV_SLOTS}, {h}, {SV_RAW_FEATURES}]"),
+                &sv.shape,
+            ));
+        }
+        let mask = f32_array(sv_mask, "sv_mask")?;
+        if mask.shape != [n, SV_SLOTS] {
+            return Err(shape("sv_mask", &format!("[{n}, {SV_SLOTS}]"), &mask.shape));
+        }
+        let valid = f32_array(sv_hist_valid, "sv_hist_valid")?;
+        if valid.shape != [n, SV_SLOTS, h] {
+            return Err(shape(
+                "sv_hist_valid",
+                &format!("[{n}, {SV_SLOTS}, {h}]"),
+                &valid.shape,
+            ));
+        }
+        for (name, a) in [("sv_mask", &mask.data), ("sv_hist_valid", &valid.data)] {
+            if let Some(v) = a.iter().find(|&&v| v != 0.0 && v != 1.0) {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: {v} (must be 0 or 1)"
+                )));
+            }
+        }
+        let predictions = compute(py, || {
+            let arrays = SampleArrays {
+                n,
+                history_len: protocol.history_len,
+                future_len: protocol.future_len,
+                step_s: protocol.step_s,
+                ov_hist: &ov.data,
+                sv_hist: &sv.data,
+                sv_mask: &mask.data,
+                sv_hist_valid: &valid.data,
+                fut: None,
+            };
+            let mut p = self.inner.lock().map_err(|_| poisoned())?;
+            p.predict(&arrays).map_err(|e| chain(&e))
+        })?
+        .map_err(Error::new_err)?;
+        prediction_array(py, &predictions, protocol.future_len)
+    }
+
+    /// Predicts every vehicle around `ego_id` at native frame `frame` of a recording in one
+    /// batched call, as `trajrisk assess` does (its 11 lane-adjacency slots and every other
+    /// vehicle of its carriageway within 100 m; those without a full history keep constant
+    /// velocity).
+    ///
+    /// Returns a dict: "scene" (a scene-JSON dict for assess, with the predicted means in the
+    /// road frame), "covariances" ({id: [F, 3] of sigma_x_m, sigma_y_m, rho} for assess's
+    /// uncertainty-aware mode), "predictions" ({id: [F, 5] in the road frame}), "frame",
+    /// "ego_id".
+    fn predict_scene<'py>(
+        &self,
+        py: Python<'py>,
+        recording: &Recording,
+        ego_id: i64,
+        frame: i64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let ps = compute(py, || {
+            let proto = recording
+                .unit
+                .protocol(&recording.config)
+                .map_err(|e| (crate::is_not_found(&e), chain(&e)))?;
+            let mut p = self.inner.lock().map_err(|_| (false, poisoned()))?;
+            predict_scene(
+                &recording.unit.recording,
+                recording.index(),
+                &proto,
+                ego_id,
+                frame,
+                &mut p,
+                SceneOptions::default(),
+            )
+            .map_err(|e| (false, chain(&e)))
+        })?
+        .map_err(|(_, m)| Error::new_err(m))?;
+        let out = PyDict::new(py);
+        let scene = pythonize::pythonize(py, &ps.scene)
+            .map_err(|e| Error::new_err(format!("scene: {e}")))?;
+        out.set_item("scene", scene)?;
+        let covariances = PyDict::new(py);
+        let predictions = PyDict::new(py);
+        for (v, p) in ps.scene.others.iter().zip(&ps.predictions) {
+            if let Some(p) = p {
+                let rows: Vec<f64> = p
+                    .steps
+                    .iter()
+                    .flat_map(|g| [g.sigma_x_m, g.sigma_y_m, g.rho])
+                    .collect();
+                covariances
+                    .set_item(v.id, rows.into_pyarray(py).reshape(vec![p.steps.len(), 3])?)?;
+                let full = prediction_array(py, std::slice::from_ref(p), p.steps.len())?;
+                predictions
+                    .set_item(v.id, full.reshape(vec![p.steps.len(), PREDICTION_COLUMNS])?)?;
+            }
+        }
+        out.set_item("covariances", covariances)?;
+        out.set_item("predictions", predictions)?;
+        out.set_item("frame", ps.frame)?;
+        out.set_item("ego_id", ego_id)?;
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("<trajrisk.Predictor {}>", self.run_dir.display())
+    }
+}
+
+impl Predictor {
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, trajrisk_model::predictor::Predictor>> {
+        self.inner.lock().map_err(|_| Error::new_err(poisoned()))
+    }
+}
+
+fn poisoned() -> String {
+    "the predictor failed in an earlier call (a bug in trajrisk); load it again".to_owned()
+}
+
+fn shape(name: &str, expected: &str, got: &[usize]) -> PyErr {
+    PyValueError::new_err(format!(
+        "{name}: expected shape {expected}, got {}",
+        shape_str(got)
+    ))
+}
