@@ -9,6 +9,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use trajrisk_cli::pipeline::{SceneOptions, predict_scene};
+use trajrisk_cli::runs::ModelSource;
 use trajrisk_core::Prediction;
 use trajrisk_model::config::{OV_RAW_FEATURES, SV_RAW_FEATURES, SV_SLOTS};
 use trajrisk_model::inputs::SampleArrays;
@@ -23,13 +24,14 @@ const PREDICTION_COLUMNS: usize = 5;
 /// A trained model ready to predict.
 ///
 /// run_dir: a `trajrisk train` run directory; None for the model shipped with trajrisk
-///     (models/csp-gan-lstm-highd-sim).
+///     (models/csp-gan-lstm-highd-sim, embedded in the module, so found wherever it runs).
 /// max_batch: targets per batched call.
 #[pyclass(frozen, module = "trajrisk")]
 #[derive(Debug)]
 pub struct Predictor {
     inner: Mutex<trajrisk_model::predictor::Predictor>,
-    run_dir: PathBuf,
+    /// The run directory, or `models/NAME` of the shipped model.
+    label: String,
 }
 
 /// Predictions as a float64 array [N, F, 5] of (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho).
@@ -56,25 +58,21 @@ impl Predictor {
         if max_batch == 0 {
             return Err(PyValueError::new_err("max_batch = 0 (must be at least 1)"));
         }
-        let run_dir = match run_dir {
-            Some(r) => r,
-            None => trajrisk_cli::runs::default_run().map_err(|e| lib_error(e.as_ref()))?,
-        };
-        let dir = run_dir.clone();
-        let inner = compute(py, move || {
-            trajrisk_cli::runs::load_predictor(&dir, max_batch)
-        })?
-        .map_err(|e| lib_error(e.as_ref()))?;
+        let source = ModelSource::from_arg(run_dir.as_deref());
+        let label = source.label();
+        let inner =
+            compute(py, move || source.predictor(max_batch))?.map_err(|e| lib_error(e.as_ref()))?;
         Ok(Self {
             inner: Mutex::new(inner),
-            run_dir,
+            label,
         })
     }
 
-    /// The run directory the model was loaded from.
+    /// The run directory the model was loaded from, or models/NAME for the shipped model
+    /// (embedded in the module).
     #[getter]
     fn run_dir(&self) -> String {
-        self.run_dir.display().to_string()
+        self.label.clone()
     }
 
     /// The model's time protocol: dict of step_s, history_len (t0 included), future_len.
@@ -224,7 +222,7 @@ impl Predictor {
     }
 
     fn __repr__(&self) -> String {
-        format!("<trajrisk.Predictor {}>", self.run_dir.display())
+        format!("<trajrisk.Predictor {}>", self.label)
     }
 }
 
