@@ -21,37 +21,67 @@ use crate::{Error, chain, compute, io_or_error, lib_error, located};
 type F64Array<'py> = Bound<'py, PyArrayDyn<f64>>;
 
 /// `obj` with every numpy array inside (at any depth of dicts and lists) replaced by its
-/// `tolist()`, so that scenes may hold arrays where the schema has lists.
-fn lists_for_arrays<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+/// `tolist()`, so that scenes may hold arrays where the schema has lists; `None` when there is
+/// none.
+fn lists_for_arrays<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyAny>>> {
     let py = obj.py();
     if let Ok(d) = obj.cast::<PyDict>() {
         let out = PyDict::new(py);
+        let mut changed = false;
         for (k, v) in d.iter() {
-            out.set_item(k, lists_for_arrays(&v)?)?;
+            match lists_for_arrays(&v)? {
+                Some(new) => {
+                    changed = true;
+                    out.set_item(k, new)?;
+                }
+                None => out.set_item(k, v)?,
+            }
         }
-        return Ok(out.into_any());
+        return Ok(changed.then(|| out.into_any()));
     }
     if let Ok(l) = obj.cast::<PyList>() {
-        let items = l
-            .iter()
-            .map(|v| lists_for_arrays(&v))
-            .collect::<PyResult<Vec<_>>>()?;
-        return Ok(PyList::new(py, items)?.into_any());
+        let mut changed = false;
+        let mut items = Vec::with_capacity(l.len());
+        for v in l.iter() {
+            match lists_for_arrays(&v)? {
+                Some(new) => {
+                    changed = true;
+                    items.push(new);
+                }
+                None => items.push(v),
+            }
+        }
+        return Ok(if changed {
+            Some(PyList::new(py, items)?.into_any())
+        } else {
+            None
+        });
     }
     if obj.hasattr("__array__")? && obj.hasattr("tolist")? {
-        return obj.call_method0("tolist");
+        return obj.call_method0("tolist").map(Some);
     }
-    Ok(obj.clone())
+    Ok(None)
 }
 
 /// The scene argument: a dict in the scene-JSON schema, a JSON string, or a path to a scene
 /// file. Errors name the field (and, for JSON text, the line and column), as the CLI's.
 pub fn scene_from(obj: &Bound<'_, PyAny>) -> PyResult<Scene> {
     let (scene, origin) = if obj.is_instance_of::<PyDict>() {
-        let obj = lists_for_arrays(obj)?;
-        let mut de = pythonize::Depythonizer::from_object(&obj);
-        let scene: Result<Scene, _> = serde_path_to_error::deserialize(&mut de);
-        (scene.map_err(|e| located("scene", e)), "scene".to_owned())
+        let from_dict = |obj: &Bound<'_, PyAny>| -> Result<Scene, String> {
+            let mut de = pythonize::Depythonizer::from_object(obj);
+            serde_path_to_error::deserialize(&mut de).map_err(|e| located("scene", e))
+        };
+        // Lists as the schema has them are read directly; only a scene that fails to read is
+        // searched for numpy arrays (read again with their tolist()), so that the common
+        // case pays for no copy.
+        let scene = match from_dict(obj) {
+            Ok(scene) => Ok(scene),
+            Err(first) => match lists_for_arrays(obj)? {
+                Some(converted) => from_dict(&converted),
+                None => Err(first),
+            },
+        };
+        (scene, "scene".to_owned())
     } else if let Ok(text) = obj.cast::<PyString>() {
         let text: String = text.extract()?;
         (parse_json(&text, "scene"), "scene".to_owned())

@@ -209,3 +209,15 @@ def test_bad_covariances_name_the_vehicle(repo):
         trajrisk.assess(scene, covariances={999: np.ones((n, 3))})
     with pytest.raises(TypeError, match="scene: expected a dict"):
         trajrisk.assess(42)
+
+
+def test_numpy_arrays_in_a_scene_dict_read_as_lists(repo):
+    scene = cut_in(repo)
+    with_arrays = json.loads(json.dumps(scene))
+    for v in with_arrays["others"]:
+        if v.get("predicted"):
+            v["predicted"] = np.array(v["predicted"])
+    with_arrays["lanes_y_m"] = np.array(with_arrays.get("lanes_y_m") or [2.0, 6.0])
+    if "lanes_y_m" not in scene:
+        scene["lanes_y_m"] = [2.0, 6.0]
+    np.testing.assert_array_equal(trajrisk.assess(with_arrays).maps, trajrisk.assess(scene).maps)
