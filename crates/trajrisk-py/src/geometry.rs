@@ -42,6 +42,13 @@ pub fn ttc<'py>(
 ) -> PyResult<(F64Array<'py>, F64Array<'py>)> {
     let dt_s = positive(dt_s, "dt_s", "s")?;
     let tolerance_s = positive(tolerance_s, "tolerance_s", "s")?;
+    // Below the tolerance the search probes one tolerance ahead: bounded below so that a
+    // call cannot be made to probe forever.
+    if !(1e-6..=dt_s).contains(&tolerance_s) {
+        return Err(PyValueError::new_err(format!(
+            "tolerance_s = {tolerance_s} s (must be between 1e-6 s and dt_s = {dt_s} s)"
+        )));
+    }
     let ego = f64_array(ego, "ego")?;
     let others = f64_array(others, "others")?;
     let (batched, n_ego, steps) = match ego.shape[..] {
