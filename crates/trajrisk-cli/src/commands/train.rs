@@ -9,8 +9,9 @@ use trajrisk_model::train;
 use crate::cli::TrainArgs;
 
 pub fn run(args: &TrainArgs) -> Result<()> {
+    let file = RunFile::load(args.config.as_deref())?;
     let cache = open_cache(&args.data)?;
-    let config = RunFile::load(args.config.as_deref())?.run_config(cache.protocol());
+    let config = file.run_config(cache.protocol());
     let summary = train_on_cache(
         &cache,
         &args.out,
