@@ -142,6 +142,10 @@ pub struct TrainArgs {
     /// Continue from the run directory's last checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Start from the weights and normalisation of this finished run (fine-tuning); its
+    /// `[model]` configuration and time protocol must equal this run's.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub init: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -65,9 +65,23 @@ pub fn train(
     threads: Option<usize>,
     progress: &mut (dyn Progress + Send),
 ) -> Result<TrainSummary> {
+    train_from(out, config, data, resume, None, threads, progress)
+}
+
+/// [`train`], starting a fresh run from the weights of the finished run `init` when given.
+pub fn train_from(
+    out: &Path,
+    config: &RunConfig,
+    data: &TrainData<'_>,
+    resume: bool,
+    init: Option<&Path>,
+    threads: Option<usize>,
+    progress: &mut (dyn Progress + Send),
+) -> Result<TrainSummary> {
     let options = TrainOptions {
         resume,
-        abort_after_steps: None,
+        init: init.map(Path::to_owned),
+        ..TrainOptions::default()
     };
     with_threads(threads, || {
         train::train(out, config, data, &options, progress)
@@ -75,19 +89,20 @@ pub fn train(
     .with_context(|| format!("training into {}", out.display()))
 }
 
-/// Trains `config` on the train and val splits of `cache` into the run directory `out`, with
-/// a progress bar unless `quiet`.
+/// Trains `config` on the train and val splits of `cache` into the run directory `out`
+/// (from the weights of the run `init` when given), with a progress bar unless `quiet`.
 pub fn train_on_cache(
     cache: &SampleCache,
     out: &Path,
     config: &RunConfig,
     resume: bool,
+    init: Option<&Path>,
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<TrainSummary> {
     let data = train_data(cache)?;
     let mut bar = TrainBar::new(quiet);
-    let summary = train(out, config, &data, resume, threads, &mut bar);
+    let summary = train_from(out, config, &data, resume, init, threads, &mut bar);
     bar.finish();
     summary
 }

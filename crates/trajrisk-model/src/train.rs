@@ -138,6 +138,10 @@ impl Progress for Silent {}
 pub struct TrainOptions {
     /// Continue from the run directory's checkpoint.
     pub resume: bool,
+    /// Start a fresh run from the weights and normalisation of this finished run directory
+    /// (fine-tuning) instead of a random initialisation; its model configuration, time
+    /// protocol included, must equal this run's. Ignored when resuming from a checkpoint.
+    pub init: Option<std::path::PathBuf>,
     /// Test hook: fail with [`ModelError::Aborted`] after this many optimiser steps in this
     /// invocation, as if the process had been killed.
     pub abort_after_steps: Option<usize>,
@@ -215,6 +219,40 @@ fn read_loaded(path: &Path) -> Result<Loaded, ModelError> {
         run
     };
     Loaded::from_bytes(read_verified(run, &name)?, path)
+}
+
+/// Reads the weights and normalisation a fine-tuning run starts from (`train --init DIR`):
+/// the finished run `init` must have the same model configuration as `config`, time protocol
+/// included; the error names both runs and what differs.
+pub fn read_init(
+    init: &Path,
+    run: &Path,
+    config: &ModelConfig,
+) -> Result<(Normalization, Vec<f32>), ModelError> {
+    let saved = read_config(init)?;
+    let theirs = saved.model.protocol();
+    let ours = config.protocol();
+    if !theirs.same_as(&ours) {
+        return Err(ModelError::RunDir {
+            path: init.to_owned(),
+            message: format!(
+                "cannot initialise {} from it: its time protocol is {theirs}, this run's is {ours}",
+                run.display()
+            ),
+        });
+    }
+    if &saved.model != config {
+        return Err(ModelError::RunDir {
+            path: init.to_owned(),
+            message: format!(
+                "cannot initialise {} from it: its [model] configuration differs from this run's",
+                run.display()
+            ),
+        });
+    }
+    let norm = read_normalization(init, config)?;
+    let params = read_weights(&init.join(files::WEIGHTS), &CspGanLstm::new(config))?;
+    Ok((norm, params))
 }
 
 /// The state a resumed run continues from.
@@ -439,7 +477,18 @@ pub fn train(
                     .to_owned(),
             });
         }
-        let norm = Normalization::fit(&data.arrays, &train_idx, &config.model);
+        // A fine-tuning run keeps the normalisation its initial weights were trained with.
+        let init = match &options.init {
+            Some(dir) => Some(read_init(dir, run, &config.model)?),
+            None => None,
+        };
+        let (norm, params) = match init {
+            Some((norm, params)) => (norm, params),
+            None => (
+                Normalization::fit(&data.arrays, &train_idx, &config.model),
+                engine.model.init_params(tc.seed),
+            ),
+        };
         let toml_text =
             toml::to_string(config).map_err(|e| format_err(&run.join(files::CONFIG), e))?;
         write_recorded(run, files::CONFIG, toml_text.as_bytes())?;
@@ -449,7 +498,6 @@ pub fn train(
         if metrics_path.exists() {
             fs::remove_file(&metrics_path).map_err(|e| ModelError::io(&metrics_path, e))?;
         }
-        let params = engine.model.init_params(tc.seed);
         let adam = Adam::new(tc.adam, n_params);
         // The shuffling stream is separate from the initialisation stream.
         let rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
@@ -722,6 +770,7 @@ mod tests {
             let opts = TrainOptions {
                 resume,
                 abort_after_steps: abort,
+                ..TrainOptions::default()
             };
             let result = train(
                 interrupted.path(),
@@ -763,6 +812,90 @@ mod tests {
             ),
             Err(ModelError::RunDir { .. })
         ));
+    }
+
+    #[test]
+    fn a_run_started_from_another_runs_weights_starts_from_exactly_those() {
+        let (config, samples) = tiny_run();
+        let base = tempfile::tempdir().unwrap();
+        train(
+            base.path(),
+            &config,
+            &data(&samples),
+            &TrainOptions::default(),
+            &mut Silent,
+        )
+        .unwrap();
+        let model = CspGanLstm::new(&config.model);
+        let base_weights = read_weights(&base.path().join(files::WEIGHTS), &model).unwrap();
+        // With a learning rate of 1e-30 no step moves a weight by more than about 1e-30 (Adam's
+        // step is bounded by the rate): what the fine-tuned run keeps is what it started
+        // from, which must be the base run's weights, not a fresh seed's.
+        let mut frozen = config.clone();
+        frozen.train.seed = 7;
+        frozen.train.adam.lr = 1e-30;
+        frozen.train.rmse_epochs = 1;
+        frozen.train.nll_epochs = 0;
+        let init = TrainOptions {
+            init: Some(base.path().to_owned()),
+            ..TrainOptions::default()
+        };
+        let tuned = tempfile::tempdir().unwrap();
+        train(tuned.path(), &frozen, &data(&samples), &init, &mut Silent).unwrap();
+        let kept = read_weights(&tuned.path().join(files::WEIGHTS), &model).unwrap();
+        assert!(
+            base_weights
+                .iter()
+                .zip(&kept)
+                .all(|(a, b)| (a - b).abs() <= 1e-20)
+        );
+        let fresh = model.init_params(7);
+        assert!(fresh.iter().zip(&kept).any(|(a, b)| (a - b).abs() > 1e-3));
+        let norm = |d: &Path| fs::read_to_string(d.join(files::NORMALIZATION)).unwrap();
+        assert_eq!(norm(base.path()), norm(tuned.path()));
+
+        // Fine-tuning for real, killed and resumed, ends where an uninterrupted one does.
+        let mut ft = config.clone();
+        ft.train.adam.lr = 1e-3;
+        let straight = tempfile::tempdir().unwrap();
+        train(straight.path(), &ft, &data(&samples), &init, &mut Silent).unwrap();
+        let resumed = tempfile::tempdir().unwrap();
+        for (resume, abort) in [(false, Some(5)), (true, None)] {
+            let opts = TrainOptions {
+                resume,
+                abort_after_steps: abort,
+                ..init.clone()
+            };
+            let _ = train(resumed.path(), &ft, &data(&samples), &opts, &mut Silent);
+        }
+        let a = read_weights(&straight.path().join(files::WEIGHTS), &model).unwrap();
+        let b = read_weights(&resumed.path().join(files::WEIGHTS), &model).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+
+        // Another network or another time protocol is refused, naming both runs.
+        for change in [0, 1] {
+            let mut other = config.clone();
+            if change == 0 {
+                other.model.decoder_size += 1;
+            } else {
+                other.model.future_len -= 1;
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let shorter =
+                OwnedSamples::highway(40, other.model.history_len, other.model.future_len, 3);
+            let err = train(dir.path(), &other, &data(&shorter), &init, &mut Silent)
+                .map(|_| ())
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(&base.path().display().to_string()), "{err}");
+            assert!(err.contains(&dir.path().display().to_string()), "{err}");
+            let what = if change == 0 { "[model]" } else { "protocol" };
+            assert!(err.contains(what), "{err}");
+            assert!(
+                !dir.path().join(files::CONFIG).exists(),
+                "nothing written on refusal"
+            );
+        }
     }
 
     #[test]

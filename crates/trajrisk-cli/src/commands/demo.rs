@@ -122,7 +122,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         run_config.train.rmse_epochs, run_config.train.nll_epochs
     );
     let t = Instant::now();
-    let trained = train_on_cache(&cache, &run_dir, &run_config, false, None, false)?;
+    let trained = train_on_cache(&cache, &run_dir, &run_config, false, None, None, false)?;
     let train_s = t.elapsed().as_secs_f64();
 
     // 3. Test-split table: baselines, the model trained here, the shipped model.

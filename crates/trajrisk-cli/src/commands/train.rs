@@ -17,6 +17,7 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         &args.out,
         &config,
         args.resume,
+        args.init.as_deref(),
         args.threads,
         args.quiet,
     )?;

@@ -67,12 +67,14 @@ fn scoring_predicting_and_resuming_refuse_another_step() {
     let aborted = TrainOptions {
         resume: false,
         abort_after_steps: Some(3),
+        ..TrainOptions::default()
     };
     let run = tempfile::tempdir().unwrap();
     assert!(train(run.path(), &config, &data(&ours), &aborted, &mut Silent).is_err());
     let resume = TrainOptions {
         resume: true,
         abort_after_steps: None,
+        ..TrainOptions::default()
     };
     // Resuming with the cache's protocol adopted into the configuration still names both.
     let mut adopted = config.clone();
