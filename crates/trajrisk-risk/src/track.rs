@@ -282,39 +282,40 @@ impl SoaPoses {
     fn fill(&mut self, samples: &[Sample], grid: &TimeGrid, radius_m: f64) {
         let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
         self.origin_m = origin;
-        let n = samples.len();
-        // One pass over the samples, writing every array (the ego's tracks are rebuilt per
-        // candidate, so this runs 303 times per assessment).
-        for v in [
-            &mut self.x_m,
-            &mut self.y_m,
-            &mut self.ux,
-            &mut self.uy,
-            &mut self.vx_mps,
-            &mut self.vy_mps,
-            &mut self.slack_m,
-        ] {
+        // One pass per array, each a plain conversion the compiler vectorises without
+        // bounds checks (the ego's tracks are rebuilt per candidate, 303 times per
+        // assessment, so this runs per candidate).
+        fn refill(v: &mut Vec<f32>, samples: &[Sample], f: impl Fn(&Sample) -> f32) {
             v.clear();
-            v.resize(n, 0.0);
+            v.extend(samples.iter().map(f));
         }
+        refill(&mut self.x_m, samples, |s| {
+            (s.centre_m[0] - origin[0]) as f32
+        });
+        refill(&mut self.y_m, samples, |s| {
+            (s.centre_m[1] - origin[1]) as f32
+        });
+        refill(&mut self.ux, samples, |s| s.axis[0] as f32);
+        refill(&mut self.uy, samples, |s| s.axis[1] as f32);
+        refill(&mut self.vx_mps, samples, |s| s.velocity_mps[0] as f32);
+        refill(&mut self.vy_mps, samples, |s| s.velocity_mps[1] as f32);
         let two_r = 2.0 * radius_m;
+        let last = samples.len().saturating_sub(1);
+        self.slack_m.clear();
         let mut t_next = 0.0;
-        for (j, s) in samples.iter().enumerate() {
-            let t = t_next;
-            t_next = grid.time_s(j + 1);
-            self.x_m[j] = (s.centre_m[0] - origin[0]) as f32;
-            self.y_m[j] = (s.centre_m[1] - origin[1]) as f32;
-            self.ux[j] = s.axis[0] as f32;
-            self.uy[j] = s.axis[1] as f32;
-            self.vx_mps[j] = s.velocity_mps[0] as f32;
-            self.vy_mps[j] = s.velocity_mps[1] as f32;
-            if j + 1 < n {
-                let h = t_next - t;
-                // An infinite turn-rate bound gives min(inf, 2r) = 2r.
-                let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
-                self.slack_m[j] = (0.5 * s.accel_bound_mps2 * h * h + turn) as f32;
-            }
-        }
+        self.slack_m
+            .extend(samples.iter().enumerate().map(|(j, s)| {
+                let t = t_next;
+                t_next = grid.time_s(j + 1);
+                if j < last {
+                    let h = t_next - t;
+                    // An infinite turn-rate bound gives min(inf, 2r) = 2r.
+                    let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
+                    (0.5 * s.accel_bound_mps2 * h * h + turn) as f32
+                } else {
+                    0.0
+                }
+            }));
     }
 }
 
