@@ -116,6 +116,8 @@ pub struct SampledTrajectory {
     headings_rad: Vec<f64>,
     /// Unit heading axes at the samples.
     axes: Vec<[f64; 2]>,
+    /// Half extents along x and y of each sample's axis-aligned bounding box, m.
+    aabb_half_m: Vec<[f64; 2]>,
     /// Velocity over step `[t_j, t_j+1]`, m/s (one fewer than the samples).
     velocities_mps: Vec<[f64; 2]>,
     /// Turn rate over step j, rad/s.
@@ -215,11 +217,19 @@ impl SampledTrajectory {
             m = m.max(turn_radps[j].abs());
             turn_ahead_radps[j] = m;
         }
-        let axes = headings_rad
+        let axes: Vec<[f64; 2]> = headings_rad
             .iter()
             .map(|h: &f64| {
                 let (s, c) = h.sin_cos();
                 [c, s]
+            })
+            .collect();
+        let (hl, hw) = (0.5 * length_m, 0.5 * width_m);
+        let aabb_half_m = axes
+            .iter()
+            .map(|&[c, s]| {
+                let (c, s) = (c.abs(), s.abs());
+                [hl * c + hw * s, hl * s + hw * c]
             })
             .collect();
         Self {
@@ -227,6 +237,7 @@ impl SampledTrajectory {
             centres_m,
             headings_rad,
             axes,
+            aabb_half_m,
             velocities_mps,
             turn_radps,
             turn_ahead_radps,
@@ -339,7 +350,7 @@ pub fn contact_sampled(
     params: &TtcParams,
 ) -> Result<SampledContact, SampledError> {
     ego.check_same_times(other)?;
-    let mut scratch = Vec::new();
+    let mut scratch = (Vec::new(), Vec::new());
     Ok(contact_unchecked(ego, other, params, &mut scratch))
 }
 
@@ -357,12 +368,15 @@ pub fn contacts_sampled(
     }
     let rows: Vec<Vec<SampledContact>> = egos
         .par_iter()
-        .map_init(Vec::new, |scratch, ego| {
-            others
-                .iter()
-                .map(|o| contact_unchecked(ego, o, params, scratch))
-                .collect()
-        })
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |scratch, ego| {
+                others
+                    .iter()
+                    .map(|o| contact_unchecked(ego, o, params, scratch))
+                    .collect()
+            },
+        )
         .collect();
     Ok(rows.into_iter().flatten().collect())
 }
@@ -371,18 +385,18 @@ fn contact_unchecked(
     ego: &SampledTrajectory,
     other: &SampledTrajectory,
     params: &TtcParams,
-    scratch: &mut Vec<f64>,
+    scratch: &mut (Vec<f64>, Vec<f64>),
 ) -> SampledContact {
     let ttc_s = Search {
         a: ego,
         b: other,
         params,
     }
-    .run(scratch);
+    .run(&mut scratch.0);
     let min_distance_m = if ttc_s.is_some() {
         0.0
     } else {
-        min_distance_m(ego, other)
+        min_distance_m(ego, other, &mut scratch.1)
     };
     SampledContact {
         ttc_s,
@@ -390,25 +404,30 @@ fn contact_unchecked(
     }
 }
 
-/// Smallest distance over the samples of two boxes that never touch: from the sample with
-/// the nearest centres, then only samples whose centre distance minus both circumradii (a
-/// lower bound of the box distance) can still beat the best so far.
-fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory) -> f64 {
-    let n = a.len();
-    let centre_sq = |j: usize| {
-        let (p, q) = (a.centres_m[j], b.centres_m[j]);
-        let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-        dx * dx + dy * dy
-    };
-    let start = (0..n)
-        .min_by(|&i, &j| centre_sq(i).total_cmp(&centre_sq(j)))
+/// Smallest distance over the samples of two boxes that never touch: the distance between
+/// the boxes' axis-aligned bounding boxes is a lower bound of theirs (equal for boxes along
+/// the axes, the common case on a highway), so the exact distance is needed only from the
+/// sample with the smallest bound and where the bound can still beat the best so far.
+fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut Vec<f64>) -> f64 {
+    bound_sq.clear();
+    bound_sq.extend(
+        a.centres_m
+            .iter()
+            .zip(&b.centres_m)
+            .zip(a.aabb_half_m.iter().zip(&b.aabb_half_m))
+            .map(|((p, q), (ha, hb))| {
+                let gx = ((q[0] - p[0]).abs() - (ha[0] + hb[0])).max(0.0);
+                let gy = ((q[1] - p[1]).abs() - (ha[1] + hb[1])).max(0.0);
+                gx * gx + gy * gy
+            }),
+    );
+    let start = (0..bound_sq.len())
+        .min_by(|&i, &j| bound_sq[i].total_cmp(&bound_sq[j]))
         .unwrap_or(0);
     let dist = |j: usize| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-    let reach = a.radius_m + b.radius_m;
     let mut best = dist(start);
-    for j in 0..n {
-        let bound = (reach + best).powi(2);
-        if j != start && centre_sq(j) < bound {
+    for (j, &lb) in bound_sq.iter().enumerate() {
+        if j != start && lb < best * best {
             best = best.min(dist(j));
         }
     }
