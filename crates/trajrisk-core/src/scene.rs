@@ -62,7 +62,23 @@ pub enum SceneError {
     /// Two vehicles share an id.
     #[error("{field} = {id} is already used by another vehicle")]
     DuplicateId { field: String, id: u64 },
+    /// A count or duration beyond what an assessment can be asked to do.
+    #[error("{field} = {value} is beyond the limit of {limit}")]
+    TooLarge {
+        field: String,
+        value: f64,
+        limit: f64,
+    },
 }
+
+/// Most other vehicles a scene may hold: a highway scene within sensor range has tens; the
+/// risk engine's cost is linear in them (every candidate against every vehicle), so a scene of
+/// 10^5 is refused with this limit named rather than run for minutes.
+pub const MAX_SCENE_VEHICLES: usize = 10_000;
+/// Longest assessment horizon, s (the paper's is 5 s; the engine's time grid grows with it).
+pub const MAX_HORIZON_S: f64 = 60.0;
+/// Most prediction steps (`horizon_s / dt_s`) a scene may hold.
+pub const MAX_SCENE_STEPS: usize = 10_000;
 
 /// The ego vehicle (the automated vehicle whose candidates are assessed) at t0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -197,7 +213,25 @@ impl Scene {
     pub fn validate(&self) -> Result<(), SceneError> {
         positive("horizon_s", self.horizon_s)?;
         positive("dt_s", self.dt_s)?;
+        let too_large = |field: &str, value: f64, limit: f64| {
+            if value > limit {
+                Err(SceneError::TooLarge {
+                    field: field.to_owned(),
+                    value,
+                    limit,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        too_large("horizon_s", self.horizon_s, MAX_HORIZON_S)?;
+        too_large(
+            "others (count)",
+            self.others.len() as f64,
+            MAX_SCENE_VEHICLES as f64,
+        )?;
         let steps = self.horizon_s / self.dt_s;
+        too_large("horizon_s / dt_s", steps, MAX_SCENE_STEPS as f64)?;
         if (steps - steps.round()).abs() > STEP_TOLERANCE * steps.max(1.0) || steps.round() < 1.0 {
             return Err(SceneError::HorizonNotMultiple {
                 horizon_s: self.horizon_s,
@@ -333,6 +367,38 @@ mod tests {
                 predicted: Some((1..=5).map(|k| [40.0 + 4.0 * k as f64, 2.0]).collect()),
             }],
         }
+    }
+
+    #[test]
+    fn hostile_sizes_are_refused_naming_the_limit() {
+        let mut s = scene();
+        let one = s.others[0].clone();
+        s.others = (0..100_000u64)
+            .map(|id| SceneVehicle { id, ..one.clone() })
+            .collect();
+        let err = s.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("others (count) = 100000") && err.contains("10000"),
+            "{err}"
+        );
+        let mut s = scene();
+        s.horizon_s = 1e6;
+        s.others[0].predicted = None;
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("horizon_s = 1000000")
+        );
+        let mut s = scene();
+        s.dt_s = 1e-5;
+        s.others[0].predicted = None;
+        assert!(
+            s.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("horizon_s / dt_s")
+        );
     }
 
     #[test]

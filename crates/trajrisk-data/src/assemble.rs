@@ -32,18 +32,35 @@ impl<T> TrackRows<T> {
     }
 }
 
+/// Most rows one vehicle may have in one recording: 10^6 frames are 11 hours at highD's
+/// 25 Hz (a real track is under a minute), so a file beyond it is hostile or broken and is
+/// refused with this limit named, before its rows exhaust the memory.
+pub const MAX_ROWS_PER_VEHICLE: usize = 1_000_000;
+
 /// Collects rows per vehicle, keeping first-appearance order of vehicles.
 pub(crate) struct Assembler<T> {
     by_id: HashMap<i64, usize>,
     pub tracks: Vec<TrackRows<T>>,
+    max_rows_per_vehicle: usize,
 }
 
 impl<T> Assembler<T> {
     pub fn new() -> Self {
+        Self::with_limit(MAX_ROWS_PER_VEHICLE)
+    }
+
+    fn with_limit(max_rows_per_vehicle: usize) -> Self {
         Self {
             by_id: HashMap::new(),
             tracks: Vec::new(),
+            max_rows_per_vehicle,
         }
+    }
+
+    /// True when some row of vehicle `track_id` was pushed (constant time, so checking every
+    /// vehicle of a metadata file stays linear).
+    pub fn contains(&self, track_id: i64) -> bool {
+        self.by_id.contains_key(&track_id)
     }
 
     /// Adds a row; `frame_field` names the frame column for error messages.
@@ -87,6 +104,17 @@ impl<T> Assembler<T> {
                     previous,
                 });
             }
+        }
+        if t.frames.len() >= self.max_rows_per_vehicle {
+            return Err(DataError::InvalidValue {
+                path: path.to_owned(),
+                line,
+                field: frame_field.to_owned(),
+                message: format!(
+                    "vehicle {track_id} has more than {} rows, the limit per vehicle (MAX_ROWS_PER_VEHICLE)",
+                    self.max_rows_per_vehicle
+                ),
+            });
         }
         t.frames.push(frame);
         t.rows.push(row);
@@ -133,4 +161,27 @@ pub(crate) fn states_from_positions(
             ay_mps2: d[3],
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_vehicle_beyond_the_row_limit_is_refused_naming_it() {
+        let mut asm = Assembler::with_limit(100);
+        let p = Path::new("t.csv");
+        for f in 0..100 {
+            asm.push(p, f as u64 + 2, "frame", 7, f, ()).unwrap();
+        }
+        let err = asm
+            .push(p, 102, "frame", 7, 100, ())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("t.csv: line 102") && err.contains("more than 100 rows"),
+            "{err}"
+        );
+        assert!(asm.contains(7) && !asm.contains(8));
+    }
 }

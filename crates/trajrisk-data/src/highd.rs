@@ -387,7 +387,7 @@ pub fn read_recording(
         }
     }
     for (id, meta) in &tracks_meta {
-        if !asm.tracks.iter().any(|t| t.track_id == *id) {
+        if !asm.contains(*id) {
             return Err(DataError::MetaMismatch {
                 path: files.tracks_meta.clone(),
                 line: meta.line,

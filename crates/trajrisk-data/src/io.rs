@@ -1,23 +1,77 @@
 //! Reading whole files, plain or gzip-compressed (detected by the gzip magic bytes, so a
-//! misnamed file still reads).
+//! misnamed file still reads), with a limit on the length of a line.
+//!
+//! Memory: a file is held whole, decompressed (about its uncompressed size, plus about 100
+//! bytes per row once parsed); a line longer than [`MAX_LINE_BYTES`] is refused as soon as it
+//! is read, so a file that is one endless line costs that limit, not its size.
 
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 use crate::error::{DataError, Result};
 
+/// Longest line any reader accepts, bytes: a highD or NGSIM row is a few hundred bytes, so a
+/// longer line is a broken or hostile file (a binary, a missing newline convention).
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
 /// Reads a file into memory, decompressing it when it is gzip.
 pub fn read_maybe_gz(path: &Path) -> Result<Vec<u8>> {
-    let raw = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
-    if raw.starts_with(&[0x1f, 0x8b]) {
-        let mut out = Vec::with_capacity(raw.len() * 6);
-        flate2::read::MultiGzDecoder::new(raw.as_slice())
-            .read_to_end(&mut out)
-            .map_err(|e| DataError::io(path, e))?;
-        Ok(out)
+    let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
+    let mut buffered = BufReader::with_capacity(1 << 16, file);
+    let gz = buffered
+        .fill_buf()
+        .map_err(|e| DataError::io(path, e))?
+        .starts_with(&[0x1f, 0x8b]);
+    if gz {
+        read_limited(
+            flate2::read::MultiGzDecoder::new(buffered),
+            path,
+            MAX_LINE_BYTES,
+        )
     } else {
-        Ok(raw)
+        read_limited(buffered, path, MAX_LINE_BYTES)
     }
+}
+
+/// Reads `reader` to the end, refusing a line longer than `max_line` bytes (the error names
+/// `path`, the line and the limit).
+pub fn read_limited(mut reader: impl Read, path: &Path, max_line: usize) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut chunk = vec![0u8; 1 << 16];
+    let (mut line_len, mut line_no) = (0usize, 1u64);
+    loop {
+        let n = match reader.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(DataError::io(path, e)),
+        };
+        let mut rest = &chunk[..n];
+        loop {
+            let (len, newline) = match rest.iter().position(|&b| b == b'\n') {
+                Some(k) => (k, true),
+                None => (rest.len(), false),
+            };
+            line_len += len;
+            if line_len > max_line {
+                return Err(DataError::Malformed {
+                    path: path.to_owned(),
+                    line: line_no,
+                    message: format!(
+                        "line longer than {max_line} bytes, the limit (MAX_LINE_BYTES); not a highD or NGSIM file?"
+                    ),
+                });
+            }
+            if !newline {
+                break;
+            }
+            line_len = 0;
+            line_no += 1;
+            rest = &rest[len + 1..];
+        }
+        out.extend_from_slice(&chunk[..n]);
+    }
+    Ok(out)
 }
 
 /// `path` without a trailing `.gz`, for matching file names of either kind.
@@ -40,6 +94,31 @@ mod tests {
         enc.write_all(b"x,y\n1,2\n").unwrap();
         std::fs::write(&gz, enc.finish().unwrap()).unwrap();
         assert_eq!(read_maybe_gz(&plain).unwrap(), read_maybe_gz(&gz).unwrap());
+    }
+
+    #[test]
+    fn a_2_gb_line_is_refused_after_the_limit_without_reading_it_whole() {
+        // A generated stream, nothing written to disk: 2 GiB without a newline after one
+        // good line. Refused after MAX_LINE_BYTES, so memory stays at the limit.
+        let stream = b"a,b\n".chain(std::io::repeat(b'7').take(2 << 30));
+        let err = read_limited(stream, Path::new("big.csv"), MAX_LINE_BYTES)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("big.csv: line 2") && err.contains(&MAX_LINE_BYTES.to_string()),
+            "{err}"
+        );
+        // Lines up to the limit pass, across chunk borders.
+        let ok = std::io::repeat(b'1')
+            .take(100_000)
+            .chain(&b"\n"[..])
+            .chain(std::io::repeat(b'2').take(100_000));
+        assert_eq!(
+            read_limited(ok, Path::new("x"), 100_000).unwrap().len(),
+            200_001
+        );
+        let over = std::io::repeat(b'1').take(100_001);
+        assert!(read_limited(over, Path::new("x"), 100_000).is_err());
     }
 
     #[test]

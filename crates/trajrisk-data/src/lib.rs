@@ -27,6 +27,8 @@ pub mod scenes;
 pub mod split;
 mod table;
 
+pub use assemble::MAX_ROWS_PER_VEHICLE;
 pub use config::{DataConfig, SplitKind};
 pub use error::{DataError, Result};
+pub use io::MAX_LINE_BYTES;
 pub use split::Split;
