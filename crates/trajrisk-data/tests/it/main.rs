@@ -9,6 +9,7 @@ mod commonroad;
 mod commonroad_full;
 mod full_dataset;
 mod readers;
+mod robustness;
 mod scenes;
 mod split_leak;
 
