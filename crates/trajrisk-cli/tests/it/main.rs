@@ -5,6 +5,7 @@ mod artefacts;
 mod assess;
 mod data;
 mod installed;
+mod kills;
 mod model;
 mod protocol;
 mod risk;

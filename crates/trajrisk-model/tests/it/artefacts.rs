@@ -447,3 +447,81 @@ fn fuzz_findings_replay_without_panics() {
         root.display()
     );
 }
+
+/// A full disk during training (a 1 MiB tmpfs filled up after the first epoch; needs root,
+/// skipped otherwise): the resume fails with an error naming the file and the full disk, the
+/// last good checkpoint and weights still load, and no temporary file is left.
+#[test]
+fn training_on_a_full_disk_fails_clearly_and_keeps_the_last_good_files() {
+    let d = tempfile::tempdir().unwrap();
+    let mnt = d.path().join("tiny");
+    std::fs::create_dir(&mnt).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args([
+            "-t",
+            "tmpfs",
+            "-o",
+            "size=1m",
+            "tmpfs",
+            mnt.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|st| st.success());
+    if !mounted {
+        eprintln!("skipped: cannot mount a tmpfs (not root?)");
+        return;
+    }
+    struct Unmount<'a>(&'a Path);
+    impl Drop for Unmount<'_> {
+        fn drop(&mut self) {
+            let _ = std::process::Command::new("umount").arg(self.0).status();
+        }
+    }
+    let _guard = Unmount(&mnt);
+    let run = mnt.join("run");
+    let mut config = tiny_config();
+    config.train.rmse_epochs = 3;
+    let abort = TrainOptions {
+        abort_after_steps: Some(3),
+        ..TrainOptions::default()
+    };
+    assert!(
+        train_into(&run, &config, &abort)
+            .unwrap_err()
+            .contains("aborted")
+    );
+    let before = snapshot(&run);
+    // Fill what is left of the disk.
+    let mut filler = std::fs::File::create(mnt.join("filler")).unwrap();
+    let block = vec![0u8; 4096];
+    while std::io::Write::write_all(&mut filler, &block).is_ok() {}
+    drop(filler);
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let err = train_into(&run, &config, &resume).unwrap_err();
+    assert!(
+        err.contains("No space left on device") && err.contains("run/"),
+        "{err}"
+    );
+    std::fs::remove_file(mnt.join("filler")).unwrap();
+    read_checkpoint(&run, &config).unwrap();
+    let model = CspGanLstm::new(&config.model);
+    read_weights(&run.join(files::WEIGHTS), &model).unwrap();
+    let after = snapshot(&run);
+    for name in [
+        files::CHECKPOINT,
+        files::WEIGHTS,
+        files::CONFIG,
+        files::NORMALIZATION,
+    ] {
+        assert!(after[name] == before[name], "{name} changed");
+    }
+    assert!(
+        after.keys().all(|n| !n.ends_with(".tmp")),
+        "{:?}",
+        after.keys()
+    );
+}
