@@ -19,6 +19,7 @@ cp testdata/ngsim-tiny/trajectories-tiny-export.csv.gz $C/gzip/tiny-export.csv.g
 gzip -c testdata/ngsim-tiny/trajectories-tiny.txt > $C/gzip/tiny.txt.gz
 cp testdata/scenes/*.json $C/scene_json/
 cp configs/*.toml $C/config_toml/
+mkdir -p $C/commonroad && cp testdata/commonroad/*.xml $C/commonroad/
 
 python3 fuzz/make_small_highd.py "$T/highd"
 python3 fuzz/make_small_highd.py "$T/highd-3" 3 9
