@@ -31,6 +31,8 @@ pub enum Command {
     Train(TrainArgs),
     /// Score a trained run on a split of a sample cache.
     Eval(EvalArgs),
+    /// Fit a run's per-step variance scales again (calibration.json) on a cache's validation split.
+    Calibrate(CalibrateArgs),
     /// Measure training throughput and inference latency on synthetic batches.
     Bench(BenchArgs),
     /// Find car-following or cut-in scenes in recordings.
@@ -152,6 +154,22 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Run directory written by `trajrisk train` (its calibration.json is replaced).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Sample cache directory (its validation split is fitted on).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Lower bound of the scales (default: the run's `[train] calibration_min_variance_scale`).
+    #[arg(long)]
+    pub min_variance_scale: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 #[derive(Debug, Args)]

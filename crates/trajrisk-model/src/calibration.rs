@@ -5,8 +5,14 @@
 //! correlations unchanged). `c_k` is the maximum-likelihood scale on the validation windows:
 //! for a bivariate Gaussian the NLL of `c Σ` is `ln c + d²/(2c)` plus terms free of `c` (`d²`
 //! the squared Mahalanobis distance under `Σ`), whose mean over the windows is smallest at
-//! `c = mean(d²) / 2`. So the calibrated validation NLL is never above the uncalibrated one at
-//! any step (the scale 1 is one of the candidates). A scale cannot fix sigmas whose ranking of
+//! `c = mean(d²) / 2`. The fitted scale is then raised to at least `min_variance_scale`
+//! (`[train] calibration_min_variance_scale`, 1 by default: calibration only widens). The NLL
+//! is convex in `ln c`, so the bounded optimum still never raises the validation NLL at any
+//! step while 1 is allowed. Why widen only: the NLL punishes too narrow sigmas without bound
+//! (`d²/(2c)`) and too wide ones only logarithmically, and the mean of `d²` over a few thousand
+//! heavy-tailed validation windows is noisy; on recordings never seen in training, the scales
+//! below 1 fitted on validation raised the NLL (the shipped model's README). 0 gives the plain
+//! maximum-likelihood scale. A scale cannot fix sigmas whose ranking of
 //! windows is wrong; it corrects a global over- or under-confidence per step.
 //!
 //! A run without `calibration.json` loads with every scale 1 (see
@@ -28,8 +34,11 @@ pub const FILE: &str = "calibration.json";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Calibration {
-    /// How the scales were chosen: `"max_likelihood"` (`c_k = mean(d²)/2`).
+    /// How the scales were chosen: `"max_likelihood"` (`c_k = max(mean(d²)/2, min)`).
     pub method: String,
+    /// The lower bound the fitted scales were raised to.
+    #[serde(default)]
+    pub min_variance_scale: f64,
     /// The split the scales were fitted on.
     pub split: String,
     /// Windows fitted on.
@@ -76,8 +85,9 @@ impl CalibrationFit {
         self.samples += 1;
     }
 
-    /// The maximum-likelihood scales; `None` without windows or with a non-finite sum.
-    pub fn finish(&self, split: &str, step_s: f64) -> Option<Calibration> {
+    /// The maximum-likelihood scales, each at least `min_variance_scale`; `None` without
+    /// windows or with a non-finite sum.
+    pub fn finish(&self, split: &str, step_s: f64, min_variance_scale: f64) -> Option<Calibration> {
         if self.samples == 0 {
             return None;
         }
@@ -90,7 +100,9 @@ impl CalibrationFit {
             if !mean_d2.is_finite() || !nll.is_finite() {
                 return None;
             }
-            let c = (mean_d2 / 2.0).clamp(SCALE_RANGE.0, SCALE_RANGE.1);
+            let c = (mean_d2 / 2.0)
+                .max(min_variance_scale)
+                .clamp(SCALE_RANGE.0, SCALE_RANGE.1);
             let before = nll / n;
             // NLL under c Σ: + ln c (two sigmas, each + ln sqrt c) and d²/c instead of d².
             let after = before + c.ln() + 0.5 * mean_d2 * (1.0 / c - 1.0);
@@ -100,6 +112,7 @@ impl CalibrationFit {
         }
         Some(Calibration {
             method: "max_likelihood".to_owned(),
+            min_variance_scale,
             split: split.to_owned(),
             samples: self.samples,
             step_s,
@@ -225,7 +238,7 @@ mod tests {
             let truth = [[pair[0].0, pair[0].1], [3.0 * pair[1].0, 3.0 * pair[1].1]];
             fit.add(&pred, &truth);
         }
-        let cal = fit.finish("val", 0.2).unwrap();
+        let cal = fit.finish("val", 0.2, 0.0).unwrap();
         assert!((cal.variance_scale[0] / 4.0 - 1.0).abs() < 0.03, "{cal:?}");
         assert!((cal.variance_scale[1] / 36.0 - 1.0).abs() < 0.03, "{cal:?}");
         // The NLL after the scales equals the NLL of the true Gaussians, recomputed directly.
@@ -248,19 +261,19 @@ mod tests {
         for d in &draws {
             fit.add(&[unit(2.0)], &[[2.0 * d.0, 2.0 * d.1]]);
         }
-        let cal = fit.finish("val", 0.2).unwrap();
+        let cal = fit.finish("val", 0.2, 0.0).unwrap();
         assert!((cal.variance_scale[0] - 1.0).abs() < 0.03, "{cal:?}");
         assert!(cal.nll_after[0] <= cal.nll_before[0]);
     }
 
     #[test]
     fn empty_or_broken_fits_and_files_are_refused() {
-        assert!(CalibrationFit::new(3).finish("val", 0.2).is_none());
+        assert!(CalibrationFit::new(3).finish("val", 0.2, 0.0).is_none());
         let dir = tempfile::tempdir().unwrap();
         assert!(Calibration::read(dir.path()).unwrap().is_none());
         let mut fit = CalibrationFit::new(2);
         fit.add(&[unit(1.0), unit(1.0)], &[[1.0, 0.0], [0.0, 2.0]]);
-        let cal = fit.finish("val", 0.2).unwrap();
+        let cal = fit.finish("val", 0.2, 0.0).unwrap();
         cal.write(dir.path()).unwrap();
         let back = Calibration::read(dir.path()).unwrap().unwrap();
         // serde_json's float parsing may differ from the written value in the last bit.
@@ -279,5 +292,26 @@ mod tests {
         std::fs::write(&path, "{\"method\": 1}").unwrap();
         let err = Calibration::read(dir.path()).unwrap_err().to_string();
         assert!(err.contains(FILE), "{err}");
+    }
+
+    #[test]
+    fn the_lower_bound_only_widens_and_never_raises_the_nll() {
+        // Sigmas twice too wide at step 0, twice too narrow at step 1.
+        let draws = normals(11, 20_000);
+        let mut fit = CalibrationFit::new(2);
+        for pair in draws.chunks_exact(2) {
+            let truth = [[pair[0].0, pair[0].1], [pair[1].0, pair[1].1]];
+            fit.add(&[unit(2.0), unit(0.5)], &truth);
+        }
+        let free = fit.finish("val", 0.2, 0.0).unwrap();
+        let bounded = fit.finish("val", 0.2, 1.0).unwrap();
+        assert!((free.variance_scale[0] - 0.25).abs() < 0.01, "{free:?}");
+        assert_eq!(bounded.variance_scale[0], 1.0);
+        assert!((bounded.variance_scale[1] - free.variance_scale[1]).abs() < 1e-12);
+        assert!((bounded.nll_after[0] - bounded.nll_before[0]).abs() < 1e-12);
+        for k in 0..2 {
+            assert!(free.nll_after[k] <= bounded.nll_after[k] + 1e-12);
+            assert!(bounded.nll_after[k] <= bounded.nll_before[k] + 1e-12);
+        }
     }
 }

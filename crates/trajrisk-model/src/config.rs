@@ -332,6 +332,10 @@ pub struct TrainConfig {
     pub adam: AdamConfig,
     /// Learning rate of the NLL epochs (unset: `adam.lr` for both phases).
     pub nll_lr: Option<f32>,
+    /// Lower bound of the per-step variance scales fitted on validation after training
+    /// (1: calibration only widens the sigmas; 0: the plain maximum-likelihood scale). See
+    /// [`crate::calibration`].
+    pub calibration_min_variance_scale: f64,
     /// Global gradient-norm bound (CS-LSTM's 10).
     pub grad_clip_norm: f32,
     /// Use every `train_stride`-th training sample (1 = all).
@@ -353,6 +357,7 @@ impl Default for TrainConfig {
             patience: 3,
             adam: AdamConfig::default(),
             nll_lr: None,
+            calibration_min_variance_scale: 1.0,
             grad_clip_norm: 10.0,
             train_stride: 1,
             max_train_samples: None,

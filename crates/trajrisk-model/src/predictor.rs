@@ -79,6 +79,29 @@ impl Predictor {
         self
     }
 
+    /// Fits the variance scales of this predictor's weights on the samples `indices` of
+    /// `arrays` (normally the validation split), each at least `min_variance_scale`, and
+    /// applies them from now on. Returns them; [`Calibration::write`] saves them.
+    pub fn calibrate(
+        &mut self,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+        min_variance_scale: f64,
+    ) -> Result<Calibration, ModelError> {
+        arrays.validate()?;
+        arrays.check_config(&self.config.model)?;
+        let c = train::fit_calibration(
+            &mut self.engine,
+            &self.params,
+            &self.norm,
+            arrays,
+            indices,
+            min_variance_scale,
+        )?;
+        self.calibration = Some(c.clone());
+        Ok(c)
+    }
+
     /// The variance scales applied to the predictions, if the run has them.
     pub fn calibration(&self) -> Option<&Calibration> {
         self.calibration.as_ref()

@@ -646,7 +646,14 @@ pub fn train(
     // Variance calibration of the kept weights on the whole validation split (one forward
     // pass; `max_val_samples` only caps the per-epoch validation).
     let kept = read_weights(&weights_path, &engine.model)?;
-    let calibration = fit_calibration(&mut engine, &kept, &norm, &data.arrays, &data.val)?;
+    let calibration = fit_calibration(
+        &mut engine,
+        &kept,
+        &norm,
+        &data.arrays,
+        &data.val,
+        tc.calibration_min_variance_scale,
+    )?;
     calibration.write(run)?;
     Ok(TrainSummary {
         epochs: state.next_epoch,
@@ -655,13 +662,15 @@ pub fn train(
     })
 }
 
-/// Fits the per-step variance scales of `params` on `indices` (see [`crate::calibration`]).
+/// Fits the per-step variance scales of `params` on `indices`, each at least
+/// `min_variance_scale` (see [`crate::calibration`]).
 pub fn fit_calibration(
     engine: &mut Engine,
     params: &[f32],
     norm: &Normalization,
     arrays: &SampleArrays<'_>,
     indices: &[usize],
+    min_variance_scale: f64,
 ) -> Result<Calibration, ModelError> {
     let f = engine.model.config.future_len;
     let step_s = engine.model.config.step_s;
@@ -684,10 +693,11 @@ pub fn fit_calibration(
             }
         });
     }
-    fit.finish("val", step_s).ok_or(ModelError::NoSamples {
-        split: "val",
-        purpose: "calibrate on (or their errors are not finite)",
-    })
+    fit.finish("val", step_s, min_variance_scale)
+        .ok_or(ModelError::NoSamples {
+            split: "val",
+            purpose: "calibrate on (or their errors are not finite)",
+        })
 }
 
 fn append_metrics(path: &Path, m: &EpochMetrics) -> Result<(), ModelError> {

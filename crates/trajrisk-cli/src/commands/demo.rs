@@ -65,6 +65,14 @@ fn demo_run_config() -> RunConfig {
     }
 }
 
+/// The directory name under `models/` of the shipped model (its label without the prefix).
+fn shipped_name(model: &ModelSource) -> String {
+    let label = model.label();
+    label
+        .strip_prefix("models/")
+        .map_or(label.clone(), str::to_owned)
+}
+
 pub fn run(args: &DemoArgs) -> Result<()> {
     let started = Instant::now();
     let out = &args.out;
@@ -147,18 +155,30 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     // The shipped model is embedded in the binary, so it is always there.
     let shipped = ModelSource::from_arg(None);
     rows.push(MetricsRow {
-        name: format!("CSP-GAN-LSTM shipped ({})", shipped.label()),
+        name: format!(
+            "CSP-GAN-LSTM shipped ({}, never saw the sample)",
+            shipped.label()
+        ),
         metrics: evaluate_run(&shipped, &cache, test, None)?,
     });
     let table = metrics_markdown(&rows);
     println!("\nTest split, RMSE in metres:\n{table}");
     md.push_str("## Prediction on the test split (RMSE in metres)\n\n");
     md.push_str(&table);
-    md.push_str(
-        "\nThe shipped model was trained on all four development recordings; the sample's test \
-         windows are time blocks it may have seen in training (its own README reports held-out \
-         figures), so its row is a check that it loads and predicts, not a generalisation score.\n\n",
-    );
+    md.push_str(&format!(
+        "\nEvery row is scored on the same {} test windows of the sample (t0 every 1 s in the \
+         time blocks the split assigns to test), and none of them was fitted on those windows:\n\n\
+         - constant velocity, constant acceleration: no training (the OV's state at t0 \
+         extrapolated);\n\
+         - trained here: trained on the sample's training blocks, early-stopped and calibrated \
+         on its validation blocks (the split drops windows that cross a block border, so no \
+         test window shares a frame with them);\n\
+         - shipped: trained on the development recordings without the sample's frames \
+         (highd-sim 01 from frame 7501 on, and 03, 04 and 05; see models/{}/README.md), so \
+         the whole sample, its test split included, is traffic it never saw.\n\n",
+        rows[0].metrics.samples,
+        shipped_name(&shipped)
+    ));
 
     // 4. Scenes, assessed with the shipped model.
     let model_note = format!("the shipped model ({})", shipped.label());

@@ -3,6 +3,7 @@
 mod assess;
 mod baseline;
 mod bench;
+mod calibrate;
 mod demo;
 mod eval;
 mod experiment;
@@ -22,6 +23,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Eval(args) => eval::run(&args),
+        Command::Calibrate(args) => calibrate::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Scenes(args) => scenes::run(&args),
         Command::Experiment(args) => experiment::run(&args),

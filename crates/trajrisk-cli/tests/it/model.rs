@@ -136,11 +136,28 @@ fn train_then_eval_json_and_learning_curve() {
         calibrated <= raw + 1e-9,
         "calibrated {calibrated} > raw {raw}"
     );
-    std::fs::rename(
-        d.path().join("calibration.json"),
-        run.join("calibration.json"),
-    )
-    .unwrap();
+    // `calibrate` writes it again; the plain maximum-likelihood scales (no lower bound) fit the
+    // validation NLL at least as well as the default ones that only widen.
+    let out = trajrisk(&[
+        "calibrate",
+        "--run",
+        s(&run),
+        "--data",
+        s(&data.join("cache")),
+        "--min-variance-scale",
+        "0",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (free, flag) = nll_val(&run);
+    assert_eq!(flag, true);
+    assert!(
+        free <= calibrated + 1e-9,
+        "free {free} > bounded {calibrated}"
+    );
 
     let out = trajrisk(&["experiment", "curve", "--out", s(&run)]);
     assert!(
