@@ -404,23 +404,39 @@ pub(crate) fn pair_margins(
     // f32 positions a few hundred metres from their origin resolve about 3e-5 m.
     let tol = tolerance_m + 1e-3;
     let mut may_touch = 0u32;
-    for j in 0..n {
-        let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
-        let c = (ca * cb + sa * sb).abs();
-        let s = (ca * sb - sa * cb).abs();
-        let dx = (ox[j] - ex[j]) + off_x;
-        let dy = (oy[j] - ey[j]) + off_y;
-        let tx = ca * dx + sa * dy;
-        let ty = ca * dy - sa * dx;
-        let gx = tx.abs() - (le + lo * c + wo * s);
-        let gy = ty.abs() - (we + lo * s + wo * c);
-        let (vx, vy) = (ovx[j] - evx[j], ovy[j] - evy[j]);
-        let closing = (vx * vx + vy * vy).sqrt() * step_s[j] + es[j] + os[j] + tol;
-        may_touch |= u32::from(gx.max(gy) <= closing);
-        let (mx, my) = (gx.max(0.0), gy.max(0.0));
-        let (mx2, my2) = (mx * mx, my * my);
-        exponent[j] = mx2 * k3 + my2 * k4;
-        lb_sq_m2[j] = mx2 + my2;
+    // The per-sample body, written once for the two loops below (a closure would keep the
+    // loops from vectorising).
+    macro_rules! sample {
+        ($j:expr) => {{
+            let j = $j;
+            let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
+            let c = (ca * cb + sa * sb).abs();
+            let s = (ca * sb - sa * cb).abs();
+            let dx = (ox[j] - ex[j]) + off_x;
+            let dy = (oy[j] - ey[j]) + off_y;
+            let tx = ca * dx + sa * dy;
+            let ty = ca * dy - sa * dx;
+            let gx = tx.abs() - (le + lo * c + wo * s);
+            let gy = ty.abs() - (we + lo * s + wo * c);
+            let (vx, vy) = (ovx[j] - evx[j], ovy[j] - evy[j]);
+            let closing = (vx * vx + vy * vy).sqrt() * step_s[j] + es[j] + os[j] + tol;
+            may_touch |= u32::from(gx.max(gy) <= closing);
+            let (mx, my) = (gx.max(0.0), gy.max(0.0));
+            let (mx2, my2) = (mx * mx, my * my);
+            exponent[j] = mx2 * k3 + my2 * k4;
+            lb_sq_m2[j] = mx2 + my2;
+        }};
+    }
+    // Whole vectors of 8 samples, then the last 8 samples again (overlapping the ones already
+    // done, which get the same values) instead of a scalar tail: with 51 samples the tail
+    // was about a sixth of the pair's instructions.
+    let whole = n - n % 8;
+    for j in 0..whole {
+        sample!(j);
+    }
+    let tail = if whole == n || n < 8 { whole } else { n - 8 };
+    for j in tail..n {
+        sample!(j);
     }
     may_touch != 0
 }
