@@ -420,7 +420,9 @@ fn build_lanes(ctx: &Ctx, root: Node, lanelets: Vec<Lanelet>) -> Result<Lanes> {
             offset.push(None);
             continue;
         };
-        let n = line.length_m().ceil().max(1.0) as usize;
+        // Every metre, but at most MAX_OFFSET_SAMPLES points: a corrupt coordinate (found by the
+        // fuzzer: a lanelet 10^12 m long) made this loop run for hours.
+        let n = line.length_m().ceil().clamp(1.0, MAX_OFFSET_SAMPLES as f64) as usize;
         let samples: Vec<_> = (0..=n)
             .map(|k| reference.project(line.to_world(line.length_m() * k as f64 / n as f64, 0.0)))
             .collect();
@@ -632,6 +634,10 @@ fn classify<'a, 'i>(ctx: &Ctx, node: Node<'a, 'i>, old_layout: bool) -> Result<O
     }
     Ok(Obstacle::Trajectory { node, states })
 }
+
+/// Most points at which a chain's offset from the reference line is sampled (one per metre
+/// up to this, so 10 km of lane).
+const MAX_OFFSET_SAMPLES: usize = 10_000;
 
 /// Reads one CommonRoad scenario as recording `recording_id`. `step_s` is the protocol's
 /// sampling interval: a file whose `timeStepSize` does not divide it is resampled to it.

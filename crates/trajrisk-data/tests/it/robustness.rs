@@ -290,6 +290,20 @@ fn fuzz_findings_replay_without_panics() {
             }
         }
     }
+    // The CommonRoad fuzzer's hang (a lanelet 10^12 m long sampled every metre).
+    if let Ok(entries) = std::fs::read_dir(root.join("commonroad")) {
+        for e in entries {
+            let p = e.unwrap().path();
+            let r = catch_unwind(AssertUnwindSafe(|| {
+                trajrisk_data::commonroad::read_file(&p, 1, Some(1.0), 0.2)
+            }));
+            match r {
+                Err(_) => panic!("{}: panicked", p.display()),
+                Ok(Err(e)) => assert!(e.to_string().contains(&*p.to_string_lossy()), "{e}"),
+                Ok(Ok(_)) => {}
+            }
+        }
+    }
     for target in ["ngsim_raw", "ngsim_csv", "gzip"] {
         let Ok(entries) = std::fs::read_dir(root.join(target)) else {
             continue;
