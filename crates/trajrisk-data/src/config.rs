@@ -45,6 +45,11 @@ pub struct SplitConfig {
     pub test_files: Vec<String>,
     /// File-group split: the validation files.
     pub val_files: Vec<String>,
+    /// File-group split: leave out of training every file sharing a vehicle with a validation
+    /// file (the default). `false` keeps them: validation then only steers early stopping on
+    /// a slightly optimistic signal, while the test files stay isolated, which a small
+    /// dataset whose files are all linked needs to keep any training data.
+    pub isolate_val: bool,
 }
 
 impl Default for SplitConfig {
@@ -58,6 +63,7 @@ impl Default for SplitConfig {
             groups: Vec::new(),
             test_files: Vec::new(),
             val_files: Vec::new(),
+            isolate_val: true,
         }
     }
 }

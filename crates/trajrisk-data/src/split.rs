@@ -164,7 +164,9 @@ pub fn file_group_splits(names: &[String], cfg: &SplitConfig) -> Result<Vec<Opti
                     Some(Split::Test)
                 } else if cfg.val_files.contains(n) {
                     Some(Split::Val)
-                } else if shares(n, &cfg.test_files) || shares(n, &cfg.val_files) {
+                } else if shares(n, &cfg.test_files)
+                    || (cfg.isolate_val && shares(n, &cfg.val_files))
+                {
                     None
                 } else {
                     Some(Split::Train)
@@ -309,6 +311,29 @@ mod tests {
                 Some(Split::Test),
                 None,
                 None,
+                Some(Split::Val),
+                Some(Split::Train)
+            ]
+        );
+    }
+
+    #[test]
+    fn a_validation_file_can_keep_its_partners_in_training_but_a_test_file_cannot() {
+        let cfg = SplitConfig {
+            groups: vec![names(&["a", "b"]), names(&["b", "c"]), names(&["d", "e"])],
+            test_files: names(&["b"]),
+            val_files: names(&["e"]),
+            isolate_val: false,
+            ..SplitConfig::default()
+        };
+        let s = file_group_splits(&names(&["a", "b", "c", "d", "e", "f"]), &cfg).unwrap();
+        assert_eq!(
+            s,
+            vec![
+                None,
+                Some(Split::Test),
+                None,
+                Some(Split::Train),
                 Some(Split::Val),
                 Some(Split::Train)
             ]
