@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Markdown table of scripts/real_us101_per_file.sh's output: per file and pooled RMSE at 1-5 s, and the model/CV ratios (mean, spread over files)."""
+"""Markdown table of (argv[2]: the model column's header) scripts/real_us101_per_file.sh's output: per file and pooled RMSE at 1-5 s, and the model/CV ratios (mean, spread over files)."""
 import sys
 import json,re,math,statistics
 rows=[]
@@ -12,7 +12,8 @@ for l in open(sys.argv[1]):
     m=json.loads(re.search(r'MODEL=(.*)$',l).group(1))
     rows.append((name,int(p[1]),cv['rmse_m'],ca['rmse_m'],m['rmse_m']))
 f=lambda v:' / '.join(f'{x:.2f}' for x in v)
-print('| file | windows | CV | CA | shipped sim model | model / CV at 5 s |')
+label=sys.argv[2] if len(sys.argv)>2 else 'shipped sim model'
+print(f'| file | windows | CV | CA | {label} | model / CV at 5 s |')
 print('|---|---|---|---|---|---|')
 for r in rows: print(f'| {r[0]} | {r[1]} | {f(r[2])} | {f(r[3])} | {f(r[4])} | {r[4][4]/r[2][4]:.2f} |')
 n=sum(r[1] for r in rows)

@@ -134,6 +134,9 @@ pub enum ModelSource {
     Shipped(&'static ShippedModel),
 }
 
+/// The shipped model fine-tuned on real NGSIM US-101 traffic.
+pub const REAL_TRAFFIC_MODEL: &str = "csp-gan-lstm-real-us101";
+
 impl ModelSource {
     /// `--run DIR` when given, else the default shipped model (embedded, so it is found
     /// wherever the binary runs).
@@ -141,6 +144,19 @@ impl ModelSource {
         match run {
             Some(dir) => Self::Run(dir.to_owned()),
             None => Self::Shipped(shipped::default_model()),
+        }
+    }
+
+    /// `--run DIR` when given, else the shipped model trained on the input's kind of traffic:
+    /// real traffic (`real`: CommonRoad scenarios and NGSIM trajectories) gets
+    /// `models/csp-gan-lstm-real-us101`, simulated highD-like traffic the default model.
+    pub fn for_input(run: Option<&Path>, real: bool) -> Self {
+        match (
+            run,
+            real.then(|| shipped::find(REAL_TRAFFIC_MODEL)).flatten(),
+        ) {
+            (None, Some(m)) => Self::Shipped(m),
+            _ => Self::from_arg(run),
         }
     }
 

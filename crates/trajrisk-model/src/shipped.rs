@@ -85,7 +85,10 @@ macro_rules! shipped_model {
 }
 
 /// Every embedded model; the first is the default.
-pub const MODELS: &[ShippedModel] = &[shipped_model!("csp-gan-lstm-highd-sim", calibrated)];
+pub const MODELS: &[ShippedModel] = &[
+    shipped_model!("csp-gan-lstm-highd-sim", calibrated),
+    shipped_model!("csp-gan-lstm-real-us101", calibrated),
+];
 
 /// The default model: the one `assess` and the demo use when no run directory is given.
 pub fn default_model() -> &'static ShippedModel {

@@ -16,13 +16,20 @@ use crate::cli::AssessArgs;
 pub fn run(args: &AssessArgs) -> Result<()> {
     let file = RunFile::load(args.config.as_deref())?;
     let (data, risk_config) = (file.data(), file.risk());
-    let model = ModelSource::from_arg(args.run.as_deref());
-    if args.run.is_none() && args.format == crate::cli::DatasetFormat::Commonroad {
-        // No shipped model is trained on real traffic yet: say so rather than pick silently.
+    // Real traffic (CommonRoad scenarios, NGSIM trajectories) gets the model fine-tuned on
+    // real US-101 files; the simulated-traffic model scores 1.13 x constant velocity at 5 s
+    // there (README, "Real traffic").
+    let real = matches!(
+        args.format,
+        crate::cli::DatasetFormat::Commonroad | crate::cli::DatasetFormat::Ngsim
+    );
+    let model = ModelSource::for_input(args.run.as_deref(), real);
+    if args.run.is_none() {
+        let kind = if real { "real" } else { "simulated" };
         eprintln!(
-            "note: the default model was trained on simulated traffic only; on the real \
-             CommonRoad scenarios of real-us101 it scores 1.13 x constant velocity at 5 s \
-             (README, \"Real traffic\"); pass --run for a model trained on real traffic"
+            "note: model {} (trained on {kind} traffic, chosen for this input format; --run \
+             overrides)",
+            model.label()
         );
     }
     let mut predictor = model.predictor(64)?;

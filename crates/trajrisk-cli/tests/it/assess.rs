@@ -139,3 +139,33 @@ fn assess_errors_say_which() {
     ]));
     assert!(e.contains("shape") && e.contains("expected"), "{e}");
 }
+
+#[test]
+fn assess_picks_the_shipped_model_of_the_inputs_kind_of_traffic() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().to_str().unwrap();
+    let scenario = testdata("commonroad").join("straight_2018a.xml");
+    let common = [
+        "--ego",
+        "10",
+        "--frame",
+        "20",
+        "--samples",
+        "2",
+        "--out",
+        out,
+    ];
+    let mut real = vec!["assess", "--format", "commonroad", "--input"];
+    real.push(scenario.to_str().unwrap());
+    real.extend_from_slice(&common);
+    let o = trajrisk(&real);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("models/csp-gan-lstm-real-us101"), "{err}");
+    // --run overrides the choice, and no note is printed.
+    let shipped = shipped();
+    real.extend_from_slice(&["--run", shipped.to_str().unwrap()]);
+    let o = trajrisk(&real);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !err.contains("real-us101"), "{err}");
+}
