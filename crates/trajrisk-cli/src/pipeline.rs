@@ -87,8 +87,8 @@ pub fn predict_scene(
     let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
     let protocol = TimeProtocol {
         step_s,
-        history_len: proto.history_len(),
-        future_len: proto.future_steps,
+        history_len: proto.history_len,
+        future_len: proto.future_len,
     };
     predictor.config.model.protocol().check_data(&protocol)?;
     let mut ctx = local_context(rec, index, ego_id, frame, options.radius_m)?;
@@ -134,7 +134,7 @@ pub fn predict_scene(
         .map(|c| c.lane_centres_y_m.clone())
         .filter(|l| !l.is_empty());
     let scene = Scene {
-        horizon_s: proto.future_steps as f64 * step_s,
+        horizon_s: proto.future_len as f64 * step_s,
         dt_s: step_s,
         lanes_y_m: lanes,
         ego: SceneEgo {
@@ -261,7 +261,7 @@ pub fn ground_truth(
     frame: i64,
 ) -> Vec<Option<[f64; 2]>> {
     let t = &rec.tracks[track];
-    (1..=proto.future_steps as i64)
+    (1..=proto.future_len as i64)
         .map(|k| {
             t.state_at(frame + k * proto.step_frames)
                 .map(|s| [s.x_m, s.y_m])

@@ -160,10 +160,11 @@ impl Default for DataConfig {
 pub struct FrameProtocol {
     /// Native frames per sample step.
     pub step_frames: i64,
-    /// History steps before t0 (the history holds `history_steps + 1` points).
-    pub history_steps: usize,
+    /// History points including t0 (16 in the paper: 3 s of 0.2 s steps, then t0), the same
+    /// `history_len` as `TimeProtocol`'s.
+    pub history_len: usize,
     /// Future steps after t0.
-    pub future_steps: usize,
+    pub future_len: usize,
     /// Native frames between consecutive t0 of validation and test windows.
     pub stride_frames: i64,
     /// Native frames between consecutive t0 of training windows.
@@ -176,9 +177,19 @@ pub struct FrameProtocol {
 }
 
 impl FrameProtocol {
-    /// Number of history points including t0.
-    pub fn history_len(&self) -> usize {
-        self.history_steps + 1
+    /// Native frames from the first history point to t0.
+    pub fn history_frames(&self) -> i64 {
+        (self.history_len as i64 - 1) * self.step_frames
+    }
+
+    /// Native frames from t0 to the last future point.
+    pub fn future_frames(&self) -> i64 {
+        self.future_len as i64 * self.step_frames
+    }
+
+    /// Native frame of history point `h` (0 = oldest, `history_len - 1` = t0) for t0 `t0_frame`.
+    pub fn history_frame(&self, t0_frame: i64, h: usize) -> i64 {
+        t0_frame - (self.history_len - 1 - h) as i64 * self.step_frames
     }
 }
 
@@ -234,8 +245,8 @@ impl DataConfig {
         };
         Ok(FrameProtocol {
             step_frames,
-            history_steps: steps("history_s", self.history_s)?,
-            future_steps: steps("future_s", self.future_s)?,
+            history_len: steps("history_s", self.history_s)? + 1,
+            future_len: steps("future_s", self.future_s)?,
             stride_frames: frames("stride_s", self.stride_s)?,
             train_stride_frames: match self.train_stride_s {
                 Some(s) => frames("train_stride_s", s)?,
@@ -323,8 +334,8 @@ mod tests {
             p,
             FrameProtocol {
                 step_frames: 5,
-                history_steps: 15,
-                future_steps: 25,
+                history_len: 16,
+                future_len: 25,
                 stride_frames: 25,
                 train_stride_frames: 25,
                 block_frames: 1500,

@@ -152,8 +152,8 @@ pub fn target_samples(
     targets: &[usize],
     t0: i64,
 ) -> (SampleBuffers, Vec<bool>) {
-    let hist_frames = proto.history_steps as i64 * proto.step_frames;
-    let mut buf = SampleBuffers::new(proto.history_len(), proto.future_steps);
+    let hist_frames = proto.history_frames();
+    let mut buf = SampleBuffers::new(proto.history_len, proto.future_len);
     let has = targets
         .iter()
         .map(|&k| {

@@ -169,14 +169,14 @@ pub fn build_samples(
     assign: &(dyn Fn(i64, i64, i64, i64) -> Option<Split> + Sync),
 ) -> RecordingSamples {
     let index = FrameIndex::new(rec);
-    let hist_frames = proto.history_steps as i64 * proto.step_frames;
-    let fut_frames = proto.future_steps as i64 * proto.step_frames;
+    let hist_frames = proto.history_frames();
+    let fut_frames = proto.future_frames();
     let per_track: Vec<(SampleBuffers, DropCounts, bool)> = rec
         .tracks
         .par_iter()
         .enumerate()
         .map(|(ti, track)| {
-            let mut buf = SampleBuffers::new(proto.history_len(), proto.future_steps);
+            let mut buf = SampleBuffers::new(proto.history_len, proto.future_len);
             let mut dropped = DropCounts::default();
             let grid = gcd(proto.stride_frames, proto.train_stride_frames);
             let mut t0 = track.first_frame;
@@ -211,7 +211,7 @@ pub fn build_samples(
         })
         .collect();
     let mut out = RecordingSamples {
-        samples: SampleBuffers::new(proto.history_len(), proto.future_steps),
+        samples: SampleBuffers::new(proto.history_len, proto.future_len),
         dropped: DropCounts::default(),
         tracks_without_windows: 0,
     };
@@ -264,7 +264,7 @@ pub fn push_window(
     let slots = neighbours::select(&target, &others);
 
     // History states: as read, or estimated per window from positions at or before t0.
-    let hist_frames = proto.history_steps as i64 * proto.step_frames;
+    let hist_frames = proto.history_frames();
     let estimate = |t: &RecordedTrack| -> Option<(i64, Vec<VehicleState>)> {
         match &proto.history {
             HistorySmoothing::AsRead => None,
@@ -297,8 +297,8 @@ pub fn push_window(
         a[1] -= ov0.y_m;
         a
     };
-    let hist_frame = |h: usize| t0 - (proto.history_steps - h) as i64 * proto.step_frames;
-    let ov_hist: Vec<Option<VehicleState>> = (0..proto.history_len())
+    let hist_frame = |h: usize| proto.history_frame(t0, h);
+    let ov_hist: Vec<Option<VehicleState>> = (0..proto.history_len)
         .map(|h| lookup(ov, &ov_est, hist_frame(h)))
         .collect();
     for s in &ov_hist {
@@ -331,11 +331,11 @@ pub fn push_window(
     // The future ground truth: as read, or (causal mode) smoothed on its own.
     let future = match &proto.history {
         HistorySmoothing::Causal(c) => {
-            causal::future_positions(ov, t0, proto.step_frames, proto.future_steps, &c.filter)
+            causal::future_positions(ov, t0, proto.step_frames, proto.future_len, &c.filter)
         }
         HistorySmoothing::AsRead => None,
     };
-    for k in 1..=proto.future_steps {
+    for k in 1..=proto.future_len {
         let p = match &future {
             Some(f) => Some(f[k - 1]),
             None if causal => None,

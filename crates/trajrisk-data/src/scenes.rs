@@ -122,8 +122,8 @@ pub fn find_scenes(
         index: FrameIndex::new(rec),
     };
     let step = proto.step_frames;
-    let hist = proto.history_steps as i64 * step;
-    let fut = proto.future_steps as i64 * step;
+    let hist = proto.history_frames();
+    let fut = proto.future_frames();
     let fps = rec.frame_rate_hz;
     let mut found = Vec::new();
     let lead = (cfg.lead_s * fps).round() as i64;

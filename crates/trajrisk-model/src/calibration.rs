@@ -134,14 +134,14 @@ impl Calibration {
 
     /// Checks the scales against a model's future: one per step, finite and positive, the
     /// same step length.
-    pub fn check(&self, path: &Path, future_steps: usize, step_s: f64) -> Result<(), ModelError> {
+    pub fn check(&self, path: &Path, future_len: usize, step_s: f64) -> Result<(), ModelError> {
         let bad = |message: String| ModelError::Format {
             path: path.to_owned(),
             message,
         };
-        if self.variance_scale.len() != future_steps {
+        if self.variance_scale.len() != future_len {
             return Err(bad(format!(
-                "variance_scale has {} entries, the model predicts {future_steps} steps",
+                "variance_scale has {} entries, the model predicts {future_len} steps",
                 self.variance_scale.len()
             )));
         }

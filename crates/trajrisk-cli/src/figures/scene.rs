@@ -405,8 +405,8 @@ pub fn scene_figure<'a>(
     // metres long) shrink to ticks; relative to the ego they stay legible, and the y axis is
     // stretched about 20:1 as in the paper's Fig. 8(b).
     let v0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.vx_mps);
-    let hist_frames: Vec<i64> = (0..proto.history_len())
-        .map(|h| ps.frame - (proto.history_steps - h) as i64 * proto.step_frames)
+    let hist_frames: Vec<i64> = (0..proto.history_len)
+        .map(|h| proto.history_frame(ps.frame, h))
         .collect();
     let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
     let shift = |t_s: f64| x0 + v0 * t_s;
@@ -522,8 +522,8 @@ pub fn scene_figure<'a>(
                 " (not admissible)"
             }
         ),
-        history_t_s: (0..proto.history_len())
-            .map(|h| -((proto.history_steps - h) as f64) * step_s)
+        history_t_s: (0..proto.history_len)
+            .map(|h| -((proto.history_len - 1 - h) as f64) * step_s)
             .collect(),
         ego,
         others,
