@@ -60,28 +60,11 @@ pub const VEHICLE_TYPES: [&str; 8] = [
 /// Finds the scenario files under `path`: a directory (every `*.xml` and `*.xml.gz` in it,
 /// sorted) or one file.
 pub fn discover(path: &Path) -> Result<Vec<PathBuf>> {
-    if !path.is_dir() {
-        return Ok(vec![path.to_owned()]);
-    }
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(path).map_err(|e| DataError::io(path, e))? {
-        let p = entry.map_err(|e| DataError::io(path, e))?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if p.is_file() && crate::io::strip_gz(&name).ends_with(".xml") {
-            out.push(p);
-        }
-    }
-    out.sort();
-    if out.is_empty() {
-        return Err(DataError::Cache {
-            path: path.to_owned(),
-            message: "no CommonRoad scenario (*.xml, optionally .gz) in this directory".to_owned(),
-        });
-    }
-    Ok(out)
+    crate::io::discover_files(
+        path,
+        &[".xml"],
+        "CommonRoad scenario (*.xml, optionally .gz)",
+    )
 }
 
 /// The scenario's name for split groups: the file name without `.gz` and `.xml`.

@@ -6,7 +6,7 @@
 //! is read, so a file that is one endless line costs that limit, not its size.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{DataError, Result};
 
@@ -77,6 +77,35 @@ pub fn read_limited(mut reader: impl Read, path: &Path, max_line: usize) -> Resu
 /// `path` without a trailing `.gz`, for matching file names of either kind.
 pub fn strip_gz(name: &str) -> &str {
     name.strip_suffix(".gz").unwrap_or(name)
+}
+
+/// The recording files under `path`: one file as it is, or every file of a directory whose
+/// name, without a `.gz`, ends in one of `suffixes` (sorted). An empty directory is an error
+/// whose message is `what` (the reader's own words for what it looks for).
+pub fn discover_files(path: &Path, suffixes: &[&str], what: &str) -> Result<Vec<PathBuf>> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_owned()]);
+    }
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(path).map_err(|e| DataError::io(path, e))? {
+        let p = entry.map_err(|e| DataError::io(path, e))?.path();
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let stem = strip_gz(&name);
+        if p.is_file() && suffixes.iter().any(|s| stem.ends_with(s)) {
+            out.push(p);
+        }
+    }
+    out.sort();
+    if out.is_empty() {
+        return Err(DataError::Cache {
+            path: path.to_owned(),
+            message: format!("no {what} in this directory"),
+        });
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -57,30 +57,11 @@ pub const RAW_COLUMNS: [&str; 18] = [
 /// Finds the trajectory files under `path`: a directory (every `*.txt`, `*.csv` and their
 /// `.gz` in it, sorted) or one file.
 pub fn discover(path: &Path) -> Result<Vec<PathBuf>> {
-    if !path.is_dir() {
-        return Ok(vec![path.to_owned()]);
-    }
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(path).map_err(|e| DataError::io(path, e))? {
-        let p = entry.map_err(|e| DataError::io(path, e))?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let stem = crate::io::strip_gz(&name);
-        if p.is_file() && (stem.ends_with(".txt") || stem.ends_with(".csv")) {
-            out.push(p);
-        }
-    }
-    out.sort();
-    if out.is_empty() {
-        return Err(DataError::Cache {
-            path: path.to_owned(),
-            message: "no NGSIM trajectory file (*.txt, *.csv, optionally .gz) in this directory"
-                .to_owned(),
-        });
-    }
-    Ok(out)
+    crate::io::discover_files(
+        path,
+        &[".txt", ".csv"],
+        "NGSIM trajectory file (*.txt, *.csv, optionally .gz)",
+    )
 }
 
 /// One row in metres, before smoothing.
