@@ -59,12 +59,34 @@ fn contiguous<'py>(
     np.call_method1("ascontiguousarray", (array, dtype))
 }
 
-/// A real-valued argument as float64, with every value finite.
-pub fn f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f64>> {
-    let array = contiguous(obj, name, "float64")?;
-    let array = array
-        .cast::<PyArrayDyn<f64>>()
-        .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float64")))?;
+/// A real numpy element type this module accepts, with its numpy dtype name.
+pub trait Real: numpy::Element + Copy + std::fmt::Display {
+    /// The numpy dtype name (`float64`, `float32`).
+    const DTYPE: &'static str;
+    /// Whether the value is neither NaN nor infinite.
+    fn finite(self) -> bool;
+}
+
+impl Real for f64 {
+    const DTYPE: &'static str = "float64";
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+impl Real for f32 {
+    const DTYPE: &'static str = "float32";
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+/// A real-valued argument as `T`, with every value finite.
+fn real_array<T: Real>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<T>> {
+    let array = contiguous(obj, name, T::DTYPE)?;
+    let array = array.cast::<PyArrayDyn<T>>().map_err(|_| {
+        PyTypeError::new_err(format!("{name}: could not be converted to {}", T::DTYPE))
+    })?;
     let shape = array.shape().to_vec();
     let ro = array
         .try_readonly()
@@ -73,7 +95,7 @@ pub fn f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f64>> {
         .as_slice()
         .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
         .to_vec();
-    if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+    if let Some(k) = data.iter().position(|v| !v.finite()) {
         return Err(PyValueError::new_err(format!(
             "{name}: {} at index {} (values must be finite)",
             data[k],
@@ -83,28 +105,14 @@ pub fn f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f64>> {
     Ok(Owned { shape, data })
 }
 
+/// A real-valued argument as float64, with every value finite.
+pub fn f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f64>> {
+    real_array(obj, name)
+}
+
 /// A real-valued argument as float32 (the model's precision), with every value finite.
 pub fn f32_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<f32>> {
-    let array = contiguous(obj, name, "float32")?;
-    let array = array
-        .cast::<PyArrayDyn<f32>>()
-        .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float32")))?;
-    let shape = array.shape().to_vec();
-    let ro = array
-        .try_readonly()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
-    let data = ro
-        .as_slice()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
-        .to_vec();
-    if let Some(k) = data.iter().position(|v| !v.is_finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{name}: {} at index {} (values must be finite)",
-            data[k],
-            shape_str(&unravel(k, &shape))
-        )));
-    }
-    Ok(Owned { shape, data })
+    real_array(obj, name)
 }
 
 /// The multi-index of flat index `k` in a row-major array of `shape`.
