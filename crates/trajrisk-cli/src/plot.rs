@@ -87,6 +87,38 @@ pub(crate) fn draw_overlay<DB: DrawingBackend>(
     (x0, x1): (f64, f64),
     dy: f64,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    // Rows outside every admissible interval are hatched, so that what is not acceptable
+    // reads as such whatever its colour (a risk map's colour alone hardly separates a 0.45
+    // that touches nobody from a 0.5 that does); the cells keep their colour under the hatch.
+    let (lo_edge, hi_edge) = match (accel_mps2.first(), accel_mps2.last()) {
+        (Some(&a), Some(&b)) => (a - dy / 2.0, b + dy / 2.0),
+        _ => return Ok(()),
+    };
+    let mut blocked = Vec::new();
+    let mut start = lo_edge;
+    let mut intervals = overlay.admissible_mps2.clone();
+    intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for &(lo, hi) in &intervals {
+        if lo - dy / 2.0 > start {
+            blocked.push((start, lo - dy / 2.0));
+        }
+        start = start.max(hi + dy / 2.0);
+    }
+    if hi_edge > start {
+        blocked.push((start, hi_edge));
+    }
+    let hatch = BLACK.mix(0.35).stroke_width(1);
+    for (lo, hi) in blocked {
+        chart.draw_series(
+            hatch_lines(
+                (x0, x1),
+                (lo, hi),
+                (x1 - x0) / 25.0,
+                (hi_edge - lo_edge) / (x1 - x0),
+            )
+            .map(|seg| PathElement::new(seg, hatch)),
+        )?;
+    }
     // Contacts: a small black cross at the first contact time of each row.
     let crosses = overlay
         .first_contact_s
@@ -112,6 +144,28 @@ pub(crate) fn draw_overlay<DB: DrawingBackend>(
         )))?;
     }
     Ok(())
+}
+
+/// Diagonal hatch lines `spacing` apart (in x) filling the band `lo..hi` of a chart spanning
+/// `x0..x1`, rising `slope` units of y per unit of x, each clipped to the band's rectangle.
+fn hatch_lines(
+    (x0, x1): (f64, f64),
+    (lo, hi): (f64, f64),
+    spacing: f64,
+    slope: f64,
+) -> impl Iterator<Item = Vec<(f64, f64)>> {
+    let run = (hi - lo) / slope;
+    let n = if spacing > 0.0 && run.is_finite() {
+        ((x1 - x0 + run) / spacing).ceil() as usize
+    } else {
+        0
+    };
+    (0..n).filter_map(move |i| {
+        // The line through (xs, lo) and (xs + run, hi), cut to x0..x1.
+        let xs = x0 - run + i as f64 * spacing;
+        let (a, b) = (xs.max(x0), (xs + run).min(x1));
+        (b > a).then(|| vec![(a, lo + (a - xs) * slope), (b, lo + (b - xs) * slope)])
+    })
 }
 
 /// Several heat maps side by side on the same axes, sharing one colour scale.
@@ -515,6 +569,30 @@ mod tests {
         assert_eq!(colour(1.0, 0.0, 1.0), RGBColor(253, 231, 37));
         assert_eq!(colour(7.0, 0.0, 1.0), RGBColor(253, 231, 37));
         assert_eq!(colour(f64::NAN, 0.0, 1.0), RGBColor(68, 1, 84));
+    }
+
+    #[test]
+    fn hatch_lines_stay_in_their_band_and_cover_it() {
+        let (x0, x1, lo, hi) = (0.0, 5.0, -1.2, 0.7);
+        let lines: Vec<_> = hatch_lines((x0, x1), (lo, hi), 0.2, 2.0).collect();
+        assert!(!lines.is_empty());
+        for seg in &lines {
+            for &(x, y) in seg {
+                assert!((x0..=x1).contains(&x) && (lo - 1e-12..=hi + 1e-12).contains(&y));
+            }
+            // Slope 2 in data units.
+            let ((ax, ay), (bx, by)) = (seg[0], seg[1]);
+            assert!(((by - ay) / (bx - ax) - 2.0).abs() < 1e-9);
+        }
+        // Every point of the band's bottom edge is within one spacing of a line start.
+        let mut starts: Vec<f64> = lines
+            .iter()
+            .filter(|s| (s[0].1 - lo).abs() < 1e-12)
+            .map(|s| s[0].0)
+            .collect();
+        starts.sort_by(f64::total_cmp);
+        assert!(starts[0] <= x0 + 0.2 && *starts.last().unwrap() >= x1 - 0.2);
+        assert!(starts.windows(2).all(|w| w[1] - w[0] <= 0.2 + 1e-9));
     }
 
     #[test]

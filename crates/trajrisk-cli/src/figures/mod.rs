@@ -41,8 +41,7 @@ pub fn decision_overlay(result: &Assessment, m: usize) -> DecisionOverlay {
 }
 
 /// The legend line of the decision overlay.
-pub const OVERLAY_LEGEND: &str =
-    "outlined: admissible a_x (the optional behaviours); ×: first contact; ◀: recommended";
+pub const OVERLAY_LEGEND: &str = "outlined: admissible a_x (the optional behaviours); hatched: not admissible; ×: first contact; ◀: recommended";
 
 /// Writes `learning_curve.{png,svg}` into `run` from its `metrics.jsonl`: train and validation
 /// loss per epoch, one panel per loss (RMSE pre-training, then NLL). Returns the PNG's path.
