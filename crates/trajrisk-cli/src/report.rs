@@ -108,6 +108,8 @@ pub fn nll_line(m: &HorizonMetrics) -> String {
         ("NLL", &m.nll),
         ("coverage 1σ", &m.coverage_1sigma),
         ("coverage 2σ", &m.coverage_2sigma),
+        ("|e_x| <= σ_x", &m.coverage_1sigma_x),
+        ("|e_y| <= σ_y", &m.coverage_1sigma_y),
     ] {
         if let Some(values) = values {
             let cells: Vec<String> = values.iter().map(|v| format!("{v:>7.3}")).collect();
@@ -449,6 +451,8 @@ mod tests {
             nll: None,
             coverage_1sigma: None,
             coverage_2sigma: None,
+            coverage_1sigma_x: None,
+            coverage_1sigma_y: None,
             ade_m: 0.0,
             fde_m: 0.0,
         }

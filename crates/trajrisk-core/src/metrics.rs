@@ -54,6 +54,14 @@ pub struct HorizonMetrics {
     /// The same within the 2-σ ellipse (squared Mahalanobis distance <= 4).
     #[serde(default)]
     pub coverage_2sigma: Option<Vec<f64>>,
+    /// Per axis of the OV frame (x along the OV's heading at t0, y to its left): the fraction
+    /// of samples whose error on that axis alone is within its sigma, `|error_x| <= sigma_x`
+    /// (0.683 for a calibrated Gaussian). Tells which axis a 2-D coverage off 0.393 comes from.
+    #[serde(default)]
+    pub coverage_1sigma_x: Option<Vec<f64>>,
+    /// The same for y, `|error_y| <= sigma_y`.
+    #[serde(default)]
+    pub coverage_1sigma_y: Option<Vec<f64>>,
     /// Average displacement error over all steps, m.
     pub ade_m: f64,
     /// Final displacement error (last step), m.
@@ -76,6 +84,9 @@ pub struct MetricsAccumulator {
     /// Samples within the 1-σ / 2-σ ellipse, per step.
     within_1sigma: Vec<usize>,
     within_2sigma: Vec<usize>,
+    /// Samples with `|error| <= sigma` on x / on y alone, per step.
+    within_1sigma_x: Vec<usize>,
+    within_1sigma_y: Vec<usize>,
 }
 
 impl MetricsAccumulator {
@@ -106,6 +117,8 @@ impl MetricsAccumulator {
             nll_samples: 0,
             within_1sigma: vec![0; n_steps],
             within_2sigma: vec![0; n_steps],
+            within_1sigma_x: vec![0; n_steps],
+            within_1sigma_y: vec![0; n_steps],
         })
     }
 
@@ -123,6 +136,8 @@ impl MetricsAccumulator {
             nll_samples: 0,
             within_1sigma: vec![0; 25],
             within_2sigma: vec![0; 25],
+            within_1sigma_x: vec![0; 25],
+            within_1sigma_y: vec![0; 25],
         }
     }
 
@@ -158,6 +173,8 @@ impl MetricsAccumulator {
             let d2 = g.mahalanobis_sq(t[0], t[1]);
             self.within_1sigma[k] += usize::from(d2 <= 1.0);
             self.within_2sigma[k] += usize::from(d2 <= 4.0);
+            self.within_1sigma_x[k] += usize::from((t[0] - g.mu_x_m).abs() <= g.sigma_x_m);
+            self.within_1sigma_y[k] += usize::from((t[1] - g.mu_y_m).abs() <= g.sigma_y_m);
         }
         self.nll_samples += 1;
         Ok(())
@@ -180,8 +197,14 @@ impl MetricsAccumulator {
         for (a, b) in self.within_1sigma.iter_mut().zip(&other.within_1sigma) {
             *a += b;
         }
-        for (a, b) in self.within_2sigma.iter_mut().zip(&other.within_2sigma) {
-            *a += b;
+        for (mine, theirs) in [
+            (&mut self.within_2sigma, &other.within_2sigma),
+            (&mut self.within_1sigma_x, &other.within_1sigma_x),
+            (&mut self.within_1sigma_y, &other.within_1sigma_y),
+        ] {
+            for (a, b) in mine.iter_mut().zip(theirs) {
+                *a += b;
+            }
         }
     }
 
@@ -215,6 +238,8 @@ impl MetricsAccumulator {
             nll: per_horizon(&self.nll_sum),
             coverage_1sigma: per_horizon(&as_f64(&self.within_1sigma)),
             coverage_2sigma: per_horizon(&as_f64(&self.within_2sigma)),
+            coverage_1sigma_x: per_horizon(&as_f64(&self.within_1sigma_x)),
+            coverage_1sigma_y: per_horizon(&as_f64(&self.within_1sigma_y)),
             ade_m: self.sum_dist_m / (n * self.n_steps as f64),
             fde_m: self.sum_final_m / n,
         }
@@ -394,6 +419,37 @@ mod tests {
         }
         assert!((CALIBRATED_COVERAGE_1SIGMA - (1.0 - (-0.5f64).exp())).abs() < 1e-15);
         assert!((CALIBRATED_COVERAGE_2SIGMA - (1.0 - (-2.0f64).exp())).abs() < 1e-15);
+    }
+
+    #[test]
+    fn per_axis_coverage_tells_which_sigma_is_off() {
+        // The truth's marginal on each axis is normal, so |error| <= sigma has probability
+        // erf(1 / sqrt 2) = 0.6827 on an axis whose sigma is right, and erf(3 / sqrt 2) =
+        // 0.9973 on one whose sigma is three times too wide.
+        let truth = Gaussian2 {
+            mu_x_m: 1.0,
+            mu_y_m: 0.5,
+            sigma_x_m: 1.5,
+            sigma_y_m: 0.2,
+            rho: 0.3,
+        };
+        let wide_y = Gaussian2 {
+            sigma_y_m: 0.6,
+            ..truth
+        };
+        let m = coverage_of(truth, wide_y, 20_000);
+        // Binomial standard deviations at n = 20000: 0.0033 and 0.0004.
+        for c in m.coverage_1sigma_x.unwrap() {
+            assert!((c - 0.6827).abs() < 0.012, "{c}");
+        }
+        for c in m.coverage_1sigma_y.unwrap() {
+            assert!((c - 0.9973).abs() < 0.002, "{c}");
+        }
+        // Without Gaussians there is no coverage.
+        let mut acc = MetricsAccumulator::paper();
+        acc.add(&[[0.0; 2]; 25], &[[1.0, 0.0]; 25]).unwrap();
+        let m = acc.finish();
+        assert!(m.coverage_1sigma_x.is_none() && m.coverage_1sigma_y.is_none());
     }
 
     #[test]

@@ -28,6 +28,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             "nll": m.nll,
             "coverage_1sigma": m.coverage_1sigma,
             "coverage_2sigma": m.coverage_2sigma,
+            "coverage_1sigma_x": m.coverage_1sigma_x,
+            "coverage_1sigma_y": m.coverage_1sigma_y,
             "calibrated": Calibration::read(&args.run)?.is_some(),
             "ade_m": m.ade_m,
             "fde_m": m.fde_m,

@@ -301,6 +301,8 @@ mod tests {
                 nll: None,
                 coverage_1sigma: None,
                 coverage_2sigma: None,
+                coverage_1sigma_x: None,
+                coverage_1sigma_y: None,
                 ade_m: 0.0,
                 fde_m: 0.0,
             },

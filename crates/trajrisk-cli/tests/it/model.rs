@@ -100,7 +100,12 @@ fn train_then_eval_json_and_learning_curve() {
     );
     assert!(rmse[0].as_f64().unwrap().is_finite());
     assert_eq!(v["nll"].as_array().unwrap().len(), 1);
-    for key in ["coverage_1sigma", "coverage_2sigma"] {
+    for key in [
+        "coverage_1sigma",
+        "coverage_2sigma",
+        "coverage_1sigma_x",
+        "coverage_1sigma_y",
+    ] {
         let c = v[key].as_array().unwrap();
         assert_eq!(c.len(), 1, "{key}: {v}");
         assert!((0.0..=1.0).contains(&c[0].as_f64().unwrap()), "{key}: {v}");
