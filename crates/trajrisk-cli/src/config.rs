@@ -24,6 +24,17 @@ const PROTOCOL_KEYS: [(&str, &str); 3] = [
     ("future_len", "future_steps"),
 ];
 
+/// The 1-based line on which `key` is assigned (`key = ...`), if any.
+fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    text.lines()
+        .position(|line| {
+            line.trim_start()
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        })
+        .map(|i| i + 1)
+}
+
 /// The file as the crates' config structs (each table's defaults where the file has none).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -64,6 +75,17 @@ impl RunFile {
                 TABLES.join(", ")
             )
         })?;
+        // Ranges are checked here too, not only when a command first uses the table, so that
+        // a bad value is refused before anything runs, with the file and the line it is on.
+        if let Err(e) = tables.risk.validate() {
+            let message = e.to_string();
+            let line = message
+                .split_whitespace()
+                .next()
+                .and_then(|field| line_of_key(&text, field.rsplit('.').next().unwrap_or(field)));
+            let at = line.map(|n| format!(" line {n}:")).unwrap_or_default();
+            anyhow::bail!("{}:{at} [risk] {message}", path.display());
+        }
         let raw: toml::Table =
             toml::from_str(&text).with_context(|| format!("{}: not valid TOML", path.display()))?;
         let model = raw.get("model").and_then(toml::Value::as_table);
@@ -173,6 +195,37 @@ mod tests {
         assert_eq!(run.model.protocol(), TimeProtocol::PAPER);
         let no_file = RunFile::load(None).unwrap().run_config(cache);
         assert_eq!(no_file.model.protocol(), cache);
+    }
+
+    #[test]
+    fn risk_values_out_of_range_are_refused_at_load_with_file_line_and_key() {
+        for (text, line, key) in [
+            (
+                "[risk]\nsigma_ttc_s = 1.0\nadmissible_rise = nan\n",
+                3,
+                "admissible_rise",
+            ),
+            ("# c\n[risk]\nweight_ttc = -0.5\n", 3, "weight_ttc"),
+            (
+                "[risk]\n[risk.default_size]\nlength_m = 0\nwidth_m = 1.8\n",
+                3,
+                "length_m",
+            ),
+        ] {
+            let (_d, path) = file(text);
+            let err = format!("{:#}", RunFile::load(Some(&path)).unwrap_err());
+            assert!(
+                err.contains(&format!("{}: line {line}: [risk]", path.display()))
+                    && err.contains(key),
+                "{err}"
+            );
+        }
+        // In range: loads.
+        let (_d, path) = file("[risk]\nadmissible_rise = 0.05\n");
+        assert_eq!(
+            RunFile::load(Some(&path)).unwrap().risk().admissible_rise,
+            0.05
+        );
     }
 
     #[test]

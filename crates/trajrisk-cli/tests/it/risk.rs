@@ -251,7 +251,8 @@ fn bad_config_is_an_error_and_a_config_table_applies() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(
-        err.contains("sigma_lateral_m must be a positive finite number"),
+        err.contains("sigma_lateral_m must be a positive finite number")
+            && err.contains(&format!("{}: line 2: [risk]", bad.display())),
         "{err}"
     );
 
