@@ -56,6 +56,23 @@ fn bench_assess(c: &mut Criterion) {
         max_others: 12,
         ..SceneOptions::default()
     };
+    // A fixed workload for instruction counts (callgrind), independent of the machine's load:
+    // `TRAJRISK_ASSESS_REPEAT=N` runs `mean` or `k100` (`TRAJRISK_ASSESS_WORKLOAD`) N times
+    // after the setup, instead of the benchmarks; N = 0 measures the setup alone.
+    if let Ok(n) = std::env::var("TRAJRISK_ASSESS_REPEAT") {
+        let n: usize = n.parse().expect("TRAJRISK_ASSESS_REPEAT is a count");
+        let k100 = std::env::var("TRAJRISK_ASSESS_WORKLOAD").is_ok_and(|w| w == "k100");
+        for _ in 0..n {
+            let ps =
+                predict_scene(rec, &index, &proto, ego_id, frame, &mut predictor, options).unwrap();
+            let mean = assess(&ps.scene, &config).unwrap();
+            if k100 {
+                std::hint::black_box(assess_uncertain(&ps, &mean, &config, 100, 7).unwrap());
+            }
+            std::hint::black_box(mean);
+        }
+        return;
+    }
     let mut group = c.benchmark_group("assess");
     group.sample_size(20);
     group.bench_function("assess_scene_12", |b| {

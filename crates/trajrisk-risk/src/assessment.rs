@@ -7,15 +7,15 @@ use rayon::prelude::*;
 use trajrisk_core::scene::Scene;
 
 use crate::RiskError;
-use crate::candidate::{EgoCandidate, Lateral, Longitudinal, lateral_targets};
+use crate::candidate::{Lateral, Longitudinal, lateral_targets};
 use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
-    Context, PreparedOthers, Scratch, accumulate_pair, candidate_grid, ego_envelope, ego_track,
-    pair_margins, relevant_vehicles, temporal_terms,
+    Context, EgoSlot, PreparedOthers, Scratch, candidate_grid, ego_envelope, ego_track, pair_pass,
+    relevant_vehicles, rescale_pair, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
-use crate::ttc::time_to_collision;
+use crate::ttc::time_to_collision_from;
 
 /// What one candidate risks with one other vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -168,7 +168,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
         .par_iter()
         .with_min_len(8)
         .map_init(
-            || (None::<Track<EgoCandidate>>, Scratch::default()),
+            || (EgoSlot::default(), Scratch::default()),
             |(scratch, buffers), &(m, accel)| {
                 let target = targets[m];
                 let track = ego_track(scratch, ego, accel, &laterals[m], ego_size, &grid, config);
@@ -315,21 +315,22 @@ pub fn assess_expected(
     let ctx = Context::new(grid, config, &base, relevant);
     let ego = &scene.ego;
     let n = grid.len();
+    let ones = vec![1f32; n];
     let results: Vec<(Vec<f64>, f64, f64)> = jobs
         .par_iter()
         .map_init(
             || {
                 (
-                    None::<Track<EgoCandidate>>,
+                    EgoSlot::default(),
+                    vec![0f32; n],
                     vec![0f32; n],
                     vec![0f32; n],
                     vec![0f32; n],
                     Vec::new(),
                     vec![1f32; n * n_scenes],
-                    vec![0f32; n],
                 )
             },
-            |(slot, keep_one, mean_keep, lb_sq, temporal, scene_keep, exponent), &(m, accel)| {
+            |(slot, keep_one, mean_keep, spatial, lb_sq, temporal, scene_keep), &(m, accel)| {
                 let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
                 let mut keep_all = vec![1.0f64; n];
                 let mut no_collision = 1.0;
@@ -338,30 +339,27 @@ pub fn assess_expected(
                     mean_keep.iter_mut().for_each(|v| *v = 0.0);
                     let mut hits = 0usize;
                     for (k, other) in draws.iter().enumerate() {
-                        let may_touch = pair_margins(
+                        // The draw's factor 1 - risk_i(t) (see `Context::evaluate`).
+                        let pass = pair_pass(
                             &ctx.weights,
                             track,
                             other,
                             &ctx.step_s,
                             ctx.ttc.contact_tolerance_m as f32,
-                            exponent,
+                            &ctx.temporal_no_contact,
+                            &ones,
+                            keep_one,
+                            spatial,
                             lb_sq,
                         );
-                        let hit = if may_touch {
-                            time_to_collision(&ctx.grid, track, other, &ctx.ttc)
-                        } else {
-                            None
-                        };
+                        let hit = pass.first_touch.and_then(|j| {
+                            time_to_collision_from(&ctx.grid, track, other, &ctx.ttc, j).0
+                        });
                         hits += usize::from(hit.is_some());
-                        let temporal: &[f32] = match hit {
-                            None => &ctx.temporal_no_contact,
-                            Some(t) => {
-                                temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
-                                temporal
-                            }
-                        };
-                        keep_one.iter_mut().for_each(|v| *v = 1.0);
-                        accumulate_pair(&ctx.weights, exponent, temporal, keep_one);
+                        if let Some(t) = hit {
+                            temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
+                            rescale_pair(temporal, spatial, &ones, keep_one);
+                        }
                         for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {
                             *a += k;
                         }

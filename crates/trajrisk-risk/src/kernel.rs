@@ -12,8 +12,8 @@ use crate::obb::{distance_disjoint_obb_obb, margins_obb_obb};
 use crate::reach::EgoEnvelope;
 use crate::risk::{RiskWeights, exp_neg, exp_neg_f32};
 use crate::spline::CubicSpline2;
-use crate::track::{OtherMotion, TimeGrid, Track};
-use crate::ttc::{TtcParams, time_to_collision};
+use crate::track::{OtherMotion, StateArrays, TimeGrid, Track};
+use crate::ttc::{TtcParams, time_to_collision_from};
 
 /// The other vehicles of a scene, prepared once and shared by every candidate.
 #[derive(Debug, Clone)]
@@ -93,10 +93,18 @@ pub(crate) fn candidate_grid(
     (laterals, jobs)
 }
 
+/// A reusable ego track and the state arrays it is filled from (one per thread).
+#[derive(Default)]
+pub(crate) struct EgoSlot {
+    track: Option<Track<EgoCandidate>>,
+    state: StateArrays,
+}
+
 /// The ego candidate with acceleration `accel` and lateral profile `table`, sampled on the grid
-/// into the reusable `slot`.
+/// into the reusable `slot`: the lateral state comes from the table, the longitudinal one is
+/// evaluated array-wise, and the track's bounds follow (see [`Track::reset_from`]).
 pub(crate) fn ego_track<'t>(
-    slot: &'t mut Option<Track<EgoCandidate>>,
+    slot: &'t mut EgoSlot,
     ego: &trajrisk_core::scene::SceneEgo,
     accel: f64,
     table: &LateralTable,
@@ -105,9 +113,10 @@ pub(crate) fn ego_track<'t>(
     config: &RiskConfig,
 ) -> &'t Track<EgoCandidate> {
     let motion = EgoCandidate::new(ego.x_m, ego.vx_mps, accel, table.quintic);
-    let track = match slot {
+    let EgoSlot { track, state } = slot;
+    let track = match track {
         Some(track) => track,
-        None => slot.insert(Track::new(
+        None => track.insert(Track::new(
             motion,
             ego_size.length_m,
             ego_size.width_m,
@@ -115,16 +124,35 @@ pub(crate) fn ego_track<'t>(
             config.heading_hold_speed_mps,
         )),
     };
-    track.reset_with(motion, grid, |j, t| {
-        let (x, vx) = motion.longitudinal(t);
-        let ax = if t >= motion.stop_s { 0.0 } else { accel.abs() };
-        (
-            [x, table.y_m[j]],
-            [vx, table.vy_mps[j]],
-            [ax, table.accel_bound_mps2[j]],
-        )
-    });
+    state.prepare(grid);
+    longitudinal_state(&motion, state);
+    state.cy.copy_from_slice(&table.y_m);
+    state.vy.copy_from_slice(&table.vy_mps);
+    state.ay.copy_from_slice(&table.accel_bound_mps2);
+    track.reset_from(motion, grid, state);
     track
+}
+
+/// x, v_x and the |a_x| bound of `motion` at every grid time into `state` (the arithmetic of
+/// [`EgoCandidate::longitudinal`] and [`crate::candidate::Motion::accel_bounds_mps2`], per
+/// array so that it vectorises).
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+fn longitudinal_state(motion: &EgoCandidate, state: &mut StateArrays) {
+    let n = state.times_s.len();
+    let (times, x, vx, ax) = (
+        &state.times_s[..n],
+        &mut state.cx[..n],
+        &mut state.vx[..n],
+        &mut state.ax[..n],
+    );
+    let abs_a = motion.accel_mps2.abs();
+    for j in 0..n {
+        let t = times[j];
+        let (xj, vj) = motion.longitudinal(t);
+        x[j] = xj;
+        vx[j] = vj;
+        ax[j] = if t >= motion.stop_s { 0.0 } else { abs_a };
+    }
 }
 
 /// A lateral quintic sampled on the time grid.
@@ -186,8 +214,9 @@ pub(crate) struct Context<'a> {
 #[derive(Default)]
 pub(crate) struct Scratch {
     keep: Vec<f32>,
+    keep_out: Vec<f32>,
     temporal: Vec<f32>,
-    exponent: Vec<f32>,
+    spatial: Vec<f32>,
     lb_sq_m2: Vec<f32>,
     candidates: Vec<usize>,
 }
@@ -241,44 +270,52 @@ impl<'a> Context<'a> {
         let w = &self.weights;
         let Scratch {
             keep,
+            keep_out,
             temporal,
-            exponent,
+            spatial,
             lb_sq_m2,
             candidates,
         } = scratch;
         // Π (1 - risk_i(t_j)), accumulated vehicle by vehicle.
         keep.clear();
         keep.resize(n, 1.0);
-        lb_sq_m2.resize(n, 0.0);
-        exponent.resize(n, 0.0);
+        for v in [&mut *keep_out, &mut *spatial, &mut *lb_sq_m2] {
+            v.resize(n, 0.0);
+        }
         let tol_m = self.ttc.contact_tolerance_m as f32;
         let mut vehicles = Vec::with_capacity(self.relevant.len());
         for &i in &self.relevant {
             let (other, id) = (&self.others.tracks[i], self.others.ids[i]);
-            // Margins first: when they prove the boxes apart, the TTC search is skipped.
-            let may_touch = pair_margins(w, ego, other, &self.step_s, tol_m, exponent, lb_sq_m2);
-            let hit = if may_touch {
-                time_to_collision(grid, ego, other, &self.ttc)
-            } else {
-                None
-            };
-            let ttc_s = hit.unwrap_or(grid.horizon_s());
-            let temporal: &[f32] = match hit {
-                None => &self.temporal_no_contact,
-                Some(t) => {
-                    temporal_terms(w, t, &self.times_s, temporal);
-                    temporal
-                }
-            };
-            accumulate_pair(w, exponent, temporal, keep);
+            let pass = pair_pass(
+                w,
+                ego,
+                other,
+                &self.step_s,
+                tol_m,
+                &self.temporal_no_contact,
+                keep,
+                keep_out,
+                spatial,
+                lb_sq_m2,
+            );
+            // The TTC search runs only where the margins cannot prove the boxes apart, from
+            // the first sub-step they cannot.
+            let hit = pass
+                .first_touch
+                .and_then(|j| time_to_collision_from(grid, ego, other, &self.ttc, j).0);
+            if let Some(t) = hit {
+                temporal_terms(w, t, &self.times_s, temporal);
+                rescale_pair(temporal, spatial, keep, keep_out);
+            }
+            std::mem::swap(keep, keep_out);
             let min_distance_m = if hit.is_some() {
                 0.0
             } else {
-                min_distance(ego, other, lb_sq_m2, candidates)
+                min_distance(ego, other, lb_sq_m2, pass.min_lb_sq_m2, candidates)
             };
             vehicles.push(VehicleRisk {
                 id,
-                ttc_s,
+                ttc_s: hit.unwrap_or(grid.horizon_s()),
                 collides: hit.is_some(),
                 min_distance_m,
             });
@@ -348,29 +385,45 @@ pub(crate) fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: 
     }));
 }
 
-/// The margins of one pair at every sample, and whether the boxes can touch at all.
+/// What [`pair_pass`] found about one pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PairPass {
+    /// The first sample whose sub-step the separating-axis certificate cannot prove apart,
+    /// `None` when it proves the boxes apart over the whole horizon.
+    pub(crate) first_touch: Option<usize>,
+    /// Smallest squared margin norm over the samples (a lower bound of the squared box
+    /// distance), m².
+    pub(crate) min_lb_sq_m2: f32,
+}
+
+/// One pass over a pair's samples: its margins, spatial term and union factor.
 ///
-/// Stores the spatial term's exponent `MDM_x² / (2σ3²) + MDM_y² / (2σ4²)` of eq. 20 (from the
-/// gaps between the boxes' projections on the ego's axes, the arithmetic of
-/// [`margins_obb_obb`] written over arrays so that it vectorises) and the squared margin norm
-/// (a lower bound of the squared box distance). Returns `false` when a separating-axis
-/// certificate proves that the boxes never touch within the horizon: on every sub-step
-/// `[t_j, t_j+1]` the gap on one of the ego's axes at t_j exceeds what the pair can close in
-/// it, `|v_rel(t_j)| h + slack_ego + slack_other` (see [`crate::track::SoaPoses::slack_m`]),
-/// plus the contact tolerance and a margin for single precision. A fixed axis that separates
-/// the projections separates the boxes, so the TTC search can be skipped; `true` means "may
-/// touch" and the search decides.
+/// Per sample it stores the spatial term `w_MDM exp(-(MDM_x² / (2σ3²) + MDM_y² / (2σ4²)))` of
+/// eq. 20 (from the gaps between the boxes' projections on the ego's axes, the arithmetic of
+/// [`margins_obb_obb`] written over arrays so that it vectorises), the squared margin norm,
+/// and `keep_out[j] = keep_in[j] (1 - risk_i(t_j))` with the temporal term `temporal[j]` of a
+/// pair that does not touch (most pairs; [`rescale_pair`] redoes it for one that does).
+///
+/// The certificate: on a sub-step `[t_j, t_j+1]` the boxes cannot touch when the gap on one
+/// of the ego's axes at t_j exceeds what the pair can close in it, `|v_rel(t_j)| h +
+/// slack_ego + slack_other` (see [`crate::track::SoaPoses::slack_m`]), plus the contact
+/// tolerance and a margin for single precision. A fixed axis that separates the projections
+/// separates the boxes; [`PairPass::first_touch`] is the first sub-step without that proof.
+#[allow(clippy::too_many_arguments)]
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
-pub(crate) fn pair_margins(
+pub(crate) fn pair_pass(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
     step_s: &[f32],
     tolerance_m: f32,
-    exponent: &mut [f32],
+    temporal: &[f32],
+    keep_in: &[f32],
+    keep_out: &mut [f32],
+    spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
-) -> bool {
-    let n = exponent.len();
+) -> PairPass {
+    let n = keep_out.len();
     let (ex, ey, eux, euy) = (
         &ego.soa.x_m[..n],
         &ego.soa.y_m[..n],
@@ -393,7 +446,8 @@ pub(crate) fn pair_margins(
         &other.soa.vy_mps[..n],
         &other.soa.slack_m[..n],
     );
-    let (step_s, lb_sq_m2) = (&step_s[..n], &mut lb_sq_m2[..n]);
+    let (step_s, temporal, keep_in) = (&step_s[..n], &temporal[..n], &keep_in[..n]);
+    let (spatial, lb_sq_m2) = (&mut spatial[..n], &mut lb_sq_m2[..n]);
     // The arrays are relative to each track's origin; the offset between the origins is
     // taken once, in f64.
     let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
@@ -401,9 +455,10 @@ pub(crate) fn pair_margins(
     let (le, we) = (ego.half_length_m as f32, ego.half_width_m as f32);
     let (lo, wo) = (other.half_length_m as f32, other.half_width_m as f32);
     let (k3, k4) = (w.inv_2s3_sq as f32, w.inv_2s4_sq as f32);
+    let w_mdm = w.weight_mdm as f32;
     // f32 positions a few hundred metres from their origin resolve about 3e-5 m.
     let tol = tolerance_m + 1e-3;
-    let mut may_touch = 0u32;
+    let mut first = u32::MAX;
     // The per-sample body, written once for the two loops below (a closure would keep the
     // loops from vectorising).
     macro_rules! sample {
@@ -420,11 +475,19 @@ pub(crate) fn pair_margins(
             let gy = ty.abs() - (we + lo * s + wo * c);
             let (vx, vy) = (ovx[j] - evx[j], ovy[j] - evy[j]);
             let closing = (vx * vx + vy * vy).sqrt() * step_s[j] + es[j] + os[j] + tol;
-            may_touch |= u32::from(gx.max(gy) <= closing);
+            let touch = if gx.max(gy) <= closing {
+                j as u32
+            } else {
+                u32::MAX
+            };
+            first = first.min(touch);
             let (mx, my) = (gx.max(0.0), gy.max(0.0));
             let (mx2, my2) = (mx * mx, my * my);
-            exponent[j] = mx2 * k3 + my2 * k4;
+            let sp = w_mdm * exp_neg_f32(-(mx2 * k3 + my2 * k4));
+            spatial[j] = sp;
             lb_sq_m2[j] = mx2 + my2;
+            // Clamped so that rounding can never push a factor below 0 (a risk above 1).
+            keep_out[j] = keep_in[j] * (1.0 - (temporal[j] + sp)).max(0.0);
         }};
     }
     // Whole vectors of 8 samples, then the last 8 samples again (overlapping the ones already
@@ -438,41 +501,7 @@ pub(crate) fn pair_margins(
     for j in tail..n {
         sample!(j);
     }
-    may_touch != 0
-}
-
-/// One vehicle's contribution at every sample: `keep[j] *= 1 - risk_i(t_j)`, with the spatial
-/// term from the exponents of [`pair_margins`] and `temporal[j]` the temporal term.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
-pub(crate) fn accumulate_pair(
-    w: &RiskWeights,
-    exponent: &[f32],
-    temporal: &[f32],
-    keep: &mut [f32],
-) {
-    let n = keep.len();
-    let (exponent, temporal) = (&exponent[..n], &temporal[..n]);
-    let w_mdm = w.weight_mdm as f32;
-    for j in 0..n {
-        let spatial = exp_neg_f32(-exponent[j]);
-        // Clamped so that rounding can never push a factor below 0 (a risk above 1).
-        keep[j] *= (1.0 - (temporal[j] + w_mdm * spatial)).max(0.0);
-    }
-}
-
-/// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
-/// with the smallest lower bound (`lb_sq_m2`: squared margin norms) and visiting only samples
-/// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
-/// touch.
-fn min_distance(
-    ego: &Track<EgoCandidate>,
-    other: &Track<OtherMotion>,
-    lb_sq_m2: &[f32],
-    candidates: &mut Vec<usize>,
-) -> f64 {
-    let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
-    // The smallest bound, lane-wise over chunks of 8 so that the loop vectorises, then its
-    // first position.
+    // The smallest bound, lane-wise over chunks of 8 so that the loop vectorises.
     let mut lanes = [f32::INFINITY; 8];
     let mut chunks = lb_sq_m2.chunks_exact(8);
     for c in &mut chunks {
@@ -480,10 +509,45 @@ fn min_distance(
             *l = l.min(v);
         }
     }
-    let min_lb_sq = chunks.remainder().iter().fold(
+    let min_lb_sq_m2 = chunks.remainder().iter().fold(
         lanes.iter().copied().fold(f32::INFINITY, f32::min),
         |a, &v| a.min(v),
     );
+    PairPass {
+        first_touch: (first != u32::MAX).then_some(first as usize),
+        min_lb_sq_m2,
+    }
+}
+
+/// For a pair that touches: `keep_out[j] = keep_in[j] (1 - risk_i(t_j))` again, with its
+/// temporal term and the spatial term stored by [`pair_pass`].
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn rescale_pair(
+    temporal: &[f32],
+    spatial: &[f32],
+    keep_in: &[f32],
+    keep_out: &mut [f32],
+) {
+    let n = keep_out.len();
+    let (temporal, spatial, keep_in) = (&temporal[..n], &spatial[..n], &keep_in[..n]);
+    for j in 0..n {
+        keep_out[j] = keep_in[j] * (1.0 - (temporal[j] + spatial[j])).max(0.0);
+    }
+}
+
+/// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
+/// with the smallest lower bound (`lb_sq_m2`: squared margin norms, `min_lb_sq` the smallest
+/// of them) and visiting only samples
+/// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
+/// touch.
+fn min_distance(
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    lb_sq_m2: &[f32],
+    min_lb_sq: f32,
+    candidates: &mut Vec<usize>,
+) -> f64 {
+    let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
     let start = lb_sq_m2.iter().position(|&v| v == min_lb_sq).unwrap_or(0);
     // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
     // the distance itself; evaluated again in f64.

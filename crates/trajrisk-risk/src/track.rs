@@ -175,18 +175,22 @@ impl<M: Motion> Track<M> {
         state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
     ) {
         self.motion = motion;
-        self.fill(grid, state);
+        let mut arrays = StateArrays::default();
+        arrays.collect(grid, state);
+        self.fill_from(grid, &mut arrays);
+    }
+
+    /// Replaces the motion and fills the samples from `arrays` (see [`StateArrays`]), whose
+    /// state must agree with the motion; its derived buffers are reused.
+    pub(crate) fn reset_from(&mut self, motion: M, grid: &TimeGrid, arrays: &mut StateArrays) {
+        self.motion = motion;
+        self.fill_from(grid, arrays);
     }
 
     fn resample(&mut self, grid: &TimeGrid) {
-        // The samples are rebuilt from the motion; a clone-free borrow split.
-        let samples = std::mem::take(&mut self.samples);
-        let mut track = TrackFill {
-            samples,
-            hold_speed_mps: self.hold_speed_mps,
-        };
         let motion = &self.motion;
-        let (max_a, max_w) = track.fill(grid, |j, t| {
+        let mut arrays = StateArrays::default();
+        arrays.collect(grid, |j, t| {
             let (c, v) = motion.kinematics(t);
             let a = if j < grid.n_steps() {
                 motion.accel_bounds_mps2(t, grid.time_s(j + 1))
@@ -195,27 +199,23 @@ impl<M: Motion> Track<M> {
             };
             (c, v, a)
         });
-        self.samples = track.samples;
-        self.max_accel_mps2 = max_a;
-        self.max_turn_rate_radps = max_w;
-        self.soa.fill(&self.samples, grid, self.radius_m);
+        self.fill_from(grid, &mut arrays);
     }
 
-    fn fill(
-        &mut self,
-        grid: &TimeGrid,
-        state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
-    ) {
-        let samples = std::mem::take(&mut self.samples);
-        let mut track = TrackFill {
-            samples,
-            hold_speed_mps: self.hold_speed_mps,
-        };
-        let (max_a, max_w) = track.fill(grid, state);
-        self.samples = track.samples;
-        self.max_accel_mps2 = max_a;
-        self.max_turn_rate_radps = max_w;
-        self.soa.fill(&self.samples, grid, self.radius_m);
+    /// Fills the samples and their single-precision arrays from the state at every sample:
+    /// the heading-hold and turn-rate rules of the module docs, evaluated array by array so
+    /// that the per-sample arithmetic vectorises (the ego's track is refilled per candidate).
+    fn fill_from(&mut self, grid: &TimeGrid, st: &mut StateArrays) {
+        st.prepare_derived(grid);
+        let (a, w) = fill_arrays(
+            self.hold_speed_mps,
+            self.radius_m,
+            st,
+            &mut self.samples,
+            &mut self.soa,
+        );
+        self.max_accel_mps2 = a;
+        self.max_turn_rate_radps = w;
     }
 
     /// The box at sample `j`.
@@ -279,116 +279,237 @@ pub struct SoaPoses {
 }
 
 impl SoaPoses {
-    fn fill(&mut self, samples: &[Sample], grid: &TimeGrid, radius_m: f64) {
-        let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
+    /// From the state arrays after [`fill_arrays`] derived the bounds and headings.
+    #[inline(always)]
+    fn fill(&mut self, st: &StateArrays, radius_m: f64) {
+        let n = st.cx.len();
+        let origin = if n > 0 {
+            [st.cx[0], st.cy[0]]
+        } else {
+            [0.0, 0.0]
+        };
         self.origin_m = origin;
-        // One pass per array, each a plain conversion the compiler vectorises without
-        // bounds checks (the ego's tracks are rebuilt per candidate, 303 times per
-        // assessment, so this runs per candidate).
-        fn refill(v: &mut Vec<f32>, samples: &[Sample], f: impl Fn(&Sample) -> f32) {
-            v.clear();
-            v.extend(samples.iter().map(f));
+        fn refill(v: &mut Vec<f32>, xs: &[f64], offset: f64) {
+            v.resize(xs.len(), 0.0);
+            for (v, &x) in v.iter_mut().zip(xs) {
+                *v = (x - offset) as f32;
+            }
         }
-        refill(&mut self.x_m, samples, |s| {
-            (s.centre_m[0] - origin[0]) as f32
-        });
-        refill(&mut self.y_m, samples, |s| {
-            (s.centre_m[1] - origin[1]) as f32
-        });
-        refill(&mut self.ux, samples, |s| s.axis[0] as f32);
-        refill(&mut self.uy, samples, |s| s.axis[1] as f32);
-        refill(&mut self.vx_mps, samples, |s| s.velocity_mps[0] as f32);
-        refill(&mut self.vy_mps, samples, |s| s.velocity_mps[1] as f32);
+        refill(&mut self.x_m, &st.cx, origin[0]);
+        refill(&mut self.y_m, &st.cy, origin[1]);
+        refill(&mut self.ux, &st.ux, 0.0);
+        refill(&mut self.uy, &st.uy, 0.0);
+        refill(&mut self.vx_mps, &st.vx, 0.0);
+        refill(&mut self.vy_mps, &st.vy, 0.0);
         let two_r = 2.0 * radius_m;
-        let last = samples.len().saturating_sub(1);
-        self.slack_m.clear();
-        let mut t_next = 0.0;
-        self.slack_m
-            .extend(samples.iter().enumerate().map(|(j, s)| {
-                let t = t_next;
-                t_next = grid.time_s(j + 1);
-                if j < last {
-                    let h = t_next - t;
-                    // An infinite turn-rate bound gives min(inf, 2r) = 2r.
-                    let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
-                    (0.5 * s.accel_bound_mps2 * h * h + turn) as f32
-                } else {
-                    0.0
-                }
-            }));
+        self.slack_m.resize(n, 0.0);
+        let (accel, turn, step_s) = (&st.accel[..n], &st.turn[..n], &st.step_s[..n]);
+        for (j, slack) in self.slack_m.iter_mut().enumerate() {
+            let (a, w, h) = (accel[j], turn[j], step_s[j]);
+            // An infinite turn-rate bound gives min(inf, 2r) = 2r.
+            let turn = (radius_m * w * h).min(two_r);
+            *slack = (0.5 * a * h * h + turn) as f32;
+        }
+        if let Some(last) = self.slack_m.last_mut() {
+            *last = 0.0;
+        }
     }
 }
 
-/// Sample buffer being filled, with the heading-hold and turn-rate rules.
-struct TrackFill {
-    samples: Vec<Sample>,
-    hold_speed_mps: f64,
+/// The state of a motion at every grid sample, from which a track is filled: centre (m),
+/// velocity (m/s) and the |a_x|, |a_y| bounds over each sub-step `[t_j, t_j+1]` (m/s²; the
+/// last sample's are not used), plus the buffers derived from them. Reusable: a caller that
+/// refills a track per candidate keeps one per thread.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct StateArrays {
+    pub(crate) cx: Vec<f64>,
+    pub(crate) cy: Vec<f64>,
+    pub(crate) vx: Vec<f64>,
+    pub(crate) vy: Vec<f64>,
+    pub(crate) ax: Vec<f64>,
+    pub(crate) ay: Vec<f64>,
+    /// Grid times and steps `t_j+1 - t_j` (0 at the last sample), s; refreshed with the grid.
+    pub(crate) times_s: Vec<f64>,
+    step_s: Vec<f64>,
+    grid: Option<TimeGrid>,
+    /// |acceleration| bound over each sub-step (0 at the last sample), m/s².
+    accel: Vec<f64>,
+    /// Turn-rate bound over each sub-step (0 at the last sample), rad/s.
+    turn: Vec<f64>,
+    /// The unit velocity (the heading before the hold rule).
+    ux: Vec<f64>,
+    uy: Vec<f64>,
+    /// Suffix maxima of `accel` and `turn`.
+    ahead_a: Vec<f64>,
+    ahead_w: Vec<f64>,
 }
 
-impl TrackFill {
-    /// Fills one sample per grid point; returns the largest acceleration and turn-rate bounds.
-    fn fill(
+impl StateArrays {
+    /// Makes the time arrays those of `grid` and sizes the state arrays for it.
+    pub(crate) fn prepare(&mut self, grid: &TimeGrid) {
+        if self.grid != Some(*grid) {
+            let n = grid.len();
+            self.times_s = grid.times_s();
+            // The steps as the sampling computes them: t_j+1 - t_j, with t_n+1 = t_n.
+            self.step_s = (0..n)
+                .map(|j| grid.time_s(j + 1) - grid.time_s(j))
+                .collect();
+            self.grid = Some(*grid);
+        }
+        let n = grid.len();
+        for v in [
+            &mut self.cx,
+            &mut self.cy,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.ax,
+            &mut self.ay,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// Fills the state from `state(j, t_j)` (see [`Track::reset_with`]).
+    fn collect(
         &mut self,
         grid: &TimeGrid,
         mut state: impl FnMut(usize, f64) -> ([f64; 2], [f64; 2], [f64; 2]),
-    ) -> (f64, f64) {
-        self.samples.clear();
-        let hold = self.hold_speed_mps;
-        let mut axis = [1.0, 0.0];
-        let (mut max_a, mut max_w) = (0.0f64, 0.0f64);
-        let mut t_next = 0.0;
+    ) {
+        self.prepare(grid);
         for j in 0..grid.len() {
-            // Each sample time is computed once (the grid's last step may be shorter).
-            let t = t_next;
-            t_next = grid.time_s(j + 1);
-            let (centre_m, velocity_mps, [ax, ay]) = state(j, t);
-            let accel = (ax * ax + ay * ay).sqrt();
-            let speed =
-                (velocity_mps[0] * velocity_mps[0] + velocity_mps[1] * velocity_mps[1]).sqrt();
-            if speed >= hold && speed > 0.0 {
-                axis = [velocity_mps[0] / speed, velocity_mps[1] / speed];
-            }
-            let (accel, turn) = if j < grid.n_steps() {
-                let h = t_next - t;
-                // While the heading follows the velocity it turns at |v x a| / |v|², bounded
-                // with the per-axis bounds over the sub-step; it is constant while held; it
-                // may jump when the speed crosses the hold speed.
-                let v_min = speed - accel * h;
-                let w = if speed + accel * h < hold {
-                    0.0
-                } else if v_min >= hold && v_min > 0.0 {
-                    let vx = velocity_mps[0].abs() + ax * h;
-                    let vy = velocity_mps[1].abs() + ay * h;
-                    (vx * ay + vy * ax) / (v_min * v_min)
-                } else {
-                    f64::INFINITY
-                };
-                (accel, w)
-            } else {
-                (0.0, 0.0)
-            };
-            max_a = max_a.max(accel);
-            max_w = max_w.max(turn);
-            self.samples.push(Sample {
-                centre_m,
-                velocity_mps,
-                axis,
-                accel_bound_mps2: accel,
-                turn_rate_bound_radps: turn,
-                accel_bound_ahead_mps2: accel,
-                turn_rate_bound_ahead_radps: turn,
-            });
+            let (c, v, a) = state(j, self.times_s[j]);
+            (self.cx[j], self.cy[j]) = (c[0], c[1]);
+            (self.vx[j], self.vy[j]) = (v[0], v[1]);
+            (self.ax[j], self.ay[j]) = (a[0], a[1]);
         }
-        // Suffix maxima: bounds valid from each sample to the horizon.
-        let (mut a, mut w) = (0.0f64, 0.0f64);
-        for s in self.samples.iter_mut().rev() {
-            a = a.max(s.accel_bound_mps2);
-            w = w.max(s.turn_rate_bound_radps);
-            s.accel_bound_ahead_mps2 = a;
-            s.turn_rate_bound_ahead_radps = w;
-        }
-        (max_a, max_w)
     }
+
+    /// Sizes the derived buffers for `grid`.
+    fn prepare_derived(&mut self, grid: &TimeGrid) {
+        self.prepare(grid);
+        let n = grid.len();
+        for v in [
+            &mut self.accel,
+            &mut self.turn,
+            &mut self.ux,
+            &mut self.uy,
+            &mut self.ahead_a,
+            &mut self.ahead_w,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+}
+
+/// Fills a track's samples and single-precision arrays from `st` (sized by
+/// [`StateArrays::prepare_derived`]); returns the largest acceleration and turn-rate bounds.
+/// Array by array, so that the per-sample arithmetic vectorises (the ego's track is refilled
+/// per candidate).
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+fn fill_arrays(
+    hold: f64,
+    radius_m: f64,
+    st: &mut StateArrays,
+    samples: &mut Vec<Sample>,
+    soa: &mut SoaPoses,
+) -> (f64, f64) {
+    let n = st.cx.len();
+    let all_moving = derive_bounds(
+        hold,
+        &st.step_s,
+        [&st.vx, &st.vy, &st.ax, &st.ay],
+        [&mut st.accel, &mut st.turn, &mut st.ux, &mut st.uy],
+    );
+    // The last sample has no sub-step ahead of it.
+    if let (Some(a), Some(w)) = (st.accel.last_mut(), st.turn.last_mut()) {
+        (*a, *w) = (0.0, 0.0);
+    }
+    let StateArrays {
+        cx,
+        cy,
+        vx,
+        vy,
+        accel,
+        turn,
+        ux,
+        uy,
+        ahead_a,
+        ahead_w,
+        ..
+    } = &mut *st;
+    // The heading: along the velocity, or held while the speed is below the hold speed.
+    if !all_moving {
+        let mut axis = [1.0, 0.0];
+        for j in 0..n {
+            let speed = (vx[j] * vx[j] + vy[j] * vy[j]).sqrt();
+            if speed >= hold && speed > 0.0 {
+                axis = [ux[j], uy[j]];
+            }
+            (ux[j], uy[j]) = (axis[0], axis[1]);
+        }
+    }
+    // Suffix maxima: bounds valid from each sample to the horizon.
+    let (cx, cy, vx, vy) = (&cx[..n], &cy[..n], &vx[..n], &vy[..n]);
+    let (ux, uy, accel, turn) = (&ux[..n], &uy[..n], &accel[..n], &turn[..n]);
+    let (ahead_a, ahead_w) = (&mut ahead_a[..n], &mut ahead_w[..n]);
+    let (mut a, mut w) = (0.0f64, 0.0f64);
+    for j in (0..n).rev() {
+        a = a.max(accel[j]);
+        w = w.max(turn[j]);
+        (ahead_a[j], ahead_w[j]) = (a, w);
+    }
+    samples.resize(n, Sample::default());
+    for (j, s) in samples[..n].iter_mut().enumerate() {
+        *s = Sample {
+            centre_m: [cx[j], cy[j]],
+            velocity_mps: [vx[j], vy[j]],
+            axis: [ux[j], uy[j]],
+            accel_bound_mps2: accel[j],
+            turn_rate_bound_radps: turn[j],
+            accel_bound_ahead_mps2: ahead_a[j],
+            turn_rate_bound_ahead_radps: ahead_w[j],
+        };
+    }
+    soa.fill(st, radius_m);
+    (a, w)
+}
+
+/// Per sample: the |acceleration| bound, the turn-rate bound and the unit velocity; returns
+/// whether every sample moves at least at the hold speed. While the heading follows the
+/// velocity it turns at |v x a| / |v|², bounded with the per-axis bounds over the sub-step;
+/// it is constant while held; it may jump (infinite bound) when the speed may cross the hold
+/// speed upwards. Branch-free per sample so that it vectorises.
+#[inline(always)]
+fn derive_bounds(
+    hold: f64,
+    step_s: &[f64],
+    [vx, vy, ax, ay]: [&[f64]; 4],
+    [accel, turn, ux, uy]: [&mut [f64]; 4],
+) -> bool {
+    let n = accel.len();
+    let (step_s, vx, vy, ax, ay) = (&step_s[..n], &vx[..n], &vy[..n], &ax[..n], &ay[..n]);
+    let (turn, ux, uy) = (&mut turn[..n], &mut ux[..n], &mut uy[..n]);
+    let mut still = 0u32;
+    for j in 0..n {
+        let (vxj, vyj, axj, ayj, h) = (vx[j], vy[j], ax[j], ay[j], step_s[j]);
+        let a = (axj * axj + ayj * ayj).sqrt();
+        let speed = (vxj * vxj + vyj * vyj).sqrt();
+        still |= u32::from(!(speed >= hold && speed > 0.0));
+        ux[j] = vxj / speed;
+        uy[j] = vyj / speed;
+        let v_min = speed - a * h;
+        let bx = vxj.abs() + axj * h;
+        let by = vyj.abs() + ayj * h;
+        let follow = (bx * ayj + by * axj) / (v_min * v_min);
+        let follow = if v_min >= hold && v_min > 0.0 {
+            follow
+        } else {
+            f64::INFINITY
+        };
+        turn[j] = if speed + a * h < hold { 0.0 } else { follow };
+        accel[j] = a;
+    }
+    still == 0
 }
 
 /// Motion of another vehicle: a spline through its predicted positions, or constant velocity
@@ -429,6 +550,161 @@ impl Motion for OtherMotion {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::Just;
+
+    /// The scalar sampling this crate used before the array-based fill, kept verbatim as the
+    /// oracle: samples, single-precision arrays and the largest bounds of `motion` on `grid`.
+    fn reference<M: Motion>(
+        motion: &M,
+        radius_m: f64,
+        grid: &TimeGrid,
+        hold: f64,
+    ) -> (Vec<Sample>, SoaPoses, f64, f64) {
+        let mut samples: Vec<Sample> = Vec::new();
+        let mut axis = [1.0, 0.0];
+        let (mut max_a, mut max_w) = (0.0f64, 0.0f64);
+        let mut t_next = 0.0;
+        for j in 0..grid.len() {
+            let t = t_next;
+            t_next = grid.time_s(j + 1);
+            let (centre_m, velocity_mps) = motion.kinematics(t);
+            let [ax, ay] = if j < grid.n_steps() {
+                motion.accel_bounds_mps2(t, grid.time_s(j + 1))
+            } else {
+                [0.0, 0.0]
+            };
+            let accel = (ax * ax + ay * ay).sqrt();
+            let speed =
+                (velocity_mps[0] * velocity_mps[0] + velocity_mps[1] * velocity_mps[1]).sqrt();
+            if speed >= hold && speed > 0.0 {
+                axis = [velocity_mps[0] / speed, velocity_mps[1] / speed];
+            }
+            let (accel, turn) = if j < grid.n_steps() {
+                let h = t_next - t;
+                let v_min = speed - accel * h;
+                let w = if speed + accel * h < hold {
+                    0.0
+                } else if v_min >= hold && v_min > 0.0 {
+                    let vx = velocity_mps[0].abs() + ax * h;
+                    let vy = velocity_mps[1].abs() + ay * h;
+                    (vx * ay + vy * ax) / (v_min * v_min)
+                } else {
+                    f64::INFINITY
+                };
+                (accel, w)
+            } else {
+                (0.0, 0.0)
+            };
+            max_a = max_a.max(accel);
+            max_w = max_w.max(turn);
+            samples.push(Sample {
+                centre_m,
+                velocity_mps,
+                axis,
+                accel_bound_mps2: accel,
+                turn_rate_bound_radps: turn,
+                accel_bound_ahead_mps2: accel,
+                turn_rate_bound_ahead_radps: turn,
+            });
+        }
+        let (mut a, mut w) = (0.0f64, 0.0f64);
+        for s in samples.iter_mut().rev() {
+            a = a.max(s.accel_bound_mps2);
+            w = w.max(s.turn_rate_bound_radps);
+            s.accel_bound_ahead_mps2 = a;
+            s.turn_rate_bound_ahead_radps = w;
+        }
+        let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
+        let f = |g: &dyn Fn(&Sample) -> f32| samples.iter().map(g).collect::<Vec<f32>>();
+        let two_r = 2.0 * radius_m;
+        let last = samples.len() - 1;
+        let slack_m = samples
+            .iter()
+            .enumerate()
+            .map(|(j, s)| {
+                if j < last {
+                    let h = grid.time_s(j + 1) - grid.time_s(j);
+                    let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
+                    (0.5 * s.accel_bound_mps2 * h * h + turn) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let soa = SoaPoses {
+            origin_m: origin,
+            x_m: f(&|s| (s.centre_m[0] - origin[0]) as f32),
+            y_m: f(&|s| (s.centre_m[1] - origin[1]) as f32),
+            ux: f(&|s| s.axis[0] as f32),
+            uy: f(&|s| s.axis[1] as f32),
+            vx_mps: f(&|s| s.velocity_mps[0] as f32),
+            vy_mps: f(&|s| s.velocity_mps[1] as f32),
+            slack_m,
+        };
+        (samples, soa, max_a, max_w)
+    }
+
+    /// Bit for bit (NaN-free data): the array-based fill against the scalar reference.
+    fn assert_same_as_reference<M: Motion + Clone>(track: &Track<M>, grid: &TimeGrid) {
+        let (samples, soa, max_a, max_w) =
+            reference(&track.motion, track.radius_m, grid, track.hold_speed_mps);
+        assert_eq!(track.samples, samples);
+        assert_eq!(track.soa, soa);
+        assert_eq!(track.max_accel_mps2.to_bits(), max_a.to_bits());
+        assert_eq!(track.max_turn_rate_radps.to_bits(), max_w.to_bits());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 200,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x7AC_F111),
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+
+        /// Candidates that cruise, brake to a stop (the heading then held), start from rest,
+        /// change lanes; splines that stop and turn; on grids whose last step is shorter.
+        #[test]
+        fn array_fill_matches_the_scalar_reference(
+            v0 in proptest::prop_oneof![Just(0.0), 0.0..0.6f64, 0.0..45.0f64],
+            a in -8.0..4.0f64,
+            y0 in 0.0..10.0f64, vy0 in -1.5..1.5f64, ay0 in -1.0..1.0f64, target in 0.0..10.0f64,
+            step in proptest::prop_oneof![Just(0.1), 0.05..0.3f64],
+            horizon in proptest::prop_oneof![Just(5.0), 1.0..6.0f64],
+            hold in proptest::prop_oneof![Just(0.5), 0.0..2.0f64],
+            pts in proptest::collection::vec((-1.0..3.0f64, -0.5..0.5f64), 6..30),
+            reused in proptest::bool::ANY,
+        ) {
+            use crate::candidate::{EgoCandidate, Quintic};
+            let g = TimeGrid::new(step, horizon);
+            let lat = Quintic::new(y0, vy0, ay0, target, horizon);
+            let motion = EgoCandidate::new(3.0, v0, a, lat);
+            let ego = if reused {
+                // A buffer that held another candidate first (as the map's threads reuse one).
+                let other = EgoCandidate::new(0.0, 30.0, 1.0, lat);
+                let mut t = Track::new(other, 5.21, 2.04, &g, hold);
+                t.reset(motion, &g);
+                t
+            } else {
+                Track::new(motion, 5.21, 2.04, &g, hold)
+            };
+            assert_same_as_reference(&ego, &g);
+            // A spline through a path that stops (increments of 0) and turns.
+            let mut p = [1.0, 2.0];
+            let knots: Vec<[f64; 2]> = std::iter::once(p)
+                .chain(pts.iter().map(|&(dx, dy)| {
+                    p = [p[0] + dx.max(0.0), p[1] + dy];
+                    p
+                }))
+                .collect();
+            if let Some(s) = CubicSpline2::new(0.2, &knots, [v0.min(2.0), 0.0]) {
+                let span = 0.2 * (knots.len() - 1) as f64;
+                let g = TimeGrid::new(step, horizon.min(span));
+                assert_same_as_reference(&Track::new(OtherMotion::Spline(s), 4.5, 1.9, &g, hold), &g);
+            }
+            let cv = OtherMotion::ConstantVelocity { position_m: [5.0, y0], velocity_mps: [v0, vy0 * 0.3] };
+            assert_same_as_reference(&Track::new(cv, 4.0, 2.0, &g, hold), &g);
+        }
+    }
 
     #[test]
     fn grid_ends_at_the_horizon() {

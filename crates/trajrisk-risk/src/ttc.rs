@@ -80,6 +80,21 @@ pub fn time_to_collision_with_stats<A: Motion, B: Motion>(
     other: &Track<B>,
     params: &TtcParams,
 ) -> (Option<f64>, TtcStats) {
+    time_to_collision_from(grid, ego, other, params, 0)
+}
+
+/// [`time_to_collision_with_stats`] for a pair known not to touch before grid sample
+/// `start_j` (every sub-step before it proved apart, e.g. by the risk kernel's margins): the
+/// search starts at that sample. The result is the one of a search from t0: a search only
+/// leaves a sub-step that it proves contact-free, and jumps land on samples, so both reach the
+/// sub-step of the first contact at its first sample and proceed from there alike.
+pub fn time_to_collision_from<A: Motion, B: Motion>(
+    grid: &TimeGrid,
+    ego: &Track<A>,
+    other: &Track<B>,
+    params: &TtcParams,
+    start_j: usize,
+) -> (Option<f64>, TtcStats) {
     let mut search = Search {
         grid,
         ego,
@@ -87,7 +102,7 @@ pub fn time_to_collision_with_stats<A: Motion, B: Motion>(
         params,
         stats: TtcStats::default(),
     };
-    let ttc = search.run();
+    let ttc = search.run(start_j.min(grid.n_steps() - 1));
     (ttc, search.stats)
 }
 
@@ -100,11 +115,11 @@ struct Search<'a, A, B> {
 }
 
 impl<A: Motion, B: Motion> Search<'_, A, B> {
-    fn run(&mut self) -> Option<f64> {
+    fn run(&mut self, start_j: usize) -> Option<f64> {
         let grid = self.grid;
         let n = grid.n_steps();
         let tol_m = self.params.contact_tolerance_m;
-        let mut j = 0;
+        let mut j = start_j;
         while j < n {
             self.stats.samples += 1;
             let t = grid.time_s(j);
