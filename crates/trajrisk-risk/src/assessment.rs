@@ -315,17 +315,18 @@ pub fn assess_expected(
     let ctx = Context::new(grid, config, &base, relevant);
     let ego = &scene.ego;
     let n = grid.len();
-    let ones = vec![1f32; n];
+    let len = ctx.padded_len;
+    let ones = vec![1f32; len];
     let results: Vec<(Vec<f64>, f64, f64)> = jobs
         .par_iter()
         .map_init(
             || {
                 (
                     EgoSlot::default(),
+                    vec![0f32; len],
                     vec![0f32; n],
-                    vec![0f32; n],
-                    vec![0f32; n],
-                    vec![0f32; n],
+                    vec![0f32; len],
+                    vec![0f32; len],
                     Vec::new(),
                     vec![1f32; n * n_scenes],
                 )
@@ -358,6 +359,7 @@ pub fn assess_expected(
                         hits += usize::from(hit.is_some());
                         if let Some(t) = hit {
                             temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
+                            temporal.resize(len, 0.0);
                             rescale_pair(temporal, spatial, &ones, keep_one);
                         }
                         for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {

@@ -198,8 +198,11 @@ pub(crate) struct Context<'a> {
     pub(crate) weights: RiskWeights,
     pub(crate) ttc: TtcParams,
     others: &'a PreparedOthers,
-    /// Per sample, the step to the next one (0 at the last), s.
+    /// Per sample, the step to the next one (0 at the last and in the padding), s.
     pub(crate) step_s: Vec<f32>,
+    /// Length of the per-sample buffers of the risk loop: the samples padded to whole
+    /// chunks of eight.
+    pub(crate) padded_len: usize,
     /// Indices into `others` of the vehicles in the union (the relevance filter).
     pub(crate) relevant: Vec<usize>,
     /// The temporal term over the grid for a vehicle that does not collide: zero, or with
@@ -240,13 +243,19 @@ impl<'a> Context<'a> {
             ),
             NoContactTtc::None => temporal_no_contact.resize(times_s.len(), 0.0),
         }
-        let step_s = (0..times_s.len())
-            .map(|j| times_s.get(j + 1).map_or(0.0, |t| (t - times_s[j]) as f32))
+        let padded_len = times_s.len().div_ceil(8) * 8;
+        temporal_no_contact.resize(padded_len, 0.0);
+        let step_s = (0..padded_len)
+            .map(|j| match (times_s.get(j), times_s.get(j + 1)) {
+                (Some(t), Some(next)) => (next - t) as f32,
+                _ => 0.0,
+            })
             .collect();
         Self {
             grid,
             times_s,
             step_s,
+            padded_len,
             weights,
             ttc: TtcParams {
                 tolerance_s: config.ttc_tolerance_s,
@@ -277,10 +286,11 @@ impl<'a> Context<'a> {
             candidates,
         } = scratch;
         // Π (1 - risk_i(t_j)), accumulated vehicle by vehicle.
+        let len = self.padded_len;
         keep.clear();
-        keep.resize(n, 1.0);
+        keep.resize(len, 1.0);
         for v in [&mut *keep_out, &mut *spatial, &mut *lb_sq_m2] {
-            v.resize(n, 0.0);
+            v.resize(len, 0.0);
         }
         let tol_m = self.ttc.contact_tolerance_m as f32;
         let mut vehicles = Vec::with_capacity(self.relevant.len());
@@ -305,13 +315,14 @@ impl<'a> Context<'a> {
                 .and_then(|j| time_to_collision_from(grid, ego, other, &self.ttc, j).0);
             if let Some(t) = hit {
                 temporal_terms(w, t, &self.times_s, temporal);
+                temporal.resize(len, 0.0);
                 rescale_pair(temporal, spatial, keep, keep_out);
             }
             std::mem::swap(keep, keep_out);
             let min_distance_m = if hit.is_some() {
                 0.0
             } else {
-                min_distance(ego, other, lb_sq_m2, pass.min_lb_sq_m2, candidates)
+                min_distance(ego, other, &lb_sq_m2[..n], pass.min_lb_sq_m2, candidates)
             };
             vehicles.push(VehicleRisk {
                 id,
@@ -320,7 +331,7 @@ impl<'a> Context<'a> {
                 min_distance_m,
             });
         }
-        let row = keep.iter().map(|&k| 1.0 - f64::from(k)).collect();
+        let row = keep[..n].iter().map(|&k| 1.0 - f64::from(k)).collect();
         (row, vehicles)
     }
 }
@@ -423,31 +434,17 @@ pub(crate) fn pair_pass(
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
 ) -> PairPass {
-    let n = keep_out.len();
-    let (ex, ey, eux, euy) = (
-        &ego.soa.x_m[..n],
-        &ego.soa.y_m[..n],
-        &ego.soa.ux[..n],
-        &ego.soa.uy[..n],
-    );
-    let (ox, oy, oux, ouy) = (
-        &other.soa.x_m[..n],
-        &other.soa.y_m[..n],
-        &other.soa.ux[..n],
-        &other.soa.uy[..n],
-    );
-    let (evx, evy, es) = (
-        &ego.soa.vx_mps[..n],
-        &ego.soa.vy_mps[..n],
-        &ego.soa.slack_m[..n],
-    );
-    let (ovx, ovy, os) = (
-        &other.soa.vx_mps[..n],
-        &other.soa.vy_mps[..n],
-        &other.soa.slack_m[..n],
-    );
-    let (step_s, temporal, keep_in) = (&step_s[..n], &temporal[..n], &keep_in[..n]);
-    let (spatial, lb_sq_m2) = (&mut spatial[..n], &mut lb_sq_m2[..n]);
+    // Chunks of eight samples (the buffers are padded to whole chunks, see
+    // `Context::padded_len`); the tracks' lanes past the last sample repeat it, with no step
+    // ahead, so they change neither the first sub-step without a proof nor the smallest bound.
+    let nc = ego.soa.chunks.len().min(other.soa.chunks.len());
+    let (ec, oc) = (&ego.soa.chunks[..nc], &other.soa.chunks[..nc]);
+    let step = &step_s.as_chunks::<8>().0[..nc];
+    let temporal = &temporal.as_chunks::<8>().0[..nc];
+    let keep_in = &keep_in.as_chunks::<8>().0[..nc];
+    let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..nc];
+    let spatial = &mut spatial.as_chunks_mut::<8>().0[..nc];
+    let lb_sq = &mut lb_sq_m2.as_chunks_mut::<8>().0[..nc];
     // The arrays are relative to each track's origin; the offset between the origins is
     // taken once, in f64.
     let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
@@ -458,64 +455,45 @@ pub(crate) fn pair_pass(
     let w_mdm = w.weight_mdm as f32;
     // f32 positions a few hundred metres from their origin resolve about 3e-5 m.
     let tol = tolerance_m + 1e-3;
-    let mut first = u32::MAX;
-    // The per-sample body, written once for the two loops below (a closure would keep the
-    // loops from vectorising).
-    macro_rules! sample {
-        ($j:expr) => {{
-            let j = $j;
-            let (ca, sa, cb, sb) = (eux[j], euy[j], oux[j], ouy[j]);
-            let c = (ca * cb + sa * sb).abs();
-            let s = (ca * sb - sa * cb).abs();
-            let dx = (ox[j] - ex[j]) + off_x;
-            let dy = (oy[j] - ey[j]) + off_y;
+    let mut first = [u32::MAX; 8];
+    let mut min_lb = [f32::INFINITY; 8];
+    for c in 0..nc {
+        let (e, o, h, t, k_in) = (&ec[c], &oc[c], &step[c], &temporal[c], &keep_in[c]);
+        let (k_out, sp_out, lb_out) = (&mut keep_out[c], &mut spatial[c], &mut lb_sq[c]);
+        for l in 0..8 {
+            let (ca, sa, cb, sb) = (e.ux[l], e.uy[l], o.ux[l], o.uy[l]);
+            let c_ab = (ca * cb + sa * sb).abs();
+            let s_ab = (ca * sb - sa * cb).abs();
+            let dx = (o.x_m[l] - e.x_m[l]) + off_x;
+            let dy = (o.y_m[l] - e.y_m[l]) + off_y;
             let tx = ca * dx + sa * dy;
             let ty = ca * dy - sa * dx;
-            let gx = tx.abs() - (le + lo * c + wo * s);
-            let gy = ty.abs() - (we + lo * s + wo * c);
-            let (vx, vy) = (ovx[j] - evx[j], ovy[j] - evy[j]);
-            let closing = (vx * vx + vy * vy).sqrt() * step_s[j] + es[j] + os[j] + tol;
-            let touch = if gx.max(gy) <= closing {
-                j as u32
+            let gx = tx.abs() - (le + lo * c_ab + wo * s_ab);
+            let gy = ty.abs() - (we + lo * s_ab + wo * c_ab);
+            let (vx, vy) = (o.vx_mps[l] - e.vx_mps[l], o.vy_mps[l] - e.vy_mps[l]);
+            let closing = (vx * vx + vy * vy).sqrt() * h[l] + e.slack_m[l] + o.slack_m[l] + tol;
+            let g = if gx > gy { gx } else { gy };
+            let touch = if g <= closing {
+                (8 * c + l) as u32
             } else {
                 u32::MAX
             };
-            first = first.min(touch);
+            first[l] = first[l].min(touch);
             let (mx, my) = (gx.max(0.0), gy.max(0.0));
             let (mx2, my2) = (mx * mx, my * my);
             let sp = w_mdm * exp_neg_f32(-(mx2 * k3 + my2 * k4));
-            spatial[j] = sp;
-            lb_sq_m2[j] = mx2 + my2;
+            sp_out[l] = sp;
+            let lb = mx2 + my2;
+            lb_out[l] = lb;
+            min_lb[l] = if lb < min_lb[l] { lb } else { min_lb[l] };
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
-            keep_out[j] = keep_in[j] * (1.0 - (temporal[j] + sp)).max(0.0);
-        }};
-    }
-    // Whole vectors of 8 samples, then the last 8 samples again (overlapping the ones already
-    // done, which get the same values) instead of a scalar tail: with 51 samples the tail
-    // was about a sixth of the pair's instructions.
-    let whole = n - n % 8;
-    for j in 0..whole {
-        sample!(j);
-    }
-    let tail = if whole == n || n < 8 { whole } else { n - 8 };
-    for j in tail..n {
-        sample!(j);
-    }
-    // The smallest bound, lane-wise over chunks of 8 so that the loop vectorises.
-    let mut lanes = [f32::INFINITY; 8];
-    let mut chunks = lb_sq_m2.chunks_exact(8);
-    for c in &mut chunks {
-        for (l, &v) in lanes.iter_mut().zip(c) {
-            *l = l.min(v);
+            k_out[l] = k_in[l] * (1.0 - (t[l] + sp)).max(0.0);
         }
     }
-    let min_lb_sq_m2 = chunks.remainder().iter().fold(
-        lanes.iter().copied().fold(f32::INFINITY, f32::min),
-        |a, &v| a.min(v),
-    );
+    let first = first.iter().copied().min().unwrap_or(u32::MAX);
     PairPass {
         first_touch: (first != u32::MAX).then_some(first as usize),
-        min_lb_sq_m2,
+        min_lb_sq_m2: min_lb.iter().copied().fold(f32::INFINITY, f32::min),
     }
 }
 

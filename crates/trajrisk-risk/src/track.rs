@@ -252,67 +252,93 @@ impl<M: Motion> Track<M> {
     }
 }
 
-/// Centres and unit axes of a track's samples, one array per coordinate, in single precision
-/// for the vectorised risk loop (four lanes per SSE register instead of two). Centres are
-/// relative to `origin_m` (the first sample's centre), which keeps them small: over a 5 s
-/// horizon they stay within a few hundred metres, where f32 resolves about 3e-5 m.
+/// Eight consecutive samples of a track (lane `l` of chunk `c` is sample `8 c + l`), one
+/// array per quantity: the layout of the vectorised risk loop, which reads one chunk of each
+/// track per iteration (eight lanes per AVX register).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SoaChunk {
+    /// Centre x minus the origin, m.
+    pub x_m: [f32; 8],
+    /// Centre y minus the origin, m.
+    pub y_m: [f32; 8],
+    /// Axis x component.
+    pub ux: [f32; 8],
+    /// Axis y component.
+    pub uy: [f32; 8],
+    /// Velocity x, m/s.
+    pub vx_mps: [f32; 8],
+    /// Velocity y, m/s.
+    pub vy_mps: [f32; 8],
+    /// Per sub-step `[t_j, t_j+1]`: how far the box's projection on any fixed axis can move
+    /// beyond what the velocity at t_j explains, `A h²/2 + min(r ω h, 2 r)` (acceleration
+    /// bound A, turn-rate bound ω, circumradius r, step h), m; 0 at the last sample.
+    pub slack_m: [f32; 8],
+}
+
+/// Centres, unit axes, velocities and slacks of a track's samples in single precision, for
+/// the vectorised risk loop, in chunks of eight samples; the lanes after the last sample
+/// repeat it. Centres are relative to `origin_m` (the first sample's centre), which keeps them
+/// small: over a 5 s horizon they stay within a few hundred metres, where f32 resolves about
+/// 3e-5 m.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SoaPoses {
     /// The centre the arrays are relative to, m.
     pub origin_m: [f64; 2],
-    /// Centre x minus `origin_m[0]`, m.
-    pub x_m: Vec<f32>,
-    /// Centre y minus `origin_m[1]`, m.
-    pub y_m: Vec<f32>,
-    /// Axis x component.
-    pub ux: Vec<f32>,
-    /// Axis y component.
-    pub uy: Vec<f32>,
-    /// Velocity x, m/s.
-    pub vx_mps: Vec<f32>,
-    /// Velocity y, m/s.
-    pub vy_mps: Vec<f32>,
-    /// Per sub-step `[t_j, t_j+1]`: how far the box's projection on any fixed axis can move
-    /// beyond what the velocity at t_j explains, `A h²/2 + min(r ω h, 2 r)` (acceleration
-    /// bound A, turn-rate bound ω, circumradius r, step h), m; 0 at the last sample.
-    pub slack_m: Vec<f32>,
+    /// `ceil(samples / 8)` chunks.
+    pub chunks: Vec<SoaChunk>,
 }
 
 impl SoaPoses {
     /// From the state arrays after [`fill_arrays`] derived the bounds and headings.
     #[inline(always)]
-    fn fill(&mut self, st: &StateArrays, radius_m: f64) {
+    fn fill(&mut self, st: &StateArrays) {
         let n = st.cx.len();
-        let origin = if n > 0 {
-            [st.cx[0], st.cy[0]]
-        } else {
-            [0.0, 0.0]
-        };
+        if n == 0 {
+            self.chunks.clear();
+            return;
+        }
+        let origin = [st.cx[0], st.cy[0]];
         self.origin_m = origin;
-        fn refill(v: &mut Vec<f32>, xs: &[f64], offset: f64) {
-            v.resize(xs.len(), 0.0);
-            for (v, &x) in v.iter_mut().zip(xs) {
-                *v = (x - offset) as f32;
+        let n_chunks = n.div_ceil(8);
+        self.chunks.resize(n_chunks, SoaChunk::default());
+        // Field by field: whole chunks, then the last one padded with the last sample.
+        #[inline(always)]
+        fn put(
+            chunks: &mut [SoaChunk],
+            field: impl Fn(&mut SoaChunk) -> &mut [f32; 8],
+            src: &[f64],
+            f: impl Fn(f64) -> f32,
+        ) {
+            let (whole, rest) = src.as_chunks::<8>();
+            for (chunk, xs) in chunks.iter_mut().zip(whole) {
+                for (d, &x) in field(chunk).iter_mut().zip(xs) {
+                    *d = f(x);
+                }
+            }
+            if let (Some(chunk), Some(&x_last)) = (chunks.get_mut(whole.len()), src.last()) {
+                for (l, d) in field(chunk).iter_mut().enumerate() {
+                    *d = f(rest.get(l).copied().unwrap_or(x_last));
+                }
             }
         }
-        refill(&mut self.x_m, &st.cx, origin[0]);
-        refill(&mut self.y_m, &st.cy, origin[1]);
-        refill(&mut self.ux, &st.ux, 0.0);
-        refill(&mut self.uy, &st.uy, 0.0);
-        refill(&mut self.vx_mps, &st.vx, 0.0);
-        refill(&mut self.vy_mps, &st.vy, 0.0);
-        let two_r = 2.0 * radius_m;
-        self.slack_m.resize(n, 0.0);
-        let (accel, turn, step_s) = (&st.accel[..n], &st.turn[..n], &st.step_s[..n]);
-        for (j, slack) in self.slack_m.iter_mut().enumerate() {
-            let (a, w, h) = (accel[j], turn[j], step_s[j]);
-            // An infinite turn-rate bound gives min(inf, 2r) = 2r.
-            let turn = (radius_m * w * h).min(two_r);
-            *slack = (0.5 * a * h * h + turn) as f32;
-        }
-        if let Some(last) = self.slack_m.last_mut() {
-            *last = 0.0;
-        }
+        let chunks = &mut self.chunks;
+        put(
+            chunks,
+            |c| &mut c.x_m,
+            &st.cx[..n],
+            |x| (x - origin[0]) as f32,
+        );
+        put(
+            chunks,
+            |c| &mut c.y_m,
+            &st.cy[..n],
+            |y| (y - origin[1]) as f32,
+        );
+        put(chunks, |c| &mut c.ux, &st.ux[..n], |u| u as f32);
+        put(chunks, |c| &mut c.uy, &st.uy[..n], |u| u as f32);
+        put(chunks, |c| &mut c.vx_mps, &st.vx[..n], |v| v as f32);
+        put(chunks, |c| &mut c.vy_mps, &st.vy[..n], |v| v as f32);
+        put(chunks, |c| &mut c.slack_m, &st.slack_m[..n], |s| s as f32);
     }
 }
 
@@ -339,6 +365,8 @@ pub(crate) struct StateArrays {
     /// The unit velocity (the heading before the hold rule).
     ux: Vec<f64>,
     uy: Vec<f64>,
+    /// The slack of [`SoaChunk::slack_m`], m.
+    slack_m: Vec<f64>,
     /// Suffix maxima of `accel` and `turn`.
     ahead_a: Vec<f64>,
     ahead_w: Vec<f64>,
@@ -395,6 +423,7 @@ impl StateArrays {
             &mut self.uy,
             &mut self.ahead_a,
             &mut self.ahead_w,
+            &mut self.slack_m,
         ] {
             v.resize(n, 0.0);
         }
@@ -470,7 +499,17 @@ fn fill_arrays(
             turn_rate_bound_ahead_radps: ahead_w[j],
         };
     }
-    soa.fill(st, radius_m);
+    // The slack of every sub-step (0 at the last sample: no sub-step ahead, and its bounds
+    // are 0).
+    let two_r = 2.0 * radius_m;
+    let (accel, turn, step_s) = (&st.accel[..n], &st.turn[..n], &st.step_s[..n]);
+    for (j, slack) in st.slack_m[..n].iter_mut().enumerate() {
+        let (a, w, h) = (accel[j], turn[j], step_s[j]);
+        // An infinite turn-rate bound gives min(inf, 2r) = 2r.
+        let turn = (radius_m * w * h).min(two_r);
+        *slack = 0.5 * a * h * h + turn;
+    }
+    soa.fill(st);
     (a, w)
 }
 
@@ -615,31 +654,40 @@ mod tests {
             s.turn_rate_bound_ahead_radps = w;
         }
         let origin = samples.first().map_or([0.0, 0.0], |s| s.centre_m);
-        let f = |g: &dyn Fn(&Sample) -> f32| samples.iter().map(g).collect::<Vec<f32>>();
         let two_r = 2.0 * radius_m;
         let last = samples.len() - 1;
-        let slack_m = samples
-            .iter()
-            .enumerate()
-            .map(|(j, s)| {
-                if j < last {
-                    let h = grid.time_s(j + 1) - grid.time_s(j);
-                    let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
-                    (0.5 * s.accel_bound_mps2 * h * h + turn) as f32
-                } else {
-                    0.0
+        let slack = |j: usize, s: &Sample| {
+            if j < last {
+                let h = grid.time_s(j + 1) - grid.time_s(j);
+                let turn = (radius_m * s.turn_rate_bound_radps * h).min(two_r);
+                (0.5 * s.accel_bound_mps2 * h * h + turn) as f32
+            } else {
+                0.0
+            }
+        };
+        // Lanes past the last sample repeat it.
+        let chunks = (0..samples.len().div_ceil(8))
+            .map(|c| {
+                let lane = |f: &dyn Fn(usize, &Sample) -> f32| {
+                    std::array::from_fn(|l| {
+                        let j = (8 * c + l).min(last);
+                        f(j, &samples[j])
+                    })
+                };
+                SoaChunk {
+                    x_m: lane(&|_, s| (s.centre_m[0] - origin[0]) as f32),
+                    y_m: lane(&|_, s| (s.centre_m[1] - origin[1]) as f32),
+                    ux: lane(&|_, s| s.axis[0] as f32),
+                    uy: lane(&|_, s| s.axis[1] as f32),
+                    vx_mps: lane(&|_, s| s.velocity_mps[0] as f32),
+                    vy_mps: lane(&|_, s| s.velocity_mps[1] as f32),
+                    slack_m: lane(&slack),
                 }
             })
             .collect();
         let soa = SoaPoses {
             origin_m: origin,
-            x_m: f(&|s| (s.centre_m[0] - origin[0]) as f32),
-            y_m: f(&|s| (s.centre_m[1] - origin[1]) as f32),
-            ux: f(&|s| s.axis[0] as f32),
-            uy: f(&|s| s.axis[1] as f32),
-            vx_mps: f(&|s| s.velocity_mps[0] as f32),
-            vy_mps: f(&|s| s.velocity_mps[1] as f32),
-            slack_m,
+            chunks,
         };
         (samples, soa, max_a, max_w)
     }
