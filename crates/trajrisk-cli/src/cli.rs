@@ -167,6 +167,10 @@ pub struct CalibrateArgs {
     /// Lower bound of the scales (default: the run's `[train] calibration_min_variance_scale`).
     #[arg(long)]
     pub min_variance_scale: Option<f64>,
+    /// Take the scale nearest 1 within this many standard errors of the maximum-likelihood
+    /// scale (default: the run's `[train] calibration_confidence_z`; 0: the ML scale).
+    #[arg(long)]
+    pub confidence_z: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

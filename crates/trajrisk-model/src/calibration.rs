@@ -5,7 +5,14 @@
 //! correlations unchanged). `c_k` is the maximum-likelihood scale on the validation windows:
 //! for a bivariate Gaussian the NLL of `c Σ` is `ln c + d²/(2c)` plus terms free of `c` (`d²`
 //! the squared Mahalanobis distance under `Σ`), whose mean over the windows is smallest at
-//! `c = mean(d²) / 2`. The fitted scale is then raised to at least `min_variance_scale`
+//! `ĉ = mean(d²) / 2`. That estimate rests on a mean of heavy-tailed `d²` (a few windows far
+//! outside their ellipses carry it), so the scale applied is the one nearest to 1 (no change)
+//! within `confidence_z` standard errors of `ĉ` (`[train] calibration_confidence_z`, 2 by
+//! default; the standard error of `ĉ` is `sd(d²) / (2 sqrt n)`; 0 gives `ĉ` itself): a step is
+//! re-scaled only as far as the validation windows show it needs. On the shipped model's
+//! test windows the scales fitted with `ĉ` itself raised the NLL at 1.2-4 s (by up to 0.09)
+//! while these never did (`scripts/calibration_study.py`, the model's README). Between 1 and
+//! `ĉ` the validation NLL never rises (it is convex in `ln c`). The scale is then raised to at least `min_variance_scale`
 //! (`[train] calibration_min_variance_scale`, 1 by default: calibration only widens). The NLL
 //! is convex in `ln c`, so the bounded optimum still never raises the validation NLL at any
 //! step while 1 is allowed. Why widen only: the NLL punishes too narrow sigmas without bound
@@ -39,6 +46,10 @@ pub struct Calibration {
     /// The lower bound the fitted scales were raised to.
     #[serde(default)]
     pub min_variance_scale: f64,
+    /// Standard errors of the maximum-likelihood scale within which the scale nearest 1 was
+    /// taken (0, also for files written before it existed: the maximum-likelihood scale).
+    #[serde(default)]
+    pub confidence_z: f64,
     /// The split the scales were fitted on.
     pub split: String,
     /// Windows fitted on.
@@ -57,10 +68,31 @@ pub struct Calibration {
 /// cannot produce a zero or absurd covariance.
 const SCALE_RANGE: (f64, f64) = (1e-4, 1e4);
 
+/// How the scales are chosen from the validation windows (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaleRule {
+    /// Lower bound of every scale (1: only widen; 0: none).
+    pub min_variance_scale: f64,
+    /// Standard errors of the maximum-likelihood scale within which the scale nearest 1 is
+    /// taken (0: the maximum-likelihood scale itself).
+    pub confidence_z: f64,
+}
+
+impl ScaleRule {
+    /// The plain maximum-likelihood scale, at least `min_variance_scale`.
+    pub fn max_likelihood(min_variance_scale: f64) -> Self {
+        Self {
+            min_variance_scale,
+            confidence_z: 0.0,
+        }
+    }
+}
+
 /// Collects squared Mahalanobis distances and NLLs per step, then fits the scales.
 #[derive(Debug, Clone)]
 pub struct CalibrationFit {
     sum_d2: Vec<f64>,
+    sum_d4: Vec<f64>,
     sum_nll: Vec<f64>,
     samples: usize,
 }
@@ -70,6 +102,7 @@ impl CalibrationFit {
     pub fn new(steps: usize) -> Self {
         Self {
             sum_d2: vec![0.0; steps],
+            sum_d4: vec![0.0; steps],
             sum_nll: vec![0.0; steps],
             samples: 0,
         }
@@ -79,15 +112,16 @@ impl CalibrationFit {
     pub fn add(&mut self, pred: &[Gaussian2], truth_m: &[[f64; 2]]) {
         debug_assert_eq!(pred.len(), self.sum_d2.len());
         for (k, (g, t)) in pred.iter().zip(truth_m).enumerate() {
-            self.sum_d2[k] += g.mahalanobis_sq(t[0], t[1]);
+            let d2 = g.mahalanobis_sq(t[0], t[1]);
+            self.sum_d2[k] += d2;
+            self.sum_d4[k] += d2 * d2;
             self.sum_nll[k] += g.nll(t[0], t[1]);
         }
         self.samples += 1;
     }
 
-    /// The maximum-likelihood scales, each at least `min_variance_scale`; `None` without
-    /// windows or with a non-finite sum.
-    pub fn finish(&self, split: &str, step_s: f64, min_variance_scale: f64) -> Option<Calibration> {
+    /// The scales chosen by `rule`; `None` without windows or with a non-finite sum.
+    pub fn finish(&self, split: &str, step_s: f64, rule: ScaleRule) -> Option<Calibration> {
         if self.samples == 0 {
             return None;
         }
@@ -95,13 +129,27 @@ impl CalibrationFit {
         let mut variance_scale = Vec::with_capacity(self.sum_d2.len());
         let mut nll_before = Vec::with_capacity(self.sum_d2.len());
         let mut nll_after = Vec::with_capacity(self.sum_d2.len());
-        for (&d2, &nll) in self.sum_d2.iter().zip(&self.sum_nll) {
+        for ((&d2, &d4), &nll) in self.sum_d2.iter().zip(&self.sum_d4).zip(&self.sum_nll) {
             let mean_d2 = d2 / n;
-            if !mean_d2.is_finite() || !nll.is_finite() {
+            if !mean_d2.is_finite() || !d4.is_finite() || !nll.is_finite() {
                 return None;
             }
-            let c = (mean_d2 / 2.0)
-                .max(min_variance_scale)
+            let ml = mean_d2 / 2.0;
+            // Standard error of ml: the sample standard deviation of d² / (2 sqrt n).
+            let var_d2 = if self.samples > 1 {
+                ((d4 / n - mean_d2 * mean_d2) * n / (n - 1.0)).max(0.0)
+            } else {
+                f64::INFINITY
+            };
+            let half_width = rule.confidence_z * (var_d2 / n).sqrt() / 2.0;
+            // The scale nearest 1 within the interval (ml itself when z = 0).
+            let nearest_one = if rule.confidence_z > 0.0 {
+                1.0f64.clamp(ml - half_width, ml + half_width)
+            } else {
+                ml
+            };
+            let c = nearest_one
+                .max(rule.min_variance_scale)
                 .clamp(SCALE_RANGE.0, SCALE_RANGE.1);
             let before = nll / n;
             // NLL under c Σ: + ln c (two sigmas, each + ln sqrt c) and d²/c instead of d².
@@ -112,7 +160,8 @@ impl CalibrationFit {
         }
         Some(Calibration {
             method: "max_likelihood".to_owned(),
-            min_variance_scale,
+            min_variance_scale: rule.min_variance_scale,
+            confidence_z: rule.confidence_z,
             split: split.to_owned(),
             samples: self.samples,
             step_s,
@@ -238,7 +287,9 @@ mod tests {
             let truth = [[pair[0].0, pair[0].1], [3.0 * pair[1].0, 3.0 * pair[1].1]];
             fit.add(&pred, &truth);
         }
-        let cal = fit.finish("val", 0.2, 0.0).unwrap();
+        let cal = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
         assert!((cal.variance_scale[0] / 4.0 - 1.0).abs() < 0.03, "{cal:?}");
         assert!((cal.variance_scale[1] / 36.0 - 1.0).abs() < 0.03, "{cal:?}");
         // The NLL after the scales equals the NLL of the true Gaussians, recomputed directly.
@@ -261,19 +312,27 @@ mod tests {
         for d in &draws {
             fit.add(&[unit(2.0)], &[[2.0 * d.0, 2.0 * d.1]]);
         }
-        let cal = fit.finish("val", 0.2, 0.0).unwrap();
+        let cal = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
         assert!((cal.variance_scale[0] - 1.0).abs() < 0.03, "{cal:?}");
         assert!(cal.nll_after[0] <= cal.nll_before[0]);
     }
 
     #[test]
     fn empty_or_broken_fits_and_files_are_refused() {
-        assert!(CalibrationFit::new(3).finish("val", 0.2, 0.0).is_none());
+        assert!(
+            CalibrationFit::new(3)
+                .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+                .is_none()
+        );
         let dir = tempfile::tempdir().unwrap();
         assert!(Calibration::read(dir.path()).unwrap().is_none());
         let mut fit = CalibrationFit::new(2);
         fit.add(&[unit(1.0), unit(1.0)], &[[1.0, 0.0], [0.0, 2.0]]);
-        let cal = fit.finish("val", 0.2, 0.0).unwrap();
+        let cal = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
         cal.write(dir.path()).unwrap();
         let back = Calibration::read(dir.path()).unwrap().unwrap();
         // serde_json's float parsing may differ from the written value in the last bit.
@@ -295,6 +354,46 @@ mod tests {
     }
 
     #[test]
+    fn a_widening_resting_on_two_windows_is_not_applied_but_a_general_one_is() {
+        // 998 calibrated windows and two 30 sigma out: the mean of d² says "double the
+        // variance", but the estimate's standard error (sd(d²) / (2 sqrt n), about 0.64) does
+        // not exclude 1.
+        let draws = normals(17, 1000);
+        let mut fit = CalibrationFit::new(1);
+        for (i, d) in draws.iter().enumerate() {
+            let truth = if i < 2 { [30.0, 0.0] } else { [d.0, d.1] };
+            fit.add(&[unit(1.0)], &[truth]);
+        }
+        let ml = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
+        assert!(ml.variance_scale[0] > 1.8, "{ml:?}");
+        let rule = ScaleRule {
+            min_variance_scale: 0.0,
+            confidence_z: 2.0,
+        };
+        let cautious = fit.finish("val", 0.2, rule).unwrap();
+        assert_eq!(cautious.variance_scale[0], 1.0);
+        assert_eq!(cautious.confidence_z, 2.0);
+        // Every window twice as spread as predicted (true scale 4): the standard error is
+        // about 0.13, so the scale is taken two of them below the estimate, well above 1.
+        let mut fit = CalibrationFit::new(1);
+        for d in &draws {
+            fit.add(&[unit(0.5)], &[[d.0, d.1]]);
+        }
+        let ml = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
+        let c = fit.finish("val", 0.2, rule).unwrap().variance_scale[0];
+        let below = ml.variance_scale[0] - c;
+        assert!((0.15..0.4).contains(&below) && c > 3.3, "{c} vs {ml:?}");
+        // The scale chosen lies between 1 and the maximum-likelihood one, so the NLL on the
+        // fitting windows is never above the uncalibrated NLL.
+        let after = fit.finish("val", 0.2, rule).unwrap();
+        assert!(after.nll_after[0] <= after.nll_before[0]);
+    }
+
+    #[test]
     fn the_lower_bound_only_widens_and_never_raises_the_nll() {
         // Sigmas twice too wide at step 0, twice too narrow at step 1.
         let draws = normals(11, 20_000);
@@ -303,8 +402,12 @@ mod tests {
             let truth = [[pair[0].0, pair[0].1], [pair[1].0, pair[1].1]];
             fit.add(&[unit(2.0), unit(0.5)], &truth);
         }
-        let free = fit.finish("val", 0.2, 0.0).unwrap();
-        let bounded = fit.finish("val", 0.2, 1.0).unwrap();
+        let free = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(0.0))
+            .unwrap();
+        let bounded = fit
+            .finish("val", 0.2, ScaleRule::max_likelihood(1.0))
+            .unwrap();
         assert!((free.variance_scale[0] - 0.25).abs() < 0.01, "{free:?}");
         assert_eq!(bounded.variance_scale[0], 1.0);
         assert!((bounded.variance_scale[1] - free.variance_scale[1]).abs() < 1e-12);

@@ -263,6 +263,25 @@ impl TrainConfig {
                 });
             }
         }
+        let non_negative = [
+            (
+                "train.calibration_min_variance_scale",
+                self.calibration_min_variance_scale,
+            ),
+            (
+                "train.calibration_confidence_z",
+                self.calibration_confidence_z,
+            ),
+        ];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError {
+                    field: field.to_owned(),
+                    value: v.to_string(),
+                    problem: "must be a finite number >= 0".to_owned(),
+                });
+            }
+        }
         Ok(())
     }
 }
@@ -336,6 +355,10 @@ pub struct TrainConfig {
     /// (1: calibration only widens the sigmas; 0: the plain maximum-likelihood scale). See
     /// [`crate::calibration`].
     pub calibration_min_variance_scale: f64,
+    /// Standard errors of the maximum-likelihood variance scale within which calibration
+    /// takes the scale nearest 1 (2: re-scale a step only as far as the validation windows
+    /// show; 0: the maximum-likelihood scale). See [`crate::calibration`].
+    pub calibration_confidence_z: f64,
     /// Global gradient-norm bound (CS-LSTM's 10).
     pub grad_clip_norm: f32,
     /// Use every `train_stride`-th training sample (1 = all).
@@ -358,6 +381,7 @@ impl Default for TrainConfig {
             adam: AdamConfig::default(),
             nll_lr: None,
             calibration_min_variance_scale: 1.0,
+            calibration_confidence_z: 2.0,
             grad_clip_norm: 10.0,
             train_stride: 1,
             max_train_samples: None,

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use trajrisk_core::{HorizonMetrics, Prediction};
 
-use crate::calibration::{self, Calibration};
+use crate::calibration::{self, Calibration, ScaleRule};
 use crate::config::RunConfig;
 use crate::engine::Engine;
 use crate::error::ModelError;
@@ -80,13 +80,13 @@ impl Predictor {
     }
 
     /// Fits the variance scales of this predictor's weights on the samples `indices` of
-    /// `arrays` (normally the validation split), each at least `min_variance_scale`, and
-    /// applies them from now on. Returns them; [`Calibration::write`] saves them.
+    /// `arrays` (normally the validation split) by `rule`, and applies them from now on.
+    /// Returns them; [`Calibration::write`] saves them.
     pub fn calibrate(
         &mut self,
         arrays: &SampleArrays<'_>,
         indices: &[usize],
-        min_variance_scale: f64,
+        rule: ScaleRule,
     ) -> Result<Calibration, ModelError> {
         arrays.validate()?;
         arrays.check_config(&self.config.model)?;
@@ -96,7 +96,7 @@ impl Predictor {
             &self.norm,
             arrays,
             indices,
-            min_variance_scale,
+            rule,
         )?;
         self.calibration = Some(c.clone());
         Ok(c)

@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 use trajrisk_core::{HorizonMetrics, MetricsAccumulator};
 
 use crate::artefact::{read_verified, write_recorded};
-use crate::calibration::{Calibration, CalibrationFit};
+use crate::calibration::{Calibration, CalibrationFit, ScaleRule};
 use crate::checkpoint::{Loaded, NamedBuffer, serialize, write_atomic};
 use crate::config::{ModelConfig, RunConfig};
 use crate::engine::Engine;
@@ -652,7 +652,10 @@ pub fn train(
         &norm,
         &data.arrays,
         &data.val,
-        tc.calibration_min_variance_scale,
+        ScaleRule {
+            min_variance_scale: tc.calibration_min_variance_scale,
+            confidence_z: tc.calibration_confidence_z,
+        },
     )?;
     calibration.write(run)?;
     Ok(TrainSummary {
@@ -662,15 +665,15 @@ pub fn train(
     })
 }
 
-/// Fits the per-step variance scales of `params` on `indices`, each at least
-/// `min_variance_scale` (see [`crate::calibration`]).
+/// Fits the per-step variance scales of `params` on `indices` by `rule` (see
+/// [`crate::calibration`]).
 pub fn fit_calibration(
     engine: &mut Engine,
     params: &[f32],
     norm: &Normalization,
     arrays: &SampleArrays<'_>,
     indices: &[usize],
-    min_variance_scale: f64,
+    rule: ScaleRule,
 ) -> Result<Calibration, ModelError> {
     let f = engine.model.config.future_len;
     let step_s = engine.model.config.step_s;
@@ -693,7 +696,7 @@ pub fn fit_calibration(
             }
         });
     }
-    fit.finish("val", step_s, min_variance_scale)
+    fit.finish("val", step_s, rule)
         .ok_or(ModelError::NoSamples {
             split: "val",
             purpose: "calibrate on (or their errors are not finite)",

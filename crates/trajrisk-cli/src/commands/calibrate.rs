@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use trajrisk_cli::runs::{load_predictor, open_cache, sample_arrays, with_threads};
 use trajrisk_data::Split;
+use trajrisk_model::calibration::ScaleRule;
 
 use crate::cli::CalibrateArgs;
 
@@ -19,13 +20,22 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     }
     let calibration = with_threads(args.threads, || -> Result<_> {
         let mut predictor = load_predictor(&args.run, 256)?;
-        let min = args
-            .min_variance_scale
-            .unwrap_or(predictor.config.train.calibration_min_variance_scale);
-        if !(min.is_finite() && min >= 0.0) {
-            bail!("--min-variance-scale must be finite and >= 0, got {min}");
+        let train = &predictor.config.train;
+        let rule = ScaleRule {
+            min_variance_scale: args
+                .min_variance_scale
+                .unwrap_or(train.calibration_min_variance_scale),
+            confidence_z: args.confidence_z.unwrap_or(train.calibration_confidence_z),
+        };
+        for (flag, v) in [
+            ("--min-variance-scale", rule.min_variance_scale),
+            ("--confidence-z", rule.confidence_z),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                bail!("{flag} must be finite and >= 0, got {v}");
+            }
         }
-        Ok(predictor.calibrate(&arrays, &val, min)?)
+        Ok(predictor.calibrate(&arrays, &val, rule)?)
     })??;
     calibration
         .write(&args.run)
@@ -46,8 +56,10 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         }
     }
     eprintln!(
-        "calibrated on {} validation windows (scales >= {}); wrote {}",
+        "calibrated on {} validation windows (the scale nearest 1 within {} standard errors of \
+         the maximum-likelihood one, at least {}); wrote {}",
         calibration.samples,
+        calibration.confidence_z,
         calibration.min_variance_scale,
         args.run.join(trajrisk_model::calibration::FILE).display()
     );
