@@ -11,8 +11,8 @@ use crate::candidate::{Lateral, Longitudinal, lateral_targets};
 use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
-    Context, EgoSlot, PreparedOthers, Scratch, candidate_grid, ego_envelope, ego_track, pair_pass,
-    relevant_vehicles, rescale_pair, temporal_terms,
+    Context, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid, ego_envelope,
+    ego_track, pair_pass, relevant_vehicles, rescale_pair, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
 use crate::ttc::time_to_collision_from;
@@ -358,12 +358,8 @@ pub fn assess_expected(
                         });
                         hits += usize::from(hit.is_some());
                         if let Some(t) = hit {
-                            temporal_terms(&ctx.weights, t, &ctx.times_s, temporal);
-                            temporal.resize(len, 0.0);
+                            temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
                             rescale_pair(temporal, spatial, &ones, keep_one);
-                        }
-                        for (a, &k) in mean_keep.iter_mut().zip(keep_one.iter()) {
-                            *a += k;
                         }
                         // Scene k holds draw k of every vehicle; a vehicle drawn once is in
                         // every scene.
@@ -372,14 +368,11 @@ pub fn assess_expected(
                         } else {
                             k..k + 1
                         };
-                        for s in scenes {
-                            for (a, &k) in scene_keep[s * n..(s + 1) * n]
-                                .iter_mut()
-                                .zip(keep_one.iter())
-                            {
-                                *a *= k;
-                            }
-                        }
+                        accumulate_draw(
+                            &keep_one[..n],
+                            mean_keep,
+                            &mut scene_keep[scenes.start * n..scenes.end * n],
+                        );
                     }
                     let k = draws.len() as f64;
                     for (a, &s) in keep_all.iter_mut().zip(mean_keep.iter()) {

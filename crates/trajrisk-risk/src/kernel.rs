@@ -30,6 +30,7 @@ impl PreparedOthers {
         let mut ids = Vec::with_capacity(scene.others.len());
         let mut in_slot = Vec::with_capacity(scene.others.len());
         let mut tracks = Vec::with_capacity(scene.others.len());
+        let mut arrays = StateArrays::default();
         for other in &scene.others {
             let p0 = [other.x_m, other.y_m];
             let v0 = [other.vx_mps, other.vy_mps];
@@ -49,12 +50,13 @@ impl PreparedOthers {
             let size = other.size_or(config.default_size);
             ids.push(other.id);
             in_slot.push(other.slot.is_some());
-            tracks.push(Track::new(
+            tracks.push(Track::new_in(
                 motion,
                 size.length_m,
                 size.width_m,
                 grid,
                 config.heading_hold_speed_mps,
+                &mut arrays,
             ));
         }
         Self {
@@ -239,6 +241,7 @@ impl<'a> Context<'a> {
                 &weights,
                 grid.horizon_s(),
                 &times_s,
+                times_s.len(),
                 &mut temporal_no_contact,
             ),
             NoContactTtc::None => temporal_no_contact.resize(times_s.len(), 0.0),
@@ -314,8 +317,7 @@ impl<'a> Context<'a> {
                 .first_touch
                 .and_then(|j| time_to_collision_from(grid, ego, other, &self.ttc, j).0);
             if let Some(t) = hit {
-                temporal_terms(w, t, &self.times_s, temporal);
-                temporal.resize(len, 0.0);
+                temporal_terms(w, t, &self.times_s, len, temporal);
                 rescale_pair(temporal, spatial, keep, keep_out);
             }
             std::mem::swap(keep, keep_out);
@@ -386,14 +388,24 @@ pub(crate) fn relevant_vehicles(
     })
 }
 
-/// `w_ttc exp(-TTC²/(2σ1²)) exp(-(t_j - TTC)²/(2σ2²))` for every grid time into `out`.
-pub(crate) fn temporal_terms(w: &RiskWeights, ttc_s: f64, times_s: &[f64], out: &mut Vec<f32>) {
+/// `w_ttc exp(-TTC²/(2σ1²)) exp(-(t_j - TTC)²/(2σ2²))` for every grid time into `out`, then
+/// zeros up to `len` (the padding of the risk loop's buffers).
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn temporal_terms(
+    w: &RiskWeights,
+    ttc_s: f64,
+    times_s: &[f64],
+    len: usize,
+    out: &mut Vec<f32>,
+) {
     let factor = w.ttc_factor(ttc_s);
+    let n = times_s.len();
     out.clear();
-    out.extend(times_s.iter().map(|t| {
+    out.resize(len.max(n), 0.0);
+    for (o, &t) in out[..n].iter_mut().zip(times_s) {
         let dt = t - ttc_s;
-        (factor * exp_neg(-dt * dt * w.inv_2s2_sq)) as f32
-    }));
+        *o = (factor * exp_neg(-dt * dt * w.inv_2s2_sq)) as f32;
+    }
 }
 
 /// What [`pair_pass`] found about one pair.
@@ -510,6 +522,21 @@ pub(crate) fn rescale_pair(
     let (temporal, spatial, keep_in) = (&temporal[..n], &spatial[..n], &keep_in[..n]);
     for j in 0..n {
         keep_out[j] = keep_in[j] * (1.0 - (temporal[j] + spatial[j])).max(0.0);
+    }
+}
+
+/// One draw's factors `keep[j] = 1 - risk_i(t_j)` into the sum over the vehicle's draws and
+/// into the product of each scene it belongs to (`scenes`: whole rows of `keep.len()`).
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn accumulate_draw(keep: &[f32], sum: &mut [f32], scenes: &mut [f32]) {
+    let n = keep.len();
+    for (a, &k) in sum[..n].iter_mut().zip(keep) {
+        *a += k;
+    }
+    for row in scenes.chunks_exact_mut(n) {
+        for (a, &k) in row.iter_mut().zip(keep) {
+            *a *= k;
+        }
     }
 }
 

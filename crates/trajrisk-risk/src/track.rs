@@ -144,6 +144,19 @@ impl<M: Motion> Track<M> {
         grid: &TimeGrid,
         hold_speed_mps: f64,
     ) -> Self {
+        let mut arrays = StateArrays::default();
+        Self::new_in(motion, length_m, width_m, grid, hold_speed_mps, &mut arrays)
+    }
+
+    /// [`Track::new`] with reusable state buffers (for callers that sample many motions).
+    pub(crate) fn new_in(
+        motion: M,
+        length_m: f64,
+        width_m: f64,
+        grid: &TimeGrid,
+        hold_speed_mps: f64,
+        arrays: &mut StateArrays,
+    ) -> Self {
         let mut track = Self {
             motion,
             samples: Vec::with_capacity(grid.len()),
@@ -155,14 +168,14 @@ impl<M: Motion> Track<M> {
             max_turn_rate_radps: 0.0,
             hold_speed_mps,
         };
-        track.resample(grid);
+        track.resample(grid, arrays);
         track
     }
 
     /// Replaces the motion and resamples, reusing the buffers.
     pub fn reset(&mut self, motion: M, grid: &TimeGrid) {
         self.motion = motion;
-        self.resample(grid);
+        self.resample(grid, &mut StateArrays::default());
     }
 
     /// Replaces the motion and fills the samples from `state(j, t_j)`, which returns the
@@ -187,9 +200,8 @@ impl<M: Motion> Track<M> {
         self.fill_from(grid, arrays);
     }
 
-    fn resample(&mut self, grid: &TimeGrid) {
+    fn resample(&mut self, grid: &TimeGrid, arrays: &mut StateArrays) {
         let motion = &self.motion;
-        let mut arrays = StateArrays::default();
         arrays.collect(grid, |j, t| {
             let (c, v) = motion.kinematics(t);
             let a = if j < grid.n_steps() {
@@ -199,7 +211,7 @@ impl<M: Motion> Track<M> {
             };
             (c, v, a)
         });
-        self.fill_from(grid, &mut arrays);
+        self.fill_from(grid, arrays);
     }
 
     /// Fills the samples and their single-precision arrays from the state at every sample:
