@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use trajrisk_core::scene::Scene;
 
 use crate::RiskError;
-use crate::candidate::{Lateral, Longitudinal, lateral_targets};
+use crate::candidate::{EgoCandidate, Lateral, Longitudinal, lateral_targets};
 use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
@@ -317,50 +317,41 @@ pub fn assess_expected(
     let n = grid.len();
     let len = ctx.padded_len;
     let ones = vec![1f32; len];
-    let results: Vec<(Vec<f64>, f64, f64)> = jobs
-        .par_iter()
+    // Candidates go in blocks that meet every draw together: a draw's track is read once per
+    // block instead of once per candidate (the draws of all vehicles do not fit in the
+    // cache). Each candidate's arithmetic is unchanged: vehicle by vehicle, draw by draw.
+    const BLOCK: usize = 8;
+    let blocks: Vec<Vec<(Vec<f64>, f64, f64)>> = jobs
+        .par_chunks(BLOCK)
         .map_init(
             || {
                 (
-                    EgoSlot::default(),
+                    Vec::<EgoSlot>::new(),
                     vec![0f32; len],
-                    vec![0f32; n],
                     vec![0f32; len],
                     vec![0f32; len],
                     Vec::new(),
-                    vec![1f32; n * n_scenes],
                 )
             },
-            |(slot, keep_one, mean_keep, spatial, lb_sq, temporal, scene_keep), &(m, accel)| {
-                let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
-                let mut keep_all = vec![1.0f64; n];
-                let mut no_collision = 1.0;
-                scene_keep.iter_mut().for_each(|v| *v = 1.0);
+            |(slots, keep_one, spatial, lb_sq, temporal), block| {
+                let nb = block.len();
+                slots.resize_with(nb.max(slots.len()), EgoSlot::default);
+                let tracks: Vec<&Track<EgoCandidate>> = slots
+                    .iter_mut()
+                    .zip(block)
+                    .map(|(slot, &(m, accel))| {
+                        ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
+                    })
+                    .collect();
+                let mut keep_all = vec![1.0f64; nb * n];
+                let mut no_collision = vec![1.0f64; nb];
+                let mut scene_keep = vec![1f32; nb * n * n_scenes];
+                let mut mean_keep = vec![0f32; nb * n];
+                let mut hits = vec![0usize; nb];
                 for draws in &per_vehicle {
                     mean_keep.iter_mut().for_each(|v| *v = 0.0);
-                    let mut hits = 0usize;
+                    hits.iter_mut().for_each(|h| *h = 0);
                     for (k, other) in draws.iter().enumerate() {
-                        // The draw's factor 1 - risk_i(t) (see `Context::evaluate`).
-                        let pass = pair_pass(
-                            &ctx.weights,
-                            track,
-                            other,
-                            &ctx.step_s,
-                            ctx.ttc.contact_tolerance_m as f32,
-                            &ctx.temporal_no_contact,
-                            &ones,
-                            keep_one,
-                            spatial,
-                            lb_sq,
-                        );
-                        let hit = pass.first_touch.and_then(|j| {
-                            time_to_collision_from(&ctx.grid, track, other, &ctx.ttc, j).0
-                        });
-                        hits += usize::from(hit.is_some());
-                        if let Some(t) = hit {
-                            temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                            rescale_pair(temporal, spatial, &ones, keep_one);
-                        }
                         // Scene k holds draw k of every vehicle; a vehicle drawn once is in
                         // every scene.
                         let scenes = if draws.len() == 1 {
@@ -368,35 +359,70 @@ pub fn assess_expected(
                         } else {
                             k..k + 1
                         };
-                        accumulate_draw(
-                            &keep_one[..n],
-                            mean_keep,
-                            &mut scene_keep[scenes.start * n..scenes.end * n],
-                        );
+                        for (b, track) in tracks.iter().enumerate() {
+                            // The draw's factor 1 - risk_i(t) (see `Context::evaluate`).
+                            let pass = pair_pass(
+                                &ctx.weights,
+                                track,
+                                other,
+                                &ctx.step_s,
+                                ctx.ttc.contact_tolerance_m as f32,
+                                &ctx.temporal_no_contact,
+                                &ones,
+                                keep_one,
+                                spatial,
+                                lb_sq,
+                            );
+                            let hit = pass.first_touch.and_then(|j| {
+                                time_to_collision_from(&ctx.grid, track, other, &ctx.ttc, j).0
+                            });
+                            hits[b] += usize::from(hit.is_some());
+                            if let Some(t) = hit {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                rescale_pair(temporal, spatial, &ones, keep_one);
+                            }
+                            let rows = b * n * n_scenes;
+                            accumulate_draw(
+                                &keep_one[..n],
+                                &mut mean_keep[b * n..(b + 1) * n],
+                                &mut scene_keep[rows + scenes.start * n..rows + scenes.end * n],
+                            );
+                        }
                     }
                     let k = draws.len() as f64;
-                    for (a, &s) in keep_all.iter_mut().zip(mean_keep.iter()) {
-                        *a *= f64::from(s) / k;
+                    for b in 0..nb {
+                        let (keep, mean) = (
+                            &mut keep_all[b * n..(b + 1) * n],
+                            &mean_keep[b * n..(b + 1) * n],
+                        );
+                        for (a, &s) in keep.iter_mut().zip(mean) {
+                            *a *= f64::from(s) / k;
+                        }
+                        no_collision[b] *= 1.0 - hits[b] as f64 / k;
                     }
-                    no_collision *= 1.0 - hits as f64 / k;
                 }
-                let row: Vec<f64> = keep_all
-                    .iter()
-                    .map(|&k| (1.0 - k).clamp(0.0, 1.0))
-                    .collect();
-                let expected_max = scene_keep
-                    .chunks_exact(n)
-                    .map(|keep| {
-                        keep.iter()
-                            .map(|&k| (1.0 - f64::from(k)).clamp(0.0, 1.0))
-                            .fold(0.0, f64::max)
+                (0..nb)
+                    .map(|b| {
+                        let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
+                            .iter()
+                            .map(|&k| (1.0 - k).clamp(0.0, 1.0))
+                            .collect();
+                        let expected_max = scene_keep[b * n * n_scenes..(b + 1) * n * n_scenes]
+                            .chunks_exact(n)
+                            .map(|keep| {
+                                keep.iter()
+                                    .map(|&k| (1.0 - f64::from(k)).clamp(0.0, 1.0))
+                                    .fold(0.0, f64::max)
+                            })
+                            .sum::<f64>()
+                            / n_scenes as f64;
+                        (row, expected_max, 1.0 - no_collision[b])
                     })
-                    .sum::<f64>()
-                    / n_scenes as f64;
-                (row, expected_max, 1.0 - no_collision)
+                    .collect()
             },
         )
         .collect();
+    let results = blocks.into_iter().flatten();
     let mut maps: Vec<RiskMap> = targets
         .iter()
         .map(|t| RiskMap {
@@ -406,9 +432,9 @@ pub fn assess_expected(
             n_times: n,
         })
         .collect();
-    let mut max_expected_risk = Vec::with_capacity(results.len());
-    let mut expected_max_risk = Vec::with_capacity(results.len());
-    let mut collision_probability = Vec::with_capacity(results.len());
+    let mut max_expected_risk = Vec::with_capacity(jobs.len());
+    let mut expected_max_risk = Vec::with_capacity(jobs.len());
+    let mut collision_probability = Vec::with_capacity(jobs.len());
     for ((m, _), (row, expected_max, p)) in jobs.iter().zip(results) {
         max_expected_risk.push(row.iter().copied().fold(0.0, f64::max));
         expected_max_risk.push(expected_max);

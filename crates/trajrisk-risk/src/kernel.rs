@@ -530,12 +530,14 @@ pub(crate) fn rescale_pair(
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
 pub(crate) fn accumulate_draw(keep: &[f32], sum: &mut [f32], scenes: &mut [f32]) {
     let n = keep.len();
-    for (a, &k) in sum[..n].iter_mut().zip(keep) {
-        *a += k;
+    let sum = &mut sum[..n];
+    for j in 0..n {
+        sum[j] += keep[j];
     }
-    for row in scenes.chunks_exact_mut(n) {
-        for (a, &k) in row.iter_mut().zip(keep) {
-            *a *= k;
+    for s in 0..scenes.len() / n {
+        let row = &mut scenes[s * n..(s + 1) * n];
+        for j in 0..n {
+            row[j] *= keep[j];
         }
     }
 }
