@@ -9,7 +9,6 @@ use std::path::PathBuf;
 
 use trajrisk_data::Split;
 use trajrisk_data::cache::SampleCache;
-use trajrisk_model::config::SV_SLOTS;
 use trajrisk_model::inputs::SampleArrays;
 use trajrisk_model::predictor::Predictor;
 
@@ -39,33 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let indices = cache.indices(split)?;
     let f = arrays.future_len;
     let step_s = predictor.config.model.step_s;
-    let mut preds = Vec::with_capacity(indices.len());
-    for chunk in indices.chunks(4096) {
-        // The predictor takes whole arrays: gather the chunk's windows.
-        let gather = |src: &[f32], per: usize| -> Vec<f32> {
-            chunk
-                .iter()
-                .flat_map(|&i| src[i * per..(i + 1) * per].iter().copied())
-                .collect()
-        };
-        let t = arrays.history_len;
-        let (ov, sv, mask, valid) = (
-            gather(arrays.ov_hist, t * 6),
-            gather(arrays.sv_hist, SV_SLOTS * t * 12),
-            gather(arrays.sv_mask, SV_SLOTS),
-            gather(arrays.sv_hist_valid, SV_SLOTS * t),
-        );
-        let part = SampleArrays {
-            n: chunk.len(),
-            ov_hist: &ov,
-            sv_hist: &sv,
-            sv_mask: &mask,
-            sv_hist_valid: &valid,
-            fut: None,
-            ..arrays
-        };
-        preds.extend(predictor.predict(&part)?);
-    }
+    let preds = predictor.predict_indices(&arrays, &indices)?;
     if let Some(path) = &dump {
         let mut csv = String::from("window,step,sx,sy,rho,ex,ey\n");
         for (p, &i) in preds.iter().zip(&indices) {

@@ -51,6 +51,9 @@ pub enum InputError {
         expected: usize,
         got: usize,
     },
+    /// A sample index beyond the arrays.
+    #[error("sample index {index} is out of range: the arrays hold {n} samples")]
+    Index { index: usize, n: usize },
     /// The samples' time protocol is not the model's.
     #[error(transparent)]
     Protocol(#[from] ProtocolMismatch),

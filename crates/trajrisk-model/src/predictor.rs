@@ -8,7 +8,7 @@ use crate::calibration::{self, Calibration, ScaleRule};
 use crate::config::RunConfig;
 use crate::engine::Engine;
 use crate::error::ModelError;
-use crate::inputs::{Normalization, SampleArrays};
+use crate::inputs::{InputError, Normalization, SampleArrays};
 use crate::train::{self, files};
 
 /// A trained model ready to predict.
@@ -117,15 +117,28 @@ impl Predictor {
     /// target, positions in that target's OV-centred road frame at t0 (add the target's
     /// position at t0 for the road frame).
     pub fn predict(&mut self, inputs: &SampleArrays<'_>) -> Result<Vec<Prediction>, ModelError> {
+        let all: Vec<usize> = (0..inputs.n).collect();
+        self.predict_indices(inputs, &all)
+    }
+
+    /// Predicts the samples `indices` of `inputs` (a split of a cache, say), in that order,
+    /// without copying them out; see [`Self::predict`].
+    pub fn predict_indices(
+        &mut self,
+        inputs: &SampleArrays<'_>,
+        indices: &[usize],
+    ) -> Result<Vec<Prediction>, ModelError> {
         let arrays = SampleArrays {
             fut: None,
             ..*inputs
         };
         arrays.validate()?;
         arrays.check_config(&self.config.model)?;
-        let mut out = Vec::with_capacity(arrays.n);
-        let all: Vec<usize> = (0..arrays.n).collect();
-        for batch in all.chunks(self.engine.max_batch()) {
+        if let Some(&index) = indices.iter().find(|&&i| i >= arrays.n) {
+            return Err(InputError::Index { index, n: arrays.n }.into());
+        }
+        let mut out = Vec::with_capacity(indices.len());
+        for batch in indices.chunks(self.engine.max_batch()) {
             self.engine
                 .forward_visit(&self.params, &self.norm, &arrays, batch, |model, ws, _| {
                     out.extend(model.predictions(ws));
@@ -144,7 +157,7 @@ impl Predictor {
         {
             return Err(ModelError::NonFinitePrediction {
                 path: self.weights_path.clone(),
-                sample,
+                sample: indices[sample],
             });
         }
         Ok(out)
@@ -211,6 +224,26 @@ mod tests {
                 .all(|p| p.steps.len() == 5 && p.steps.iter().all(|g| g.is_valid()))
         );
         assert_eq!(batched.predict_buffers(&s.buffers, s.step_s).unwrap(), all);
+        // A subset in any order is the same windows predicted from copies of them alone.
+        let subset = [5, 0, 3];
+        let picked = batched.predict_indices(&s.arrays(), &subset).unwrap();
+        let copied = batched.predict(&s.select(&subset).arrays()).unwrap();
+        assert_eq!(picked.len(), 3);
+        for (a, b) in picked.iter().zip(&copied) {
+            for (x, y) in a.steps.iter().zip(&b.steps) {
+                assert!(
+                    (x.mu_y_m - y.mu_y_m).abs() < 1e-5 && (x.sigma_x_m - y.sigma_x_m).abs() < 1e-5
+                );
+            }
+        }
+        let err = batched
+            .predict_indices(&s.arrays(), &[1, 7])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sample index 7") && err.contains("7 samples"),
+            "{err}"
+        );
         let mut single = Predictor::from_parts(config, params, norm, 1);
         for (i, want) in all.iter().enumerate() {
             let one = s.select(&[i]);
