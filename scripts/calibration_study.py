@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Can any per-step map of the predicted sigmas make a unimodal Gaussian both cover right and
-keep its NLL? Reads the dumps of `cargo run --release -p trajrisk-model --example calib_dump`
-(RUN CACHE val|test PREFIX raw) and prints, per horizon (1-5 s):
+keep its NLL? Reads the dumps written by `SIGMA_PROBE_NPY=PREFIX cargo run --release -p
+trajrisk-model --example sigma_probe -- RUN CACHE val|test raw` and prints, per horizon (1-5 s):
 
 1. the raw sigmas: 1-sigma / 2-sigma coverage (Mahalanobis distance <= 1 / <= 2), per-axis
    |z| <= 1, mean NLL, and how the lateral errors are spread (median and share over 1 m);

@@ -3,14 +3,39 @@
 //! error, and how much of the mean NLL the worst 1 % of windows carry.
 //!
 //! `cargo run --release -p trajrisk-model --example sigma_probe -- RUN CACHE [train|val|test|all] [raw]`
-//! (`raw`: ignore the run's calibration.json).
+//! (`raw`: ignore the run's calibration.json). With `SIGMA_PROBE_NPY=PREFIX` it also writes,
+//! for offline calibration studies (`scripts/calibration_study.py`), `PREFIX_g.npy`: every
+//! window's Gaussians and true positions at every future step, little-endian f64
+//! `[windows, future_len, 7]` (`mu_x, mu_y, sigma_x, sigma_y, rho, true_x, true_y`, m, OV
+//! frame), and `PREFIX_ov.npy`: the OV's last history row, `[windows, 6]`.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use trajrisk_data::Split;
 use trajrisk_data::cache::SampleCache;
 use trajrisk_model::inputs::SampleArrays;
 use trajrisk_model::predictor::Predictor;
+
+fn write_npy(path: &str, shape: &[usize], data: &[f64]) -> std::io::Result<()> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let mut header = format!(
+        "{{'descr': '<f8', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+    f.write_all(b"\x93NUMPY\x01\x00")?;
+    f.write_all(&(header.len() as u16).to_le_bytes())?;
+    f.write_all(header.as_bytes())?;
+    for v in data {
+        f.write_all(&v.to_le_bytes())?;
+    }
+    Ok(())
+}
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
@@ -28,6 +53,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let raw = args.get(4).is_some_and(|a| a == "raw");
     // Optional: per-window CSV of the Gaussians and errors at the horizons.
     let dump = std::env::var_os("SIGMA_PROBE_DUMP").map(PathBuf::from);
+    let npy = std::env::var("SIGMA_PROBE_NPY").ok();
     let cache = SampleCache::open(&data)?;
     let arrays = SampleArrays::from_cache(&cache)?;
     let fut = arrays.fut.ok_or("the cache has no futures")?;
@@ -39,6 +65,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let f = arrays.future_len;
     let step_s = predictor.config.model.step_s;
     let preds = predictor.predict_indices(&arrays, &indices)?;
+    if let Some(out) = &npy {
+        let t = arrays.history_len;
+        let mut g = Vec::with_capacity(indices.len() * f * 7);
+        let mut s = Vec::with_capacity(indices.len() * 6);
+        for (p, &i) in preds.iter().zip(&indices) {
+            for k in 0..f {
+                let q = p.steps[k];
+                g.extend([
+                    q.mu_x_m,
+                    q.mu_y_m,
+                    q.sigma_x_m,
+                    q.sigma_y_m,
+                    q.rho,
+                    fut[(i * f + k) * 2] as f64,
+                    fut[(i * f + k) * 2 + 1] as f64,
+                ]);
+            }
+            let last = &arrays.ov_hist[(i * t + t - 1) * 6..(i * t + t) * 6];
+            s.extend(last.iter().map(|&v| v as f64));
+        }
+        write_npy(&format!("{out}_g.npy"), &[indices.len(), f, 7], &g)?;
+        write_npy(&format!("{out}_ov.npy"), &[indices.len(), 6], &s)?;
+    }
     if let Some(path) = &dump {
         let mut csv = String::from("window,step,sx,sy,rho,ex,ey\n");
         for (p, &i) in preds.iter().zip(&indices) {
