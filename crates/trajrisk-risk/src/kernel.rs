@@ -324,7 +324,13 @@ impl<'a> Context<'a> {
             let min_distance_m = if hit.is_some() {
                 0.0
             } else {
-                min_distance(ego, other, &lb_sq_m2[..n], pass.min_lb_sq_m2, candidates)
+                min_distance(
+                    ego,
+                    other,
+                    &lb_sq_m2[..n],
+                    (pass.min_lb_sq_m2, pass.min_lb_at),
+                    candidates,
+                )
             };
             vehicles.push(VehicleRisk {
                 id,
@@ -417,6 +423,8 @@ pub(crate) struct PairPass {
     /// Smallest squared margin norm over the samples (a lower bound of the squared box
     /// distance), m².
     pub(crate) min_lb_sq_m2: f32,
+    /// The first sample where it is reached.
+    pub(crate) min_lb_at: usize,
 }
 
 /// One pass over a pair's samples: its margins, spatial term and union factor.
@@ -469,6 +477,7 @@ pub(crate) fn pair_pass(
     let tol = tolerance_m + 1e-3;
     let mut first = [u32::MAX; 8];
     let mut min_lb = [f32::INFINITY; 8];
+    let mut min_at = [0u32; 8];
     for c in 0..nc {
         let (e, o, h, t, k_in) = (&ec[c], &oc[c], &step[c], &temporal[c], &keep_in[c]);
         let (k_out, sp_out, lb_out) = (&mut keep_out[c], &mut spatial[c], &mut lb_sq[c]);
@@ -497,15 +506,26 @@ pub(crate) fn pair_pass(
             sp_out[l] = sp;
             let lb = mx2 + my2;
             lb_out[l] = lb;
-            min_lb[l] = if lb < min_lb[l] { lb } else { min_lb[l] };
+            // Per lane the first sample with the smallest bound.
+            let lower = lb < min_lb[l];
+            min_lb[l] = if lower { lb } else { min_lb[l] };
+            min_at[l] = if lower { (8 * c + l) as u32 } else { min_at[l] };
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
             k_out[l] = k_in[l] * (1.0 - (t[l] + sp)).max(0.0);
         }
     }
     let first = first.iter().copied().min().unwrap_or(u32::MAX);
+    let min_lb_sq_m2 = min_lb.iter().copied().fold(f32::INFINITY, f32::min);
+    // The first sample overall: the earliest of the lanes' first samples with that bound.
+    let min_lb_at = (0..8)
+        .filter(|&l| min_lb[l] == min_lb_sq_m2)
+        .map(|l| min_at[l])
+        .min()
+        .unwrap_or(0) as usize;
     PairPass {
         first_touch: (first != u32::MAX).then_some(first as usize),
-        min_lb_sq_m2: min_lb.iter().copied().fold(f32::INFINITY, f32::min),
+        min_lb_sq_m2,
+        min_lb_at,
     }
 }
 
@@ -543,19 +563,18 @@ pub(crate) fn accumulate_draw(keep: &[f32], sum: &mut [f32], scenes: &mut [f32])
 }
 
 /// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
-/// with the smallest lower bound (`lb_sq_m2`: squared margin norms, `min_lb_sq` the smallest
-/// of them) and visiting only samples
+/// with the smallest lower bound (`lb_sq_m2`: squared margin norms; `min_lb_sq` the smallest
+/// of them, first reached at sample `start`) and visiting only samples
 /// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
 /// touch.
 fn min_distance(
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
     lb_sq_m2: &[f32],
-    min_lb_sq: f32,
+    (min_lb_sq, start): (f32, usize),
     candidates: &mut Vec<usize>,
 ) -> f64 {
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
-    let start = lb_sq_m2.iter().position(|&v| v == min_lb_sq).unwrap_or(0);
     // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
     // the distance itself; evaluated again in f64.
     let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);
@@ -578,7 +597,20 @@ fn min_distance(
     // deflated bound is below the distance found.
     let threshold = ((best_sq / deflate) * (1.0 + 1e-6)) as f32;
     candidates.clear();
-    candidates.extend((0..lb_sq_m2.len()).filter(|&j| lb_sq_m2[j] < threshold && j != start));
+    // Eight samples at a time as a bit mask (the comparison vectorises), ascending.
+    for (c, chunk) in lb_sq_m2.chunks(8).enumerate() {
+        let mut bits = 0u32;
+        for (l, &v) in chunk.iter().enumerate() {
+            bits |= u32::from(v < threshold) << l;
+        }
+        while bits != 0 {
+            let j = 8 * c + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if j != start {
+                candidates.push(j);
+            }
+        }
+    }
     for &j in candidates.iter() {
         if f64::from(lb_sq_m2[j]) * deflate < best * best {
             best = best.min(dist(j));
