@@ -12,7 +12,7 @@ use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
     Context, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid, ego_envelope,
-    ego_track, pair_pass, relevant_vehicles, rescale_pair, temporal_terms,
+    ego_track, pair_pass_draw, relevant_vehicles, rescale_pair, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
 use crate::ttc::time_to_collision_from;
@@ -361,7 +361,7 @@ pub fn assess_expected(
                         };
                         for (b, track) in tracks.iter().enumerate() {
                             // The draw's factor 1 - risk_i(t) (see `Context::evaluate`).
-                            let pass = pair_pass(
+                            let pass = pair_pass_draw(
                                 &ctx.weights,
                                 track,
                                 other,

@@ -454,6 +454,67 @@ pub(crate) fn pair_pass(
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
 ) -> PairPass {
+    pair_pass_impl::<true>(
+        w,
+        ego,
+        other,
+        step_s,
+        tolerance_m,
+        temporal,
+        keep_in,
+        keep_out,
+        spatial,
+        lb_sq_m2,
+    )
+}
+
+/// [`pair_pass`] for the draws of the uncertainty-aware mode, which need no minimum distance:
+/// the squared margin norms are neither stored nor minimised (`lb_sq_m2` is left as it is,
+/// and [`PairPass::min_lb_sq_m2`] is infinite).
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn pair_pass_draw(
+    w: &RiskWeights,
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    step_s: &[f32],
+    tolerance_m: f32,
+    temporal: &[f32],
+    keep_in: &[f32],
+    keep_out: &mut [f32],
+    spatial: &mut [f32],
+    lb_sq_m2: &mut [f32],
+) -> PairPass {
+    pair_pass_impl::<false>(
+        w,
+        ego,
+        other,
+        step_s,
+        tolerance_m,
+        temporal,
+        keep_in,
+        keep_out,
+        spatial,
+        lb_sq_m2,
+    )
+}
+
+/// The body of [`pair_pass`] (`DISTANCE`: with the margin norms) and [`pair_pass_draw`],
+/// inlined into each of their target-feature versions.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_pass_impl<const DISTANCE: bool>(
+    w: &RiskWeights,
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    step_s: &[f32],
+    tolerance_m: f32,
+    temporal: &[f32],
+    keep_in: &[f32],
+    keep_out: &mut [f32],
+    spatial: &mut [f32],
+    lb_sq_m2: &mut [f32],
+) -> PairPass {
     // Chunks of eight samples (the buffers are padded to whole chunks, see
     // `Context::padded_len`); the tracks' lanes past the last sample repeat it, with no step
     // ahead, so they change neither the first sub-step without a proof nor the smallest bound.
@@ -504,12 +565,14 @@ pub(crate) fn pair_pass(
             let (mx2, my2) = (mx * mx, my * my);
             let sp = w_mdm * exp_neg_f32(-(mx2 * k3 + my2 * k4));
             sp_out[l] = sp;
-            let lb = mx2 + my2;
-            lb_out[l] = lb;
-            // Per lane the first sample with the smallest bound.
-            let lower = lb < min_lb[l];
-            min_lb[l] = if lower { lb } else { min_lb[l] };
-            min_at[l] = if lower { (8 * c + l) as u32 } else { min_at[l] };
+            if DISTANCE {
+                let lb = mx2 + my2;
+                lb_out[l] = lb;
+                // Per lane the first sample with the smallest bound.
+                let lower = lb < min_lb[l];
+                min_lb[l] = if lower { lb } else { min_lb[l] };
+                min_at[l] = if lower { (8 * c + l) as u32 } else { min_at[l] };
+            }
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
             k_out[l] = k_in[l] * (1.0 - (t[l] + sp)).max(0.0);
         }
