@@ -59,50 +59,66 @@ fn contiguous<'py>(
     np.call_method1("ascontiguousarray", (array, dtype))
 }
 
-/// A real numpy element type this module accepts, with its numpy dtype name.
-pub trait Real: numpy::Element + Copy + std::fmt::Display {
-    /// The numpy dtype name (`float64`, `float32`).
-    const DTYPE: &'static str;
-    /// Whether the value is neither NaN nor infinite.
-    fn finite(self) -> bool;
+/// A real element type this module hands to Rust: read from numpy as float64 (so that no value
+/// is silently rounded to infinity by a cast), checked, then converted.
+pub trait Real: Copy {
+    /// The type's name in messages (`float64`, `float32`).
+    const NAME: &'static str;
+    /// The largest finite magnitude the type holds.
+    const MAX: f64;
+    /// The value as `Self` (within `MAX`, so finite).
+    fn from_f64(v: f64) -> Self;
 }
 
 impl Real for f64 {
-    const DTYPE: &'static str = "float64";
-    fn finite(self) -> bool {
-        self.is_finite()
+    const NAME: &'static str = "float64";
+    const MAX: f64 = f64::MAX;
+    fn from_f64(v: f64) -> Self {
+        v
     }
 }
 
 impl Real for f32 {
-    const DTYPE: &'static str = "float32";
-    fn finite(self) -> bool {
-        self.is_finite()
+    const NAME: &'static str = "float32";
+    const MAX: f64 = f32::MAX as f64;
+    fn from_f64(v: f64) -> Self {
+        v as f32
     }
 }
 
-/// A real-valued argument as `T`, with every value finite.
+/// A real-valued argument as `T`, with every value finite in `T`.
 fn real_array<T: Real>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Owned<T>> {
-    let array = contiguous(obj, name, T::DTYPE)?;
-    let array = array.cast::<PyArrayDyn<T>>().map_err(|_| {
-        PyTypeError::new_err(format!("{name}: could not be converted to {}", T::DTYPE))
-    })?;
+    let array = contiguous(obj, name, "float64")?;
+    let array = array
+        .cast::<PyArrayDyn<f64>>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: could not be converted to float64")))?;
     let shape = array.shape().to_vec();
     let ro = array
         .try_readonly()
         .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
-    let data = ro
+    let values = ro
         .as_slice()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
-        .to_vec();
-    if let Some(k) = data.iter().position(|v| !v.finite()) {
-        return Err(PyValueError::new_err(format!(
-            "{name}: {} at index {} (values must be finite)",
-            data[k],
-            shape_str(&unravel(k, &shape))
-        )));
+        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+    if let Some(k) = values
+        .iter()
+        .position(|v| !(v.is_finite() && v.abs() <= T::MAX))
+    {
+        let (v, at) = (values[k], shape_str(&unravel(k, &shape)));
+        let message = if v.is_finite() {
+            format!(
+                "{name}: {v:e} at index {at} (beyond the {} range of ±{:e})",
+                T::NAME,
+                T::MAX
+            )
+        } else {
+            format!("{name}: {v} at index {at} (values must be finite)")
+        };
+        return Err(PyValueError::new_err(message));
     }
-    Ok(Owned { shape, data })
+    Ok(Owned {
+        shape,
+        data: values.iter().map(|&v| T::from_f64(v)).collect(),
+    })
 }
 
 /// A real-valued argument as float64, with every value finite.

@@ -195,5 +195,15 @@ def test_predictor_errors(repo, tmp_path, recording):
     nan[1, 3, 4] = np.nan
     with pytest.raises(ValueError, match=r"ov_hist: NaN at index \(1, 3, 4\)"):
         p.predict(nan, np.zeros((2, 11, 16, 12)), np.zeros((2, 11)), np.zeros((2, 11, 16)))
+    # A float64 beyond float32's range is refused by its value, without numpy's overflow
+    # warning from a cast that would have made it infinite first.
+    huge = np.zeros((2, 11, 16, 12))
+    huge[0, 2, 5, 7] = -1e300
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"sv_hist: -1e\+?300 at index \(0, 2, 5, 7\) "
+                                             r"\(beyond the float32 range"):
+            p.predict(np.zeros((2, 16, 6)), huge, np.zeros((2, 11)), np.zeros((2, 11, 16)))
     with pytest.raises(trajrisk.Error):
         p.predict_scene(recording, 10 ** 9, 100)

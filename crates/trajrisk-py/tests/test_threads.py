@@ -55,40 +55,44 @@ def test_set_num_threads():
         trajrisk.set_num_threads(0)
 
 
-def _timed(target, threads):
-    t0 = time.perf_counter()
-    workers = [threading.Thread(target=target) for _ in range(threads)]
+def _pool_threads():
+    """Names of this process's threads that are trajrisk pool workers (Linux /proc)."""
+    names = []
+    for task in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{task}/comm") as f:
+                name = f.read().strip()
+        except OSError:  # the thread ended meanwhile
+            continue
+        if name.startswith("trajrisk-"):
+            names.append(name)
+    return names
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
+def test_each_python_thread_computes_in_its_own_pool(one_thread_per_call):
+    # With set_num_threads(1) the calls of two Python threads must not queue on one shared
+    # worker: each thread gets its own one-worker pool, so two workers named trajrisk-0 exist
+    # while both threads are alive. (Checked by structure, not by timing: a timed comparison
+    # of parallel and serial calls fails whenever other work shares the cores.)
+    ego, others, dt = workloads.ttc_workload()
+    before = _pool_threads().count("trajrisk-0")
+    called = threading.Barrier(3)
+    done = threading.Event()
+
+    def work():
+        trajrisk.ttc(ego[:5], others, dt)
+        called.wait()
+        done.wait()
+
+    workers = [threading.Thread(target=work) for _ in range(2)]
     for w in workers:
         w.start()
-    for w in workers:
-        w.join()
-    return time.perf_counter() - t0
-
-
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs 2 cores")
-@pytest.mark.skipif(os.getloadavg()[0] > 2 * len(os.sched_getaffinity(0)),
-                    reason="needs 2 free cores; the machine is busy with other work")
-def test_two_threads_assess_in_parallel_faster_than_in_series(one_thread_per_call):
-    # One rayon thread per call (set_num_threads(1)), so a call uses one core: two Python
-    # threads finish two calls' work in less time than one thread doing both, only if the
-    # GIL is released and the calls do not queue on one pool. Repeated to ride out other load.
-    scene = workloads.scene12()
-    trajrisk.assess(scene)
-    reps = 40
-
-    def half():
-        for _ in range(reps):
-            trajrisk.assess(scene)
-
-    def both():
-        for _ in range(2 * reps):
-            trajrisk.assess(scene)
-
-    ratios = []
-    for _ in range(5):
-        series = _timed(both, 1)
-        parallel = _timed(half, 2)
-        ratios.append(parallel / series)
-        if ratios[-1] < 0.8:
-            break
-    assert min(ratios) < 0.8, f"parallel / series = {ratios}"
+    called.wait()
+    try:
+        during = _pool_threads().count("trajrisk-0")
+    finally:
+        done.set()
+        for w in workers:
+            w.join()
+    assert during - before == 2, f"{during - before} new one-worker pools for 2 Python threads"
