@@ -5,6 +5,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import pytest
 
 import trajrisk
@@ -23,23 +24,33 @@ def one_thread_per_call():
 def test_python_runs_while_a_call_computes(one_thread_per_call):
     # While one thread is inside trajrisk.ttc, another keeps executing Python bytecode: with
     # the GIL held it could not run at all between the call's start and its end.
+    # Up to 200 calls, stopped once enough steps were seen inside, so that a loaded machine
+    # (where this thread gets fewer time slices) only makes the test longer, not fail.
     ego, others, dt = workloads.ttc_workload()
     calls = []
+    enough = threading.Event()
 
     def work():
-        for _ in range(5):
+        for _ in range(200):
             t0 = time.perf_counter()
             trajrisk.ttc(ego, others, dt)
             calls.append((t0, time.perf_counter()))
+            if enough.is_set():
+                break
+
+    def inside(ticks):
+        t = np.asarray(ticks)
+        return int(sum(((a + 1e-3 < t) & (t < b - 1e-3)).sum() for (a, b) in list(calls)))
 
     ticks = []
     worker = threading.Thread(target=work)
     worker.start()
     while worker.is_alive():
         ticks.append(time.perf_counter())
+        if len(ticks) % 20000 == 0 and inside(ticks) > 100:
+            enough.set()
     worker.join()
-    inside = sum(1 for t in ticks for (a, b) in calls if a + 1e-3 < t < b - 1e-3)
-    assert inside > 100, f"{inside} Python steps ran inside {len(calls)} calls"
+    assert inside(ticks) > 100, f"{inside(ticks)} Python steps ran inside {len(calls)} calls"
 
 
 def test_set_num_threads():
