@@ -9,7 +9,11 @@ trajrisk-model --example sigma_probe -- RUN CACHE val|test raw` and prints, per 
    axis and step, fitted on validation (the richest monotone per-step recalibration we tried;
    f_in = the model's sigma floor, f_out = 2 mm), scored on test;
 3. the same family, restricted to maps whose validation coverage is within [0.33, 0.45] and
-   [0.83, 0.90], with the lowest validation NLL among them, scored on test.
+   [0.83, 0.90], with the lowest validation NLL among them, scored on test;
+4. an oracle bound for a manoeuvre-mode model: the windows split by what they will do (a lateral
+   move of more than half a lane by 5 s, read from the truth), one maximum-likelihood variance
+   scale per axis, step and class: the coverage of the lane keepers alone and the kurtosis of
+   their standardised errors (3 for a Gaussian).
 
 Usage: python3 scripts/calibration_study.py VAL_PREFIX TEST_PREFIX [floor_m]
 (numpy only; the constrained search takes a few minutes on two cores.)
@@ -118,6 +122,18 @@ def main():
             v, t = score(val, k, q, f_in, f_out), score(test, k, q, f_in, f_out)
             line += f" | {v[2]:.2f}; {t[0]:.3f} {t[1]:.3f} {t[2]:.2f}"
         print(line, flush=True)
+    print("h | oracle classes (lane change: |true y at 5 s| > 1.75 m; test share "
+          f"{(np.abs(test[:, 24, 6]) > 1.75).mean():.3f}): keepers' test cov1 cov2, kurtosis of z_x z_y")
+    for k in HORIZONS:
+        keep_v = np.abs(val[:, 24, 6]) <= 1.75
+        keep_t = np.abs(test[:, 24, 6]) <= 1.75
+        sx, sy, r, ex, ey = columns(val[keep_v], k)
+        cx, cy = np.mean((ex / sx) ** 2), np.mean((ey / sy) ** 2)
+        sx, sy, r, ex, ey = columns(test[keep_t], k)
+        zx, zy = ex / (sx * np.sqrt(cx)), ey / (sy * np.sqrt(cy))
+        d2 = (zx * zx - 2 * r * zx * zy + zy * zy) / (1 - r * r)
+        kurt = [np.mean(z ** 4) / np.mean(z ** 2) ** 2 for z in (zx, zy)]
+        print(f"{(k + 1) * 0.2:.0f} s | {(d2 <= 1).mean():.3f} {(d2 <= 4).mean():.3f}, {kurt[0]:.0f} {kurt[1]:.0f}")
 
 
 if __name__ == "__main__":
