@@ -297,6 +297,48 @@ mod tests {
         assert!(stats.samples < 10, "{stats:?}");
     }
 
+    /// A search started at any sample up to the sub-step of the first contact (as the risk
+    /// kernel starts it, after its margins proved the earlier sub-steps apart) reports the
+    /// contact of a search from t0, bit for bit; one that never touches stays `None`.
+    #[test]
+    fn a_search_started_before_the_contact_finds_the_same_instant() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let pairs = [
+            (
+                ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid),
+                cv(40.0, 2.0, 20.0, 0.0, &grid),
+            ),
+            (
+                ego(0.0, 30.0, 0.0, 2.0, 6.0, &grid),
+                cv(15.0, 6.0, 28.0, 0.0, &grid),
+            ),
+            (
+                ego(0.0, 30.0, 0.0, 2.0, 2.0, &grid),
+                cv(-30.0, 2.0, 40.0, 0.0, &grid),
+            ),
+            (
+                ego(0.0, 30.0, -3.0, 2.0, 2.0, &grid),
+                cv(40.0, 2.0, 20.0, 0.0, &grid),
+            ),
+        ];
+        let params = TtcParams::default();
+        let mut contacts = 0;
+        for (e, o) in &pairs {
+            let from_t0 = time_to_collision(&grid, e, o, &params);
+            let last = from_t0.map_or(grid.n_steps() - 1, |t| grid.step_index(t));
+            for start in 0..=last {
+                let (ttc, _) = time_to_collision_from(&grid, e, o, &params, start);
+                assert_eq!(
+                    ttc.map(f64::to_bits),
+                    from_t0.map(f64::to_bits),
+                    "start {start}: {ttc:?} vs {from_t0:?}"
+                );
+            }
+            contacts += usize::from(from_t0.is_some());
+        }
+        assert_eq!(contacts, 3);
+    }
+
     #[test]
     fn overlap_at_t0_gives_zero() {
         let grid = TimeGrid::new(0.1, 5.0);

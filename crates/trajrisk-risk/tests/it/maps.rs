@@ -253,6 +253,68 @@ fn maps_match_the_formula_evaluated_directly() {
     assert_eq!(checked, 2 * 3 * 5 * 51);
 }
 
+/// The minimum distance of every pair that never touches is the smallest box distance over
+/// the grid samples, found by measuring every sample (the engine starts at the smallest margin
+/// bound and measures only samples whose bound can still beat it; the lane changes make the
+/// boxes non-parallel, where the bound is not the distance).
+#[test]
+fn min_distances_match_a_scan_of_every_sample() {
+    use trajrisk_risk::candidate::{EgoCandidate, Quintic};
+    use trajrisk_risk::obb::distance_obb_obb;
+    use trajrisk_risk::spline::CubicSpline2;
+    use trajrisk_risk::track::{OtherMotion, TimeGrid, Track};
+
+    let scene = scene12();
+    let config = RiskConfig::default();
+    let result = assess(&scene, &config).unwrap();
+    let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
+    let others: Vec<(u64, Track<OtherMotion>)> = scene
+        .others
+        .iter()
+        .map(|o| {
+            let mut knots = vec![[o.x_m, o.y_m]];
+            knots.extend_from_slice(o.predicted.as_ref().unwrap());
+            let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
+            (
+                o.id,
+                Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5),
+            )
+        })
+        .collect();
+    let (mut apart, mut tilted) = (0, 0);
+    for c in &result.candidates {
+        let e = &scene.ego;
+        let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, c.target_y_m, scene.horizon_s);
+        let ego = Track::new(
+            EgoCandidate::new(e.x_m, e.vx_mps, c.accel_mps2, lat),
+            5.21,
+            2.04,
+            &grid,
+            0.5,
+        );
+        for v in c.vehicles.iter().filter(|v| !v.collides) {
+            let other = &others.iter().find(|(id, _)| *id == v.id).unwrap().1;
+            let scan = (0..grid.len())
+                .map(|j| distance_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j)))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (v.min_distance_m - scan).abs() <= 1e-6 * scan.max(1e-3),
+                "{:?} a_x {} vehicle {}: {} vs {scan}",
+                c.lateral,
+                c.accel_mps2,
+                v.id,
+                v.min_distance_m
+            );
+            apart += 1;
+            tilted += usize::from(c.lateral != trajrisk_risk::Lateral::Keep);
+        }
+    }
+    assert!(
+        apart > 1000 && tilted > 500,
+        "{apart} pairs apart, {tilted} changing lanes"
+    );
+}
+
 /// Not a check: repeats the benchmark map `N` times (default 200) on one thread, for CPU-time
 /// measurements that preemption by other processes does not distort, e.g.
 /// `N=400 perf stat -e task-clock target/release/deps/it-<hash> --ignored --exact
