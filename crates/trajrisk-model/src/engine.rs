@@ -10,6 +10,10 @@ use crate::inputs::{Normalization, SampleArrays};
 use crate::model::{CspGanLstm, LossKind, Workspace};
 use crate::optim::{Adam, clip_grad_norm};
 
+/// Fewest rows a shard gets when a small inference batch is spread over the shards (below
+/// that, handing rows to another thread costs more than it saves).
+const MIN_INFERENCE_ROWS: usize = 4;
+
 /// The model with per-shard buffers.
 #[derive(Debug)]
 pub struct Engine {
@@ -126,8 +130,9 @@ impl Engine {
         sum / indices.len().max(1) as f64
     }
 
-    /// Runs the forward pass over `indices` (at most [`Self::max_batch`]) and calls `visit`
-    /// with each shard's workspace and its sample indices, in order.
+    /// Runs the inference forward pass ([`CspGanLstm::forward_inference`]) over `indices` (at
+    /// most [`Self::max_batch`]) and calls `visit` with each shard's workspace and its sample
+    /// indices, in order.
     pub fn forward_visit(
         &mut self,
         params: &[f32],
@@ -137,11 +142,24 @@ impl Engine {
         mut visit: impl FnMut(&CspGanLstm, &Workspace, &[usize]),
     ) {
         let model = &self.model;
+        // A batch smaller than the engine's is spread over all shards (a scene's 12 targets
+        // on both threads rather than in one shard of 32); no gradients are summed here, so
+        // how rows are grouped only changes which thread computes them.
+        let chunk = if indices.len() < self.max_batch() {
+            indices
+                .len()
+                .div_ceil(self.shards.len())
+                .clamp(MIN_INFERENCE_ROWS.min(self.shard_size), self.shard_size)
+        } else {
+            self.shard_size
+        };
         self.shards
             .par_iter_mut()
-            .zip(indices.par_chunks(self.shard_size))
-            .for_each(|(shard, idx)| model.forward(params, norm, arrays, idx, &mut shard.ws));
-        for (shard, idx) in self.shards.iter().zip(indices.chunks(self.shard_size)) {
+            .zip(indices.par_chunks(chunk))
+            .for_each(|(shard, idx)| {
+                model.forward_inference(params, norm, arrays, idx, &mut shard.ws);
+            });
+        for (shard, idx) in self.shards.iter().zip(indices.chunks(chunk)) {
             visit(model, &shard.ws, idx);
         }
     }

@@ -83,6 +83,8 @@ pub struct Workspace {
     x_ov: Vec<f32>,
     x_sv: Vec<f32>,
     mask: Vec<f32>,
+    /// Inference only: the `(row * SV_SLOTS + slot)` of the present SV slots, in order.
+    present: Vec<usize>,
     base: Vec<f32>,
     scale: Vec<f32>,
     truth: Vec<f32>,
@@ -237,6 +239,7 @@ impl CspGanLstm {
             x_ov: vec![0.0; t * b * f_ov],
             x_sv: vec![0.0; t * sv_rows * f_sv],
             mask: vec![0.0; b * s],
+            present: Vec::with_capacity(b * s),
             base: vec![0.0; b * f * 2],
             scale: vec![1.0; f * 2],
             truth: vec![0.0; b * f * 2],
@@ -330,7 +333,8 @@ impl CspGanLstm {
         }
     }
 
-    /// Forward pass over samples `indices` of `arrays`; the outputs are in `ws.out`.
+    /// Forward pass over samples `indices` of `arrays`; the outputs are in `ws.out`, and the
+    /// state [`Self::backward`] needs is kept.
     pub fn forward(
         &self,
         params: &[f32],
@@ -338,6 +342,33 @@ impl CspGanLstm {
         arrays: &SampleArrays<'_>,
         indices: &[usize],
         ws: &mut Workspace,
+    ) {
+        self.forward_pass(params, norm, arrays, indices, ws, false);
+    }
+
+    /// The same outputs for inference: the SV encoder runs only over the slots occupied at t0
+    /// (an absent slot's state is never read: channel 2 puts zeros in its cell, channel 3
+    /// masks it out), so a scene whose targets have a few neighbours each encodes those few
+    /// rather than all eleven. Leaves no state for [`Self::backward`].
+    pub fn forward_inference(
+        &self,
+        params: &[f32],
+        norm: &Normalization,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+        ws: &mut Workspace,
+    ) {
+        self.forward_pass(params, norm, arrays, indices, ws, true);
+    }
+
+    fn forward_pass(
+        &self,
+        params: &[f32],
+        norm: &Normalization,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+        ws: &mut Workspace,
+        present_only: bool,
     ) {
         let b = indices.len();
         assert!(
@@ -360,15 +391,41 @@ impl CspGanLstm {
             &mut ws.ov_lstm,
         );
         if let (Some((emb, enc)), Some(sv_ws)) = (&self.sv, ws.sv_lstm.as_mut()) {
-            emb.forward(params, &ws.x_sv, t * b * s, &mut ws.e_sv);
-            leaky_relu_inplace(&mut ws.e_sv[..t * b * s * e]);
-            enc.forward(
-                params,
-                LstmInput::Sequence(&ws.e_sv[..t * b * s * e]),
-                b * s,
-                sv_ws,
-            );
-            ws.h_sv[..b * s * h].copy_from_slice(sv_ws.last_hidden(b * s, h));
+            if present_only {
+                // Move the present slots' rows to the front of each step, in order (a row
+                // only ever moves down, so in place), encode those, scatter their states.
+                let f_sv = c.features.sv_columns().len();
+                ws.present.clear();
+                ws.present
+                    .extend((0..b * s).filter(|&row| ws.mask[row] > 0.5));
+                let m = ws.present.len();
+                for step in 0..t {
+                    for (j, &row) in ws.present.iter().enumerate() {
+                        let (src, dst) = ((step * b * s + row) * f_sv, (step * m + j) * f_sv);
+                        ws.x_sv.copy_within(src..src + f_sv, dst);
+                    }
+                }
+                ws.h_sv[..b * s * h].fill(0.0);
+                if m > 0 {
+                    emb.forward(params, &ws.x_sv, t * m, &mut ws.e_sv);
+                    leaky_relu_inplace(&mut ws.e_sv[..t * m * e]);
+                    enc.forward(params, LstmInput::Sequence(&ws.e_sv[..t * m * e]), m, sv_ws);
+                    let last = sv_ws.last_hidden(m, h);
+                    for (j, &row) in ws.present.iter().enumerate() {
+                        ws.h_sv[row * h..(row + 1) * h].copy_from_slice(&last[j * h..(j + 1) * h]);
+                    }
+                }
+            } else {
+                emb.forward(params, &ws.x_sv, t * b * s, &mut ws.e_sv);
+                leaky_relu_inplace(&mut ws.e_sv[..t * b * s * e]);
+                enc.forward(
+                    params,
+                    LstmInput::Sequence(&ws.e_sv[..t * b * s * e]),
+                    b * s,
+                    sv_ws,
+                );
+                ws.h_sv[..b * s * h].copy_from_slice(sv_ws.last_hidden(b * s, h));
+            }
         }
         let h_ov = ws.ov_lstm.last_hidden(b, h);
         // Channel 1 (eq. 7).
@@ -808,6 +865,37 @@ mod tests {
         gradient_check(Channels::One, TargetMode::Position, LossKind::Nll);
         gradient_check(Channels::OneTwo, TargetMode::Position, LossKind::Nll);
         gradient_check(Channels::OneThree, TargetMode::CvResidual, LossKind::Nll);
+    }
+
+    #[test]
+    fn inference_over_present_slots_only_gives_the_training_forward_outputs() {
+        // The oracle is the training forward, which encodes all eleven slots. Sample 0 keeps
+        // its neighbours, sample 1 loses every other slot, sample 2 has none.
+        for channels in [Channels::All, Channels::OneTwo, Channels::OneThree] {
+            let (model, mut samples, norm) = setup(channels, TargetMode::CvResidual);
+            for slot in (0..SV_SLOTS).step_by(2) {
+                samples.sv_mask[SV_SLOTS + slot] = 0.0;
+            }
+            let params = model.init_params(9);
+            let mut full = model.workspace(3);
+            let mut compact = model.workspace(3);
+            model.forward(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut full);
+            model.forward_inference(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut compact);
+            let n = model.config.future_len * 3 * OUT_COLS;
+            for (a, b) in full.out[..n].iter().zip(&compact.out[..n]) {
+                assert!(
+                    (a - b).abs() <= 1e-6 * a.abs().max(1.0),
+                    "{channels:?}: {a} vs {b}"
+                );
+            }
+            // The compact pass encoded the occupied slots, some but not all of the 33.
+            let occupied = samples.sv_mask[..3 * SV_SLOTS]
+                .iter()
+                .filter(|&&m| m > 0.5)
+                .count();
+            assert_eq!(compact.present.len(), occupied);
+            assert!(occupied > 0 && occupied < 3 * SV_SLOTS, "{occupied}");
+        }
     }
 
     #[test]
