@@ -13,12 +13,17 @@ trajrisk-model --example sigma_probe -- RUN CACHE val|test raw` and prints, per 
 4. an oracle bound for a manoeuvre-mode model: the windows split by what they will do (a lateral
    move of more than half a lane by 5 s, read from the truth), one maximum-likelihood variance
    scale per axis, step and class: the coverage of the lane keepers alone and the kurtosis of
-   their standardised errors (3 for a Gaussian).
+   their standardised errors (3 for a Gaussian);
+5. a heavier-tailed law on the same outputs: a bivariate Student t with the network's means and
+   covariance shape, its scale `c` and degrees of freedom `nu` fitted per step by NLL on
+   validation, scored on test by the coverage of its own highest-density ellipses of mass
+   0.393 and 0.865 (for a t, `d² <= c nu ((1 - p)^(-2/nu) - 1)`) and by its NLL.
 
 Usage: python3 scripts/calibration_study.py VAL_PREFIX TEST_PREFIX [floor_m]
 (numpy only; the constrained search takes a few minutes on two cores.)
 """
 import sys
+from math import lgamma, log, pi
 
 import numpy as np
 
@@ -134,6 +139,38 @@ def main():
         d2 = (zx * zx - 2 * r * zx * zy + zy * zy) / (1 - r * r)
         kurt = [np.mean(z ** 4) / np.mean(z ** 2) ** 2 for z in (zx, zy)]
         print(f"{(k + 1) * 0.2:.0f} s | {(d2 <= 1).mean():.3f} {(d2 <= 4).mean():.3f}, {kurt[0]:.0f} {kurt[1]:.0f}")
+    student_t_table(val, test)
+
+
+def t_nll(d2, log_det_half, c, nu):
+    """-log density of a bivariate t with scale matrix c Sigma, at squared distance d2 under Sigma."""
+    const = lgamma((nu + 2) / 2) - lgamma(nu / 2) - log(nu * pi)
+    return -const + log_det_half + np.log(c) + (nu + 2) / 2 * np.log1p(d2 / (c * nu))
+
+
+def student_t_table(val, test):
+    print("h | Student t fitted on validation (c, nu): test HPD-0.393 and HPD-0.865 coverage, NLL"
+          " (raw Gaussian NLL)")
+    for k in HORIZONS:
+        fits = []
+        for g in (val, test):
+            sx, sy, r, ex, ey = columns(g, k)
+            zx, zy = ex / sx, ey / sy
+            d2 = (zx * zx - 2 * r * zx * zy + zy * zy) / (1 - r * r)
+            fits.append((d2, np.log(sx) + np.log(sy) + 0.5 * np.log(1 - r * r)))
+        (d2v, lv), (d2t, lt) = fits
+        best = (np.inf, None)
+        for nu in [0.5, 0.75, 1, 1.5, 2, 3, 4, 6, 10, 30]:
+            for c in np.exp(np.linspace(-5, 3, 81)):
+                v = t_nll(d2v, lv, c, nu).mean()
+                if v < best[0]:
+                    best = (v, (c, nu))
+        c, nu = best[1]
+        radius = [nu * ((1 - p) ** (-2 / nu) - 1) for p in (0.3935, 0.8647)]
+        cov = [(d2t / c <= q).mean() for q in radius]
+        gauss = (np.log(2 * np.pi) + lt + 0.5 * d2t).mean()
+        print(f"{(k + 1) * 0.2:.0f} s | ({c:.3f}, {nu}): {cov[0]:.3f} {cov[1]:.3f}"
+              f" {t_nll(d2t, lt, c, nu).mean():.2f} ({gauss:.2f})")
 
 
 if __name__ == "__main__":
