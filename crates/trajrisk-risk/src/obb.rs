@@ -82,6 +82,30 @@ pub struct AxisGaps {
     pub offsets_m: [f64; 4],
 }
 
+impl AxisGaps {
+    /// The largest of the four gaps: at most a tolerance means no axis separates the boxes.
+    #[inline]
+    pub fn max_gap_m(&self) -> f64 {
+        let g = self.gaps_m;
+        g[0].max(g[1]).max(g[2].max(g[3]))
+    }
+
+    /// How fast the projections approach along axis `k` under the relative velocity `v_rel`
+    /// of b against a (m/s, 0 when they separate).
+    #[inline]
+    pub fn closing_speed(&self, k: usize, v_rel: [f64; 2]) -> f64 {
+        let l = self.axes[k];
+        let v = v_rel[0] * l[0] + v_rel[1] * l[1];
+        // b is on the side sign(offset) of a along l; it closes in when its relative velocity
+        // points the other way.
+        if self.offsets_m[k] >= 0.0 {
+            (-v).max(0.0)
+        } else {
+            v.max(0.0)
+        }
+    }
+}
+
 /// Projection gaps of `b` against `a` on the four candidate axes (see [`AxisGaps`]).
 #[inline]
 pub fn axis_gaps_obb_obb(a: &Obb, b: &Obb) -> AxisGaps {

@@ -460,7 +460,7 @@ impl Search<'_> {
         while j < last {
             let t = a.time_s(j);
             let gaps = axis_gaps_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-            if max4(gaps.gaps_m) <= tol_m {
+            if gaps.max_gap_m() <= tol_m {
                 return Some(t);
             }
             // Skip as far as the bounds from here to the end allow.
@@ -485,7 +485,7 @@ impl Search<'_> {
             j += 1;
         }
         let gaps = axis_gaps_obb_obb(&a.obb_at_sample(last), &b.obb_at_sample(last));
-        (max4(gaps.gaps_m) <= tol_m).then_some(horizon_s)
+        (gaps.max_gap_m() <= tol_m).then_some(horizon_s)
     }
 
     /// Earliest contact strictly inside step `j`, given the gaps at its start (apart): jump
@@ -502,7 +502,7 @@ impl Search<'_> {
         loop {
             let mut rates = [0.0; 4];
             for (k, r) in rates.iter_mut().enumerate() {
-                *r = closing_speed(&gaps, k, v_rel) + turn;
+                *r = gaps.closing_speed(k, v_rel) + turn;
             }
             let safe = safe_duration(&gaps, rates, tol_m);
             if s + safe >= a.dt_s {
@@ -513,7 +513,7 @@ impl Search<'_> {
                 return None;
             }
             gaps = axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s));
-            if max4(gaps.gaps_m) <= tol_m {
+            if gaps.max_gap_m() <= tol_m {
                 return Some(a.time_s(j) + s);
             }
         }
@@ -534,25 +534,6 @@ fn safe_duration(gaps: &AxisGaps, rates: [f64; 4], tol_m: f64) -> f64 {
         }
     }
     best
-}
-
-/// How fast the projections approach along axis `k` (m/s, 0 when they separate).
-#[inline]
-fn closing_speed(gaps: &AxisGaps, k: usize, v_rel: [f64; 2]) -> f64 {
-    let l = gaps.axes[k];
-    let v = v_rel[0] * l[0] + v_rel[1] * l[1];
-    // The other box is on the side sign(offset) along l; it closes in when its relative
-    // velocity points the other way.
-    if gaps.offsets_m[k] >= 0.0 {
-        (-v).max(0.0)
-    } else {
-        v.max(0.0)
-    }
-}
-
-#[inline]
-fn max4(g: [f64; 4]) -> f64 {
-    g[0].max(g[1]).max(g[2].max(g[3]))
 }
 
 #[cfg(test)]

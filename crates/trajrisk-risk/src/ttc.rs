@@ -126,7 +126,7 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             let a = self.ego.obb_at_sample(j);
             let b = self.other.obb_at_sample(j);
             let gaps = axis_gaps_obb_obb(&a, &b);
-            if max4(gaps.gaps_m) <= tol_m {
+            if gaps.max_gap_m() <= tol_m {
                 return Some(t);
             }
             let va = self.ego.samples[j].velocity_mps;
@@ -188,7 +188,7 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
         let mut b = [0.0f64; 4];
         for k in 0..4 {
             g[k] = gaps.gaps_m[k] + slack;
-            b[k] = closing_speed(gaps, k, v_rel) + rate;
+            b[k] = gaps.closing_speed(k, v_rel) + rate;
             if g[k] > b[k] * limit_s + 0.5 * acc * limit_s * limit_s {
                 return limit_s;
             }
@@ -234,7 +234,7 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             // within `tol_s` of the first one; a graze shorter than that may be stepped over.
             t = (t + safe.max(tol_s)).min(t_b);
             (gaps, v_rel) = self.pose(t);
-            if max4(gaps.gaps_m) <= tol_m {
+            if gaps.max_gap_m() <= tol_m {
                 return Some(t);
             }
             if t >= t_b {
@@ -242,25 +242,6 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             }
         }
     }
-}
-
-/// How fast the centres approach along axis `k` (m/s, 0 when they separate).
-#[inline]
-fn closing_speed(gaps: &AxisGaps, k: usize, v_rel: [f64; 2]) -> f64 {
-    let l = gaps.axes[k];
-    let v = v_rel[0] * l[0] + v_rel[1] * l[1];
-    // The other box is on the side sign(offset) of the ego along l; it closes in when its
-    // relative velocity points the other way.
-    if gaps.offsets_m[k] >= 0.0 {
-        (-v).max(0.0)
-    } else {
-        v.max(0.0)
-    }
-}
-
-#[inline]
-fn max4(g: [f64; 4]) -> f64 {
-    g[0].max(g[1]).max(g[2].max(g[3]))
 }
 
 #[cfg(test)]
