@@ -14,21 +14,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use trajrisk_risk::sampled::{SampledTrajectory, contacts_sampled};
 use trajrisk_risk::ttc::TtcParams;
 
-/// `(x_m, y_m, vx_mps, ax_mps2, target_y_m)` of the other vehicles at t0 (scene12.rs).
-const OTHERS: [(f64, f64, f64, f64, f64); 12] = [
-    (-60.0, 10.0, 34.0, 0.2, 10.0),
-    (-25.0, 10.0, 33.0, 0.0, 10.0),
-    (20.0, 10.0, 32.0, -0.1, 10.0),
-    (70.0, 10.0, 31.0, 0.0, 10.0),
-    (-40.0, 6.0, 31.0, 0.3, 6.0),
-    (35.0, 6.0, 27.0, -0.5, 6.0),
-    (90.0, 6.0, 28.0, 0.0, 6.0),
-    (-50.0, 2.0, 26.0, 0.0, 2.0),
-    (-10.0, 2.0, 25.0, 0.1, 2.0),
-    (25.0, 2.0, 24.0, 0.0, 2.0),
-    (60.0, 2.0, 25.0, -0.2, 2.0),
-    (15.0, 10.0, 29.0, 0.0, 6.0),
-];
+// The benchmark scene's vehicles; its `scene12()` is not used here.
+#[allow(dead_code)]
+mod scene12;
+use scene12::OTHERS;
+
 const STEPS: usize = 51;
 const DT_S: f64 = 0.1;
 const SIZE_M: [f64; 2] = [5.21, 2.04];

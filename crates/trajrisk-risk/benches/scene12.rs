@@ -4,8 +4,9 @@
 
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
 
-/// `(x_m, y_m, vx_mps, ax_mps2, target_y_m)` of the other vehicles at t0.
-const OTHERS: [(f64, f64, f64, f64, f64); 12] = [
+/// `(x_m, y_m, vx_mps, ax_mps2, target_y_m)` of the other vehicles at t0 (also the `sampled`
+/// bench's workload).
+pub const OTHERS: [(f64, f64, f64, f64, f64); 12] = [
     (-60.0, 10.0, 34.0, 0.2, 10.0),
     (-25.0, 10.0, 33.0, 0.0, 10.0),
     (20.0, 10.0, 32.0, -0.1, 10.0),
