@@ -29,6 +29,18 @@ impl Split {
     /// All splits in storage order.
     pub const ALL: [Split; 3] = [Split::Train, Split::Val, Split::Test];
 
+    /// The split of item `i` of a shuffled order whose first `n_train` items train and next
+    /// `n_val` validate (the rest test).
+    fn at_position(i: usize, n_train: usize, n_val: usize) -> Self {
+        if i < n_train {
+            Split::Train
+        } else if i < n_train + n_val {
+            Split::Val
+        } else {
+            Split::Test
+        }
+    }
+
     /// The split stored as `code`, if valid.
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.get(usize::from(code)).copied()
@@ -77,16 +89,7 @@ impl BlockSplit {
         let blocks = all
             .into_iter()
             .enumerate()
-            .map(|(i, key)| {
-                let split = if i < n_train {
-                    Split::Train
-                } else if i < n_train + n_val {
-                    Split::Val
-                } else {
-                    Split::Test
-                };
-                (key, split)
-            })
+            .map(|(i, key)| (key, Split::at_position(i, n_train, n_val)))
             .collect();
         Self { blocks }
     }
@@ -217,16 +220,7 @@ pub fn file_group_splits(names: &[String], cfg: &SplitConfig) -> Result<Vec<Opti
     let split_of_set: HashMap<i64, Split> = order
         .iter()
         .enumerate()
-        .map(|(i, &k)| {
-            let s = if i < n_train {
-                Split::Train
-            } else if i < n_train + n_val {
-                Split::Val
-            } else {
-                Split::Test
-            };
-            (k, s)
-        })
+        .map(|(i, &k)| (k, Split::at_position(i, n_train, n_val)))
         .collect();
     Ok(names
         .iter()
