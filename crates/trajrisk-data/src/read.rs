@@ -76,6 +76,38 @@ impl ReadUnit {
     }
 }
 
+/// Why [`choose_recording`] could not pick one recording.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RecordingChoice {
+    /// The requested id is not among the recordings read.
+    #[error("recording {0} is not among the inputs")]
+    NotFound(i64),
+    /// Several recordings were read and none was requested; their ids.
+    #[error("the input holds {} recordings ({})", .0.len(), join_ids(.0))]
+    Ambiguous(Vec<i64>),
+}
+
+fn join_ids(ids: &[i64]) -> String {
+    ids.iter()
+        .map(i64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The index in `units` of recording `id`, or of the only recording when `id` is `None`.
+pub fn choose_recording(units: &[ReadUnit], id: Option<i64>) -> Result<usize, RecordingChoice> {
+    match id {
+        Some(id) => units
+            .iter()
+            .position(|u| u.recording.recording_id == id)
+            .ok_or(RecordingChoice::NotFound(id)),
+        None if units.len() == 1 => Ok(0),
+        None => Err(RecordingChoice::Ambiguous(
+            units.iter().map(|u| u.recording.recording_id).collect(),
+        )),
+    }
+}
+
 /// Resolves the input paths into read jobs: one per highD recording or NGSIM file.
 fn resolve(format: Format, inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
     let mut jobs: Vec<Vec<PathBuf>> = Vec::new();
@@ -195,4 +227,38 @@ pub fn read_recordings(
     }
 
     Ok((units, input_files))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit(id: i64) -> ReadUnit {
+        ReadUnit {
+            recording: Recording {
+                recording_id: id,
+                frame_rate_hz: 25.0,
+                carriageways: Vec::new(),
+                tracks: Vec::new(),
+            },
+            stats: ReadStats::default(),
+            files: Vec::new(),
+            causal: false,
+        }
+    }
+
+    #[test]
+    fn a_recording_is_chosen_by_id_or_as_the_only_one() {
+        let two = [unit(3), unit(7)];
+        assert_eq!(choose_recording(&two, Some(7)), Ok(1));
+        assert_eq!(
+            choose_recording(&two, Some(5)).unwrap_err().to_string(),
+            "recording 5 is not among the inputs"
+        );
+        assert_eq!(
+            choose_recording(&two, None).unwrap_err().to_string(),
+            "the input holds 2 recordings (3, 7)"
+        );
+        assert_eq!(choose_recording(&two[..1], None), Ok(0));
+    }
 }

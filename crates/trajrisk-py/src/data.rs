@@ -10,7 +10,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use trajrisk_data::DataConfig;
 use trajrisk_data::cache::{SAMPLES_FILE, SampleCache};
-use trajrisk_data::read::{Format, NoProgress, ReadUnit, read_recordings};
+use trajrisk_data::read::{
+    Format, NoProgress, ReadUnit, RecordingChoice, choose_recording, read_recordings,
+};
 use trajrisk_data::samples::FrameIndex;
 
 use crate::{WithContext, chain, compute, is_not_found, lib_error, located};
@@ -208,25 +210,14 @@ pub fn read_recording(
         read_recordings(format, &inputs, &read_config, &NoProgress, false).map(|(units, _)| units)
     })?
     .map_err(|e| lib_error(&WithContext::new("reading the recording", e)))?;
-    let index = match recording {
-        Some(id) => units
-            .iter()
-            .position(|u| u.recording.recording_id == id)
-            .ok_or_else(|| {
-                crate::Error::new_err(format!("recording {id} is not among the inputs"))
-            })?,
-        None if units.len() == 1 => 0,
-        None => {
+    let index = match choose_recording(&units, recording) {
+        Ok(i) => i,
+        Err(e @ RecordingChoice::Ambiguous(_)) => {
             return Err(crate::Error::new_err(format!(
-                "the input holds {} recordings ({}); choose one with recording=",
-                units.len(),
-                units
-                    .iter()
-                    .map(|u| u.recording.recording_id.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                "{e}; choose one with recording="
             )));
         }
+        Err(e) => return Err(crate::Error::new_err(e.to_string())),
     };
     Ok(Recording {
         unit: units.swap_remove(index),

@@ -9,6 +9,7 @@ use trajrisk_cli::assessment::assess_to_files;
 use trajrisk_cli::config::RunFile;
 use trajrisk_cli::runs::ModelSource;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
+use trajrisk_data::read::{RecordingChoice, choose_recording};
 use trajrisk_data::samples::FrameIndex;
 
 use crate::cli::AssessArgs;
@@ -35,21 +36,10 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let mut predictor = model.predictor(64)?;
     let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
-    let unit = match args.recording {
-        Some(id) => units
-            .iter()
-            .find(|u| u.recording.recording_id == id)
-            .with_context(|| format!("recording {id} is not among the inputs"))?,
-        None if units.len() == 1 => &units[0],
-        None => bail!(
-            "the input holds {} recordings ({}); choose one with --recording",
-            units.len(),
-            units
-                .iter()
-                .map(|u| u.recording.recording_id.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+    let unit = match choose_recording(&units, args.recording) {
+        Ok(i) => &units[i],
+        Err(e @ RecordingChoice::Ambiguous(_)) => bail!("{e}; choose one with --recording"),
+        Err(e) => bail!("{e}"),
     };
     let rec = &unit.recording;
     let proto = unit.protocol(data)?;
