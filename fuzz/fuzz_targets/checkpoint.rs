@@ -9,18 +9,16 @@ use trajrisk_model::train::{files, read_checkpoint};
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let parts = common::split(data, 3);
     let dir = common::scratch().join("ckpt");
-    let config = common::put(&dir, files::CONFIG, parts[0]);
-    let norm = common::put(&dir, files::NORMALIZATION, parts[1]);
-    let ckpt = common::put(&dir, files::CHECKPOINT, parts[2]);
-    common::put(&dir, trajrisk_model::artefact::CHECKSUMS_FILE, None);
-    let names = [files::CONFIG, files::NORMALIZATION, files::CHECKPOINT];
-    let present: Vec<&str> = names
-        .iter()
-        .zip(&parts)
-        .filter(|(_, p)| p.is_some())
-        .map(|(n, _)| *n)
-        .collect();
-    trajrisk_model::artefact::record_files(&dir, &present).expect("record checksums");
+    let [config, norm, ckpt]: [_; 3] = common::put_run_files(
+        &dir,
+        &[
+            (files::CONFIG, parts[0]),
+            (files::NORMALIZATION, parts[1]),
+            (files::CHECKPOINT, parts[2]),
+        ],
+    )
+    .try_into()
+    .expect("three paths");
     let Ok(run_config) = trajrisk_model::train::read_config(&dir) else {
         return;
     };

@@ -37,6 +37,24 @@ pub fn put(dir: &Path, name: &str, bytes: Option<&[u8]>) -> PathBuf {
     path
 }
 
+/// Writes a run directory's `files` (`None`: absent) into `dir` and records the checksums of
+/// the present ones, so that the parsers behind the checksum check are reached (the check
+/// itself has its own tests in the normal suite). Returns the files' paths, in order.
+pub fn put_run_files(dir: &Path, files: &[(&str, Option<&[u8]>)]) -> Vec<PathBuf> {
+    let paths = files
+        .iter()
+        .map(|&(name, bytes)| put(dir, name, bytes))
+        .collect();
+    put(dir, trajrisk_model::artefact::CHECKSUMS_FILE, None);
+    let present: Vec<&str> = files
+        .iter()
+        .filter(|(_, bytes)| bytes.is_some())
+        .map(|&(name, _)| name)
+        .collect();
+    trajrisk_model::artefact::record_files(dir, &present).expect("record checksums");
+    paths
+}
+
 /// Splits `data` at [`SEP`] into at most `n` parts (missing parts are `None`).
 pub fn split(data: &[u8], n: usize) -> Vec<Option<&[u8]>> {
     let mut parts = Vec::with_capacity(n);

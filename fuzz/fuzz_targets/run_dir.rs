@@ -11,20 +11,16 @@ use trajrisk_model::train::files;
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let parts = common::split(data, 3);
     let dir = common::scratch().join("run");
-    let config = common::put(&dir, files::CONFIG, parts[0]);
-    let norm = common::put(&dir, files::NORMALIZATION, parts[1]);
-    let weights = common::put(&dir, files::WEIGHTS, parts[2]);
-    // Record the checksums of the fuzzed files, so the parsers behind the check are reached
-    // (the check itself has its own tests in the normal suite).
-    common::put(&dir, trajrisk_model::artefact::CHECKSUMS_FILE, None);
-    let names = [files::CONFIG, files::NORMALIZATION, files::WEIGHTS];
-    let present: Vec<&str> = names
-        .iter()
-        .zip(&parts)
-        .filter(|(_, p)| p.is_some())
-        .map(|(n, _)| *n)
-        .collect();
-    trajrisk_model::artefact::record_files(&dir, &present).expect("record checksums");
+    let [config, norm, weights]: [_; 3] = common::put_run_files(
+        &dir,
+        &[
+            (files::CONFIG, parts[0]),
+            (files::NORMALIZATION, parts[1]),
+            (files::WEIGHTS, parts[2]),
+        ],
+    )
+    .try_into()
+    .expect("three paths");
     match Predictor::load(&dir, 2) {
         Ok(mut p) => {
             let m = &p.config.model;
