@@ -106,7 +106,8 @@ def assess(
     scene: a dict in the scene-JSON schema of ``trajrisk risk`` (numpy arrays allowed where
     it has lists), a JSON string, or a path to a scene file. config: None (Table IV), a dict
     of the [risk] table, or a path to a TOML run configuration. covariances: {vehicle id:
-    [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point} for the uncertainty-aware mode,
+    [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point, or [S, 4] with a Student t's
+    degrees of freedom last (inf: Gaussian)} for the uncertainty-aware mode,
     ``samples`` draws per listed vehicle, seeded by ``seed``."""
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -164,6 +165,10 @@ class Predictor:
     @property
     def protocol(self) -> Dict[str, Any]:
         """step_s, history_len (t0 included), future_len."""
+    @property
+    def dof(self) -> npt.NDArray[np.float64]:
+        """[F] degrees of freedom of each step's law: a Student t's where the run is calibrated
+        to one (predict's sigmas are then its scales), inf where the step is Gaussian."""
     def predict(
         self,
         ov_hist: npt.ArrayLike,
@@ -175,5 +180,6 @@ class Predictor:
         from arrays in the cache layout."""
     def predict_scene(self, recording: Recording, ego_id: int, frame: int) -> Dict[str, Any]:
         """Every vehicle around the ego predicted as ``trajrisk assess`` does: "scene" (for
-        assess), "covariances" ({id: [F, 3]}), "predictions" ({id: [F, 5] road frame}),
+        assess), "covariances" ({id: [F, 3]}, or [F, 4] with a Student t's dof last),
+        "predictions" ({id: [F, 5] road frame}),
         "frame", "ego_id"."""

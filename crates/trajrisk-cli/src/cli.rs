@@ -156,6 +156,18 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
+/// `calibrate --law`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LawArg {
+    /// A variance scale per step.
+    Gaussian,
+    /// A bivariate Student t: a scale and degrees of freedom per step, matching the
+    /// validation coverage of its 0.393 and 0.865 ellipses.
+    StudentT,
+    /// The same t fitted by maximum likelihood.
+    StudentTMaxLikelihood,
+}
+
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
     /// Run directory written by `trajrisk train` (its calibration.json is replaced).
@@ -164,7 +176,13 @@ pub struct CalibrateArgs {
     /// Sample cache directory (its validation split is fitted on).
     #[arg(long)]
     pub data: PathBuf,
-    /// Lower bound of the scales (default: the run's `[train] calibration_min_variance_scale`).
+    /// The law to fit: `student-t` (a scale and degrees of freedom per step, matched to the
+    /// validation coverage), `student-t-max-likelihood`, or `gaussian` (a variance scale per
+    /// step, the paper's law) (default: the run's `[train] calibration_law`).
+    #[arg(long, value_enum)]
+    pub law: Option<LawArg>,
+    /// Lower bound of the Gaussian's scales (default: the run's `[train]
+    /// calibration_min_variance_scale`).
     #[arg(long)]
     pub min_variance_scale: Option<f64>,
     /// Take the scale nearest 1 within this many standard errors of the maximum-likelihood

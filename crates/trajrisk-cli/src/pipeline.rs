@@ -3,11 +3,14 @@
 //! mode and in the uncertainty-aware mode.
 //!
 //! Uncertainty-aware mode: K trajectories per vehicle are drawn from the predicted per-step
-//! Gaussians with one standard-normal pair `z` per trajectory, `p_k = mu_k + L_k z` (`L_k` the
-//! Cholesky factor of step k's covariance). Every step's marginal is exactly the predicted
-//! Gaussian, and each drawn trajectory is as smooth as the mean and the spread (prediction
-//! errors of one vehicle are strongly correlated over the horizon: a wrong speed or a missed
-//! lane change, not per-step jitter, which would make the splines and TTC meaningless). Every
+//! laws with one radius quantile and one direction per trajectory ([`Prediction::sample`]:
+//! `p_k = mu_k + L_k sqrt(r_k) (cos a, sin a)`, `L_k` the Cholesky factor of step k's scale
+//! matrix, `r_k` the same quantile of step k's radius law; for a Gaussian this is one
+//! standard-normal pair per trajectory, for the calibrated Student t a heavier-tailed radius).
+//! Every step's marginal is exactly the predicted law, and each drawn trajectory is as smooth
+//! as the mean and the spread (prediction errors of one vehicle are strongly correlated over
+//! the horizon: a wrong speed or a missed lane change, not per-step jitter, which would make
+//! the splines and TTC meaningless). Every
 //! draw is assessed with the same risk function; vehicles are drawn independently, so the
 //! expected union risk is `1 - Π_i E[1 - risk_i(t)]` (its peak is not an expected maximum;
 //! E[max_t Risk(t)] is averaged over the sampled scenes) and the collision probability of a
@@ -184,27 +187,12 @@ pub struct UncertainAssessment {
     pub candidates: Vec<UncertainCandidate>,
 }
 
-/// Draws one standard-normal pair (Box-Muller).
-fn normal_pair(rng: &mut impl rand::Rng) -> [f64; 2] {
+/// Draws one trajectory's radius survival in (0, 1) and direction in [0, 2π) (for a
+/// Gaussian, the two uniforms of a Box-Muller pair).
+fn draw(rng: &mut impl rand::Rng) -> (f64, f64) {
     let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
     let u2: f64 = rng.random_range(0.0..1.0);
-    let r = (-2.0 * u1.ln()).sqrt();
-    let a = 2.0 * std::f64::consts::PI * u2;
-    [r * a.cos(), r * a.sin()]
-}
-
-/// A trajectory drawn from `p` with the standard-normal pair `z`: `mu_k + L_k z` per step.
-pub fn sample_trajectory(p: &Prediction, z: [f64; 2]) -> Vec<[f64; 2]> {
-    p.steps
-        .iter()
-        .map(|g| {
-            let c = (1.0 - g.rho * g.rho).max(0.0).sqrt();
-            [
-                g.mu_x_m + g.sigma_x_m * z[0],
-                g.mu_y_m + g.sigma_y_m * (g.rho * z[0] + c * z[1]),
-            ]
-        })
-        .collect()
+    (u1, 2.0 * std::f64::consts::PI * u2)
 }
 
 /// The `k` sampled scenes of `ps` (seeded, so the assessment is reproducible).
@@ -215,7 +203,8 @@ pub fn sampled_scenes(ps: &PredictedScene, k: usize, seed: u64) -> Vec<Scene> {
             let mut scene = ps.scene.clone();
             for (v, p) in scene.others.iter_mut().zip(&ps.predictions) {
                 if let Some(p) = p {
-                    v.predicted = Some(sample_trajectory(p, normal_pair(&mut rng)));
+                    let (survival, angle_rad) = draw(&mut rng);
+                    v.predicted = Some(p.sample(survival, angle_rad));
                 }
             }
             scene
@@ -288,9 +277,9 @@ mod tests {
     use trajrisk_core::Gaussian2;
 
     fn prediction() -> Prediction {
-        Prediction {
-            step_s: 0.2,
-            steps: (1..=25)
+        Prediction::gaussian(
+            0.2,
+            (1..=25)
                 .map(|k| Gaussian2 {
                     mu_x_m: 6.0 * k as f64,
                     mu_y_m: 2.0,
@@ -299,7 +288,7 @@ mod tests {
                     rho: 0.5,
                 })
                 .collect(),
-        }
+        )
     }
 
     #[test]
@@ -308,7 +297,10 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let n = 20_000;
         let draws: Vec<Vec<[f64; 2]>> = (0..n)
-            .map(|_| sample_trajectory(&p, normal_pair(&mut rng)))
+            .map(|_| {
+                let (survival, angle_rad) = draw(&mut rng);
+                p.sample(survival, angle_rad)
+            })
             .collect();
         for k in [0, 12, 24] {
             let g = p.steps[k];
@@ -331,10 +323,17 @@ mod tests {
 
     #[test]
     fn sampled_trajectories_are_smooth() {
-        // With one z per trajectory, the offset from the mean grows linearly with the spread:
-        // second differences of a draw equal those of the mean plus sigma's, which are zero here.
-        let p = prediction();
-        let d = sample_trajectory(&p, [1.3, -0.7]);
+        // With one draw per trajectory, the offset from the mean grows linearly with the
+        // spread: second differences of a draw equal those of the mean plus sigma's, which are
+        // zero here; for a Student t with the same dof at every step too.
+        let mut p = prediction();
+        let d = p.sample(0.2, 2.1);
+        for k in 1..24 {
+            let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
+            assert!(dd.abs() < 1e-9, "{k}: {dd}");
+        }
+        p.dof = vec![2.0; 25];
+        let d = p.sample(0.2, 2.1);
         for k in 1..24 {
             let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
             assert!(dd.abs() < 1e-9, "{k}: {dd}");

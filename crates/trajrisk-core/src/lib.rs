@@ -8,6 +8,7 @@
 
 pub mod frame;
 pub mod kinematics;
+pub mod law;
 pub mod metrics;
 pub mod prediction;
 pub mod protocol;
@@ -15,6 +16,7 @@ pub mod scene;
 pub mod state;
 pub mod track;
 
+pub use law::Tail;
 pub use metrics::{HorizonMetrics, MetricsAccumulator};
 pub use prediction::{Gaussian2, Prediction};
 pub use protocol::{ProtocolMismatch, TimeProtocol};

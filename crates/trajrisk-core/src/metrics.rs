@@ -4,14 +4,16 @@
 //! in metres, as in the CS-LSTM literature. ADE is the mean Euclidean error over all future steps
 //! and samples, FDE the mean Euclidean error at the last step.
 //!
-//! Coverage at horizon `h` (only for Gaussian predictions) is the fraction of samples whose true
-//! position at `h` lies inside the predicted 1-σ (2-σ) ellipse, i.e. whose squared Mahalanobis
-//! distance is `<= 1` (`<= 4`). For a calibrated bivariate Gaussian it is
+//! Coverage at horizon `h` (only for probabilistic predictions) is the fraction of samples whose
+//! true position at `h` lies inside the predicted 1-σ (2-σ) ellipse: for a Gaussian, squared
+//! Mahalanobis distance `<= 1` (`<= 4`); for a Student t ([`crate::law`]), inside its
+//! highest-density ellipse of the same mass. For a calibrated law it is
 //! [`CALIBRATED_COVERAGE_1SIGMA`] (0.393) and [`CALIBRATED_COVERAGE_2SIGMA`] (0.865); higher
-//! means the sigmas are too wide, lower too narrow.
+//! means the spread is too wide, lower too narrow. The NLL is that of the law scored.
 
 use serde::{Deserialize, Serialize};
 
+use crate::law::Tail;
 use crate::prediction::Gaussian2;
 
 /// Probability mass of a bivariate Gaussian inside its 1-σ ellipse, `1 - exp(-1/2)`.
@@ -87,6 +89,9 @@ pub struct MetricsAccumulator {
     /// Samples with `|error| <= sigma` on x / on y alone, per step.
     within_1sigma_x: Vec<usize>,
     within_1sigma_y: Vec<usize>,
+    /// Per step, the last tail scored and its per-axis 1-σ half-width (a t's takes a root
+    /// search; the tails of a model's steps do not change between samples).
+    axis_one_sigma: Vec<Option<(Tail, f64)>>,
 }
 
 impl MetricsAccumulator {
@@ -119,6 +124,7 @@ impl MetricsAccumulator {
             within_2sigma: vec![0; n_steps],
             within_1sigma_x: vec![0; n_steps],
             within_1sigma_y: vec![0; n_steps],
+            axis_one_sigma: vec![None; n_steps],
         })
     }
 
@@ -138,6 +144,7 @@ impl MetricsAccumulator {
             within_2sigma: vec![0; 25],
             within_1sigma_x: vec![0; 25],
             within_1sigma_y: vec![0; 25],
+            axis_one_sigma: vec![None; 25],
         }
     }
 
@@ -161,20 +168,56 @@ impl MetricsAccumulator {
         pred: &[Gaussian2],
         truth_m: &[[f64; 2]],
     ) -> Result<(), MetricsError> {
+        self.add_law(pred, &[], truth_m)
+    }
+
+    /// Adds one sample scored by its laws: step k's location and scale `pred[k]`, its tail
+    /// `tails[k]` (an empty `tails`: every step Gaussian). The means give the position errors,
+    /// the densities the NLL, the highest-density ellipses of mass 0.393 and 0.865 the
+    /// coverage, the central interval of each axis's marginal holding 0.683 the per-axis
+    /// coverage.
+    pub fn add_law(
+        &mut self,
+        pred: &[Gaussian2],
+        tails: &[Tail],
+        truth_m: &[[f64; 2]],
+    ) -> Result<(), MetricsError> {
         self.check_len(pred.len())?;
         self.check_len(truth_m.len())?;
+        if !tails.is_empty() {
+            self.check_len(tails.len())?;
+        }
         self.add_errors(
             pred.iter()
                 .zip(truth_m)
                 .map(|(g, t)| (g.mu_x_m - t[0], g.mu_y_m - t[1])),
         );
         for (k, (g, t)) in pred.iter().zip(truth_m).enumerate() {
-            self.nll_sum[k] += g.nll(t[0], t[1]);
+            let tail = tails.get(k).copied().unwrap_or(Tail::Gaussian);
+            self.nll_sum[k] += tail.nll(g, t[0], t[1]);
             let d2 = g.mahalanobis_sq(t[0], t[1]);
-            self.within_1sigma[k] += usize::from(d2 <= 1.0);
-            self.within_2sigma[k] += usize::from(d2 <= 4.0);
-            self.within_1sigma_x[k] += usize::from((t[0] - g.mu_x_m).abs() <= g.sigma_x_m);
-            self.within_1sigma_y[k] += usize::from((t[1] - g.mu_y_m).abs() <= g.sigma_y_m);
+            let (r1, r2, q) = match tail {
+                Tail::Gaussian => (1.0, 4.0, 1.0),
+                _ => {
+                    let q = match self.axis_one_sigma[k] {
+                        Some((cached, q)) if cached == tail => q,
+                        _ => {
+                            let q = tail.axis_one_sigma();
+                            self.axis_one_sigma[k] = Some((tail, q));
+                            q
+                        }
+                    };
+                    (
+                        tail.radius_sq_for_mass(CALIBRATED_COVERAGE_1SIGMA),
+                        tail.radius_sq_for_mass(CALIBRATED_COVERAGE_2SIGMA),
+                        q,
+                    )
+                }
+            };
+            self.within_1sigma[k] += usize::from(d2 <= r1);
+            self.within_2sigma[k] += usize::from(d2 <= r2);
+            self.within_1sigma_x[k] += usize::from((t[0] - g.mu_x_m).abs() <= q * g.sigma_x_m);
+            self.within_1sigma_y[k] += usize::from((t[1] - g.mu_y_m).abs() <= q * g.sigma_y_m);
         }
         self.nll_samples += 1;
         Ok(())
@@ -419,6 +462,57 @@ mod tests {
         }
         assert!((CALIBRATED_COVERAGE_1SIGMA - (1.0 - (-0.5f64).exp())).abs() < 1e-15);
         assert!((CALIBRATED_COVERAGE_2SIGMA - (1.0 - (-2.0f64).exp())).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_student_t_scored_as_itself_is_calibrated_and_as_a_gaussian_is_not() {
+        // Truth by the t's definition: a correlated Gaussian divided by sqrt(chi²_3 / 3), the
+        // chi-square from three more normals. Scored with the t law of the same location and
+        // scale: coverage at the Gaussian's nominal masses on the plane and on each axis.
+        let g = Gaussian2 {
+            mu_x_m: 1.0,
+            mu_y_m: 0.5,
+            sigma_x_m: 1.5,
+            sigma_y_m: 0.3,
+            rho: -0.4,
+        };
+        let mut normals = Normals(3);
+        let tails = vec![Tail::StudentT { dof: 3.0 }; 25];
+        let pred = vec![g; 25];
+        let (mut as_t, mut as_gaussian) =
+            (MetricsAccumulator::paper(), MetricsAccumulator::paper());
+        for _ in 0..20_000 {
+            let truth: Vec<[f64; 2]> = (0..25)
+                .map(|_| {
+                    let (a, b) = normals.pair();
+                    let (c, d) = normals.pair();
+                    let (e, _) = normals.pair();
+                    let w = ((c * c + d * d + e * e) / 3.0).sqrt();
+                    let r = g.rho;
+                    [
+                        g.mu_x_m + g.sigma_x_m * a / w,
+                        g.mu_y_m + g.sigma_y_m * (r * a + (1.0 - r * r).sqrt() * b) / w,
+                    ]
+                })
+                .collect();
+            as_t.add_law(&pred, &tails, &truth).unwrap();
+            as_gaussian.add_gaussian(&pred, &truth).unwrap();
+        }
+        let (t, n) = (as_t.finish(), as_gaussian.finish());
+        for k in 0..5 {
+            let c1 = t.coverage_1sigma.as_ref().unwrap()[k];
+            let c2 = t.coverage_2sigma.as_ref().unwrap()[k];
+            assert!((c1 - CALIBRATED_COVERAGE_1SIGMA).abs() < 0.012, "{c1}");
+            assert!((c2 - CALIBRATED_COVERAGE_2SIGMA).abs() < 0.009, "{c2}");
+            for axis in [&t.coverage_1sigma_x, &t.coverage_1sigma_y] {
+                let c = axis.as_ref().unwrap()[k];
+                assert!((c - 0.6827).abs() < 0.012, "{c}");
+            }
+            // The Gaussian of the same scale puts too little inside its 2-sigma ellipse and
+            // explains the data worse.
+            assert!(n.coverage_2sigma.as_ref().unwrap()[k] < c2 - 0.03);
+            assert!(n.nll.as_ref().unwrap()[k] > t.nll.as_ref().unwrap()[k] + 0.05);
+        }
     }
 
     #[test]

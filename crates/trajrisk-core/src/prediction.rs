@@ -1,6 +1,9 @@
-//! Probabilistic trajectory predictions: one bivariate Gaussian per future step.
+//! Probabilistic trajectory predictions: one bivariate law per future step, a Gaussian or a
+//! Student t on the Gaussian's location and scale (see [`crate::law`]).
 
 use serde::{Deserialize, Serialize};
+
+use crate::law::Tail;
 
 /// Bivariate Gaussian over a vehicle's position at one future step, in the road frame.
 ///
@@ -98,8 +101,13 @@ impl Gaussian2 {
 pub struct Prediction {
     /// Time between consecutive steps, s.
     pub step_s: f64,
-    /// One Gaussian per future step, the first at `t0 + step_s`.
+    /// One Gaussian per future step, the first at `t0 + step_s`: the law's location and scale.
     pub steps: Vec<Gaussian2>,
+    /// Degrees of freedom of each step's Student t ([`Tail`]); empty when every step is the
+    /// Gaussian itself (the paper's law). With a t, `steps`' sigmas are scales, not standard
+    /// deviations.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dof: Vec<f64>,
 }
 
 impl Prediction {
@@ -108,11 +116,82 @@ impl Prediction {
         self.step_s * self.steps.len() as f64
     }
 
+    /// A Gaussian prediction (the paper's law).
+    pub fn gaussian(step_s: f64, steps: Vec<Gaussian2>) -> Self {
+        Self {
+            step_s,
+            steps,
+            dof: Vec::new(),
+        }
+    }
+
+    /// The tail of step `k`'s law.
+    pub fn tail(&self, k: usize) -> Tail {
+        Tail::from_dof(self.dof.get(k).copied())
+    }
+
+    /// The tails of every step.
+    pub fn tails(&self) -> Vec<Tail> {
+        (0..self.steps.len()).map(|k| self.tail(k)).collect()
+    }
+
+    /// True when every step is a proper law: valid Gaussians, and either no degrees of freedom
+    /// or one valid value per step.
+    pub fn is_valid(&self) -> bool {
+        self.steps.iter().all(Gaussian2::is_valid)
+            && (self.dof.is_empty()
+                || (self.dof.len() == self.steps.len()
+                    && (0..self.steps.len()).all(|k| self.tail(k).is_valid())))
+    }
+
+    /// How far (in the step's sigmas) the ellipse of the highest density holding `mass`
+    /// reaches: 1 for a Gaussian at mass 0.393 (the 1-σ ellipse), more for a t.
+    pub fn ellipse_radius(&self, k: usize, mass: f64) -> f64 {
+        match self.tail(k) {
+            Tail::Gaussian if (mass - crate::metrics::CALIBRATED_COVERAGE_1SIGMA).abs() < 1e-15 => {
+                1.0
+            }
+            tail => tail.radius_sq_for_mass(mass).sqrt(),
+        }
+    }
+
+    /// One trajectory drawn from the prediction: every step's point at the same quantile of its
+    /// law's radius (`P(d² > r_k) = survival`, in (0, 1]) and the same direction `angle_rad` in
+    /// the whitened plane, `p_k = mu_k + L_k sqrt(r_k) (cos a, sin a)` (`L_k` the Cholesky factor
+    /// of step k's scale matrix). With `survival` and `angle_rad` uniform, each step's point
+    /// follows that step's law exactly (an elliptical law is its radius times a uniform
+    /// direction); for a Gaussian this is the Box-Muller pair. One draw per trajectory keeps it
+    /// as smooth as the mean and the spread: the errors of one vehicle are one wrong speed or
+    /// one missed lane change, not per-step jitter.
+    pub fn sample(&self, survival: f64, angle_rad: f64) -> Vec<[f64; 2]> {
+        let (s, c) = angle_rad.sin_cos();
+        let mut radius = f64::NAN;
+        let mut last_tail = None;
+        self.steps
+            .iter()
+            .enumerate()
+            .map(|(k, g)| {
+                let tail = self.tail(k);
+                if last_tail != Some(tail) {
+                    radius = tail.radius_sq_for_survival(survival).sqrt();
+                    last_tail = Some(tail);
+                }
+                let z = [radius * c, radius * s];
+                let cr = (1.0 - g.rho * g.rho).max(0.0).sqrt();
+                [
+                    g.mu_x_m + g.sigma_x_m * z[0],
+                    g.mu_y_m + g.sigma_y_m * (g.rho * z[0] + cr * z[1]),
+                ]
+            })
+            .collect()
+    }
+
     /// The same prediction with every mean moved by `(dx_m, dy_m)`, e.g. from a target's frame
     /// at t0 to the road frame; spreads and correlations are unchanged.
     pub fn translated(&self, dx_m: f64, dy_m: f64) -> Self {
         Self {
             step_s: self.step_s,
+            dof: self.dof.clone(),
             steps: self
                 .steps
                 .iter()
@@ -160,19 +239,113 @@ mod tests {
 
     #[test]
     fn translation_moves_means_only() {
-        let p = Prediction {
-            step_s: 0.2,
-            steps: vec![Gaussian2 {
+        let mut p = Prediction::gaussian(
+            0.2,
+            vec![Gaussian2 {
                 mu_x_m: 1.0,
                 mu_y_m: 2.0,
                 sigma_x_m: 0.5,
                 sigma_y_m: 0.1,
                 rho: 0.3,
             }],
-        };
+        );
+        p.dof = vec![2.5];
         let q = p.translated(10.0, -1.0);
         assert_eq!(q.means_m(), vec![[11.0, 1.0]]);
         assert_eq!((q.steps[0].sigma_x_m, q.steps[0].rho), (0.5, 0.3));
+        assert_eq!(q.tail(0), Tail::StudentT { dof: 2.5 });
+    }
+
+    /// splitmix64 uniforms in (0, 1).
+    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+    }
+
+    fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * q) as usize]
+    }
+
+    #[test]
+    fn draws_follow_the_student_t_definition() {
+        // Oracle: the t's definition, a Gaussian divided by sqrt(chi²_3 / 3) built from three
+        // more normals, against the radius-and-direction draws of `sample`.
+        let g = Gaussian2 {
+            mu_x_m: 3.0,
+            mu_y_m: -1.0,
+            sigma_x_m: 2.0,
+            sigma_y_m: 0.5,
+            rho: -0.6,
+        };
+        let mut p = Prediction::gaussian(0.2, vec![g]);
+        p.dof = vec![3.0];
+        let mut u = uniforms(7);
+        let n = 100_000;
+        let mut normal = || {
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        };
+        let (mut by_def_x, mut by_def_y) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            let (z0, z1) = (normal(), normal());
+            let w = (normal().powi(2) + normal().powi(2) + normal().powi(2)) / 3.0;
+            let c = (1.0 - g.rho * g.rho).sqrt();
+            by_def_x.push(g.sigma_x_m * z0 / w.sqrt());
+            by_def_y.push(g.sigma_y_m * (g.rho * z0 + c * z1) / w.sqrt());
+        }
+        let mut v = uniforms(11);
+        let (mut drawn_x, mut drawn_y) = (Vec::new(), Vec::new());
+        for _ in 0..n {
+            let d = p.sample(v(), 2.0 * std::f64::consts::PI * v());
+            drawn_x.push(d[0][0] - g.mu_x_m);
+            drawn_y.push(d[0][1] - g.mu_y_m);
+        }
+        for q in [0.05, 0.25, 0.5, 0.75, 0.95, 0.99] {
+            for (a, b, sigma) in [
+                (&by_def_x, &drawn_x, g.sigma_x_m),
+                (&by_def_y, &drawn_y, g.sigma_y_m),
+            ] {
+                let (qa, qb) = (quantile(a.clone(), q), quantile(b.clone(), q));
+                assert!((qa - qb).abs() < 0.04 * sigma, "q {q}: {qa} vs {qb}");
+            }
+        }
+    }
+
+    #[test]
+    fn gaussian_draws_are_box_muller_and_smooth() {
+        let steps: Vec<Gaussian2> = (1..=5)
+            .map(|k| Gaussian2 {
+                mu_x_m: 6.0 * k as f64,
+                mu_y_m: 2.0,
+                sigma_x_m: 0.1 * k as f64,
+                sigma_y_m: 0.02 * k as f64,
+                rho: 0.5,
+            })
+            .collect();
+        let p = Prediction::gaussian(0.2, steps.clone());
+        let (u1, u2) = (0.3f64, 0.8f64);
+        let (r, a) = ((-2.0 * u1.ln()).sqrt(), 2.0 * std::f64::consts::PI * u2);
+        let d = p.sample(u1, a);
+        for (g, q) in steps.iter().zip(&d) {
+            let c = (1.0 - g.rho * g.rho).sqrt();
+            let want = [
+                g.mu_x_m + g.sigma_x_m * r * a.cos(),
+                g.mu_y_m + g.sigma_y_m * (g.rho * r * a.cos() + c * r * a.sin()),
+            ];
+            assert!((q[0] - want[0]).abs() < 1e-12 && (q[1] - want[1]).abs() < 1e-12);
+        }
+        // Sigmas linear in k and the same draw at every step: second differences vanish.
+        for k in 1..4 {
+            assert!((d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0]).abs() < 1e-9);
+        }
     }
 
     #[test]
@@ -184,5 +357,13 @@ mod tests {
         g.rho = 0.0;
         g.sigma_x_m = 0.0;
         assert!(!g.is_valid());
+        let mut p = Prediction::gaussian(0.2, vec![Gaussian2::point(0.0, 0.0); 2]);
+        assert!(p.is_valid());
+        p.dof = vec![2.0];
+        assert!(!p.is_valid(), "one dof for two steps");
+        p.dof = vec![2.0, 0.5];
+        assert!(!p.is_valid(), "a t without a mean");
+        p.dof = vec![2.0, f64::INFINITY];
+        assert!(p.is_valid(), "an infinite dof is the Gaussian");
     }
 }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use trajrisk_core::TimeProtocol;
 
+use crate::calibration::CalibrationLaw;
 use crate::optim::AdamConfig;
 
 /// Number of SV slots in the cache, in its slot order (defined by the data crate).
@@ -351,7 +352,11 @@ pub struct TrainConfig {
     pub adam: AdamConfig,
     /// Learning rate of the NLL epochs (unset: `adam.lr` for both phases).
     pub nll_lr: Option<f32>,
-    /// Lower bound of the per-step variance scales fitted on validation after training
+    /// The law fitted on validation after training: `"student_t"` (a scale and degrees of
+    /// freedom per step; heavy-tailed, calibrated coverage) or `"gaussian"` (a variance scale
+    /// per step; the paper's law). See [`crate::calibration`].
+    pub calibration_law: CalibrationLaw,
+    /// Lower bound of the per-step variance scales of the Gaussian calibration
     /// (1: calibration only widens the sigmas; 0: the plain maximum-likelihood scale). See
     /// [`crate::calibration`].
     pub calibration_min_variance_scale: f64,
@@ -380,6 +385,7 @@ impl Default for TrainConfig {
             patience: 3,
             adam: AdamConfig::default(),
             nll_lr: None,
+            calibration_law: CalibrationLaw::StudentT,
             calibration_min_variance_scale: 1.0,
             calibration_confidence_z: 2.0,
             grad_clip_norm: 10.0,

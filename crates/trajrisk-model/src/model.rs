@@ -733,9 +733,11 @@ impl CspGanLstm {
     pub fn predictions(&self, ws: &Workspace) -> Vec<Prediction> {
         let (f, b) = (self.config.future_len, ws.rows);
         (0..b)
-            .map(|r| Prediction {
-                step_s: self.config.step_s,
-                steps: (0..f).map(|k| gaussian_at(&ws.out, k * b + r)).collect(),
+            .map(|r| {
+                Prediction::gaussian(
+                    self.config.step_s,
+                    (0..f).map(|k| gaussian_at(&ws.out, k * b + r)).collect(),
+                )
             })
             .collect()
     }

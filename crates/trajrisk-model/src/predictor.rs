@@ -146,9 +146,7 @@ impl Predictor {
         }
         if let Some(c) = &self.calibration {
             for p in &mut out {
-                for (k, g) in p.steps.iter_mut().enumerate() {
-                    *g = c.apply(k, *g);
-                }
+                c.apply_prediction(p);
             }
         }
         if let Some(sample) = out

@@ -368,6 +368,10 @@ pub fn evaluate(
     })?;
     let mut truth = vec![[0.0f64; 2]; f];
     let mut gaussians = Vec::with_capacity(f);
+    let tails: Vec<trajrisk_core::Tail> = match calibration {
+        Some(c) => (0..f).map(|k| c.tail(k)).collect(),
+        None => Vec::new(),
+    };
     let mut failure = None;
     for batch in indices.chunks(engine.max_batch()) {
         engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
@@ -387,7 +391,7 @@ pub fn evaluate(
                         path: std::path::PathBuf::new(),
                         sample: i,
                     });
-                } else if let Err(e) = acc.add_gaussian(&gaussians, &truth) {
+                } else if let Err(e) = acc.add_law(&gaussians, &tails, &truth) {
                     failure.get_or_insert(e.into());
                 }
             }
@@ -653,6 +657,7 @@ pub fn train(
         &data.arrays,
         &data.val,
         ScaleRule {
+            law: tc.calibration_law,
             min_variance_scale: tc.calibration_min_variance_scale,
             confidence_z: tc.calibration_confidence_z,
         },

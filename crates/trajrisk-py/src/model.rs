@@ -86,6 +86,19 @@ impl Predictor {
         Ok(d)
     }
 
+    /// Degrees of freedom of each future step's law as a float64 array [F]: a Student t's
+    /// where the run is calibrated to one, inf where the step is Gaussian (the sigmas of
+    /// `predict` are then the t's scales, not standard deviations).
+    #[getter]
+    fn dof<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+        let p = self.lock()?;
+        let f = p.config.model.future_len;
+        let dof: Vec<f64> = (0..f)
+            .map(|k| p.calibration().map_or(f64::INFINITY, |c| c.tail(k).dof()))
+            .collect();
+        dof.into_pyarray(py).reshape(vec![f])
+    }
+
     /// Predicts every sample of arrays in the cache layout (see load_cache):
     /// ov_hist [N, H, 6], sv_hist [N, 11, H, 12], sv_mask [N, 11], sv_hist_valid [N, 11, H]
     /// (H = protocol["history_len"]).
@@ -166,9 +179,9 @@ impl Predictor {
     /// velocity).
     ///
     /// Returns a dict: "scene" (a scene-JSON dict for assess, with the predicted means in the
-    /// road frame), "covariances" ({id: [F, 3] of sigma_x_m, sigma_y_m, rho} for assess's
-    /// uncertainty-aware mode), "predictions" ({id: [F, 5] in the road frame}), "frame",
-    /// "ego_id".
+    /// road frame), "covariances" ({id: [F, 3] of sigma_x_m, sigma_y_m, rho, or [F, 4] with the
+    /// Student t's dof last when the run's law is a t} for assess's uncertainty-aware mode),
+    /// "predictions" ({id: [F, 5] in the road frame}), "frame", "ego_id".
     fn predict_scene<'py>(
         &self,
         py: Python<'py>,
@@ -202,13 +215,22 @@ impl Predictor {
         let predictions = PyDict::new(py);
         for (v, p) in ps.scene.others.iter().zip(&ps.predictions) {
             if let Some(p) = p {
+                let columns = if p.dof.is_empty() { 3 } else { 4 };
                 let rows: Vec<f64> = p
                     .steps
                     .iter()
-                    .flat_map(|g| [g.sigma_x_m, g.sigma_y_m, g.rho])
+                    .enumerate()
+                    .flat_map(|(k, g)| {
+                        [g.sigma_x_m, g.sigma_y_m, g.rho, p.tail(k).dof()]
+                            .into_iter()
+                            .take(columns)
+                    })
                     .collect();
-                covariances
-                    .set_item(v.id, rows.into_pyarray(py).reshape(vec![p.steps.len(), 3])?)?;
+                covariances.set_item(
+                    v.id,
+                    rows.into_pyarray(py)
+                        .reshape(vec![p.steps.len(), columns])?,
+                )?;
                 let full = prediction_array(py, std::slice::from_ref(p), p.steps.len())?;
                 predictions
                     .set_item(v.id, full.reshape(vec![p.steps.len(), PREDICTION_COLUMNS])?)?;

@@ -135,7 +135,8 @@ pub fn risk_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RiskConfig> 
 }
 
 /// Per other vehicle of `scene` (in scene order), its prediction from the scene's predicted
-/// means and the `covariances` rows `(sigma_x_m, sigma_y_m, rho)` given for its id.
+/// means and the `covariances` rows `(sigma_x_m, sigma_y_m, rho)` given for its id, with a
+/// fourth column `dof` when the step's law is a Student t (infinite: Gaussian).
 fn predictions_from(
     scene: &Scene,
     covariances: &Bound<'_, PyDict>,
@@ -161,16 +162,34 @@ fn predictions_from(
             )));
         };
         let rows = f64_array(&value, &name)?;
-        if rows.shape != [means.len(), 3] {
-            return Err(PyValueError::new_err(format!(
-                "{name}: expected shape ({}, 3) (sigma_x_m, sigma_y_m, rho per predicted point), got {}",
-                means.len(),
-                shape_str(&rows.shape)
-            )));
+        let columns = match rows.shape[..] {
+            [s, c @ (3 | 4)] if s == means.len() => c,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: expected shape ({}, 3) (sigma_x_m, sigma_y_m, rho per predicted point) or ({}, 4) (and a Student t's dof), got {}",
+                    means.len(),
+                    means.len(),
+                    shape_str(&rows.shape)
+                )));
+            }
+        };
+        let mut dof = Vec::new();
+        if columns == 4 {
+            for (j, r) in rows.data.chunks_exact(4).enumerate() {
+                let tail = trajrisk_core::Tail::from_dof(Some(r[3]));
+                if r[3].is_nan() || !tail.is_valid() {
+                    return Err(PyValueError::new_err(format!(
+                        "{name}: row {j}: dof = {} (must be >= {}, or inf for a Gaussian)",
+                        r[3],
+                        trajrisk_core::law::MIN_DOF
+                    )));
+                }
+                dof.push(r[3]);
+            }
         }
         let steps = means
             .iter()
-            .zip(rows.data.chunks_exact(3))
+            .zip(rows.data.chunks_exact(columns))
             .enumerate()
             .map(|(j, (m, r))| {
                 let g = Gaussian2 {
@@ -193,6 +212,7 @@ fn predictions_from(
         out[k] = Some(Prediction {
             step_s: scene.dt_s,
             steps,
+            dof,
         });
     }
     Ok(out)
@@ -206,9 +226,11 @@ fn predictions_from(
 /// config: None (Table IV), a dict of the [risk] table, or a path to a TOML run
 ///     configuration (its [risk] table).
 /// covariances: for the uncertainty-aware mode, {vehicle id: [S, 3] array of (sigma_x_m,
-///     sigma_y_m, rho)} per predicted point of that vehicle; each listed vehicle is drawn
-///     `samples` times around its predicted means (one standard-normal pair per trajectory),
-///     the others keep their predicted or constant-velocity motion.
+///     sigma_y_m, rho)} per predicted point of that vehicle, or [S, 4] with a Student t's
+///     degrees of freedom last (inf: Gaussian); each listed vehicle is drawn `samples` times
+///     around its predicted means (one radius quantile and direction per trajectory: for a
+///     Gaussian one standard-normal pair), the others keep their predicted or
+///     constant-velocity motion.
 /// samples, seed: number of draws per vehicle and the seed of the draws.
 ///
 /// Returns an Assessment.

@@ -1,12 +1,13 @@
-//! `trajrisk calibrate`: fit a run's per-step variance scales again on the validation split of a
-//! sample cache and replace its `calibration.json` (what `train` does after its last epoch).
+//! `trajrisk calibrate`: fit a run's per-step law (a Student t's scale and degrees of freedom,
+//! or a Gaussian's variance scale) again on the validation split of a sample cache and replace
+//! its `calibration.json` (what `train` does after its last epoch).
 
 use anyhow::{Context, Result, bail};
 use trajrisk_cli::runs::{load_predictor, open_cache, sample_arrays, with_threads};
 use trajrisk_data::Split;
-use trajrisk_model::calibration::ScaleRule;
+use trajrisk_model::calibration::{CalibrationLaw, ScaleRule};
 
-use crate::cli::CalibrateArgs;
+use crate::cli::{CalibrateArgs, LawArg};
 
 pub fn run(args: &CalibrateArgs) -> Result<()> {
     let cache = open_cache(&args.data)?;
@@ -22,6 +23,12 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         let mut predictor = load_predictor(&args.run, 256)?;
         let train = &predictor.config.train;
         let rule = ScaleRule {
+            law: match args.law {
+                Some(LawArg::Gaussian) => CalibrationLaw::Gaussian,
+                Some(LawArg::StudentT) => CalibrationLaw::StudentT,
+                Some(LawArg::StudentTMaxLikelihood) => CalibrationLaw::StudentTMaxLikelihood,
+                None => train.calibration_law,
+            },
             min_variance_scale: args
                 .min_variance_scale
                 .unwrap_or(train.calibration_min_variance_scale),
@@ -42,26 +49,45 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
         .with_context(|| format!("writing the calibration of {}", args.run.display()))?;
     let step_s = calibration.step_s;
     println!(
-        "{:>6} {:>10} {:>11} {:>10}",
-        "t_s", "scale", "NLL before", "NLL after"
+        "{:>6} {:>10} {:>8} {:>8} {:>11} {:>10}",
+        "t_s", "scale", "dof", "x/y", "NLL before", "NLL after"
     );
     for (k, c) in calibration.variance_scale.iter().enumerate() {
         if (k + 1) % 5 == 0 || k == 0 {
+            let dof = calibration
+                .dof
+                .get(k)
+                .map_or_else(|| "inf".to_owned(), |v| format!("{v:.2}"));
+            let ratio = calibration.axis_ratio.get(k).copied().unwrap_or(1.0);
             println!(
-                "{:>6.1} {c:>10.3} {:>11.3} {:>10.3}",
+                "{:>6.1} {c:>10.3} {dof:>8} {ratio:>8.3} {:>11.3} {:>10.3}",
                 (k + 1) as f64 * step_s,
                 calibration.nll_before[k],
                 calibration.nll_after[k]
             );
         }
     }
-    eprintln!(
-        "calibrated on {} validation windows (the scale nearest 1 within {} standard errors of \
-         the maximum-likelihood one, at least {}); wrote {}",
-        calibration.samples,
-        calibration.confidence_z,
-        calibration.min_variance_scale,
-        args.run.join(trajrisk_model::calibration::FILE).display()
-    );
+    let file = args.run.join(trajrisk_model::calibration::FILE);
+    match calibration.law {
+        law @ (CalibrationLaw::StudentT | CalibrationLaw::StudentTMaxLikelihood) => eprintln!(
+            "calibrated a Student t on {} validation windows (scale and degrees of freedom per \
+             step, {}; NLL before: the network's Gaussians); wrote {}",
+            calibration.samples,
+            if law == CalibrationLaw::StudentT {
+                "matching the coverage of its 0.393 and 0.865 ellipses"
+            } else {
+                "by maximum likelihood"
+            },
+            file.display()
+        ),
+        CalibrationLaw::Gaussian => eprintln!(
+            "calibrated on {} validation windows (the scale nearest 1 within {} standard errors \
+             of the maximum-likelihood one, at least {}); wrote {}",
+            calibration.samples,
+            calibration.confidence_z,
+            calibration.min_variance_scale,
+            file.display()
+        ),
+    }
     Ok(())
 }

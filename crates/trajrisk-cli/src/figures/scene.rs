@@ -1,5 +1,6 @@
 //! The scene figure of `assess`, in the layout of the paper's Figs. 8-11: (a) longitudinal
-//! velocity over the history, (b) predicted trajectories with 1-sigma ellipses against the
+//! velocity over the history, (b) predicted trajectories with 1-sigma ellipses (for a Student t,
+//! its highest-density ellipses of the same mass, 0.393) against the
 //! ground truth, (c) the risk map under lane keeping, (d) under the lane change; and, beyond the
 //! paper, (e)/(f) where the uncertainty-aware expected risk differs from the mean-prediction risk.
 
@@ -228,13 +229,14 @@ fn velocity_panel<DB: DrawingBackend>(
     Ok(())
 }
 
-/// The 1-sigma ellipse of `g` as a closed polygon.
-fn ellipse(g: &Gaussian2) -> Vec<(f64, f64)> {
+/// The ellipse of `g` reaching `radius` of its sigmas (1: the 1-σ ellipse of a Gaussian) as a
+/// closed polygon.
+fn ellipse(g: &Gaussian2, radius: f64) -> Vec<(f64, f64)> {
     let c = (1.0 - g.rho * g.rho).max(0.0).sqrt();
     (0..=36)
         .map(|i| {
             let a = i as f64 / 36.0 * std::f64::consts::TAU;
-            let (z0, z1) = (a.cos(), a.sin());
+            let (z0, z1) = (radius * a.cos(), radius * a.sin());
             (
                 g.mu_x_m + g.sigma_x_m * z0,
                 g.mu_y_m + g.sigma_y_m * (g.rho * z0 + c * z1),
@@ -286,7 +288,7 @@ fn trajectory_panel<DB: DrawingBackend>(
     let (y0, y1) = (below - 0.3, above + 0.3);
     let mut chart = panel_chart(
         area,
-        "(b) predictions (solid, 1σ ellipses at 1-5 s) vs truth (dashed)",
+        "(b) predictions (solid; 1σ ellipses, or a t's of the same 39 % mass, at 1-5 s) vs truth (dashed)",
         x0..x1,
         y0..y1,
         (
@@ -331,10 +333,18 @@ fn trajectory_panel<DB: DrawingBackend>(
             let mean: Vec<(f64, f64)> = p.steps.iter().map(|g| (g.mu_x_m, g.mu_y_m)).collect();
             chart.draw_series(LineSeries::new(mean.clone(), colour.stroke_width(2)))?;
             let per_s = (1.0 / p.step_s).round().max(1.0) as usize;
-            for g in p.steps.iter().skip(per_s - 1).step_by(per_s) {
-                chart.draw_series(std::iter::once(Polygon::new(ellipse(g), colour.mix(0.35))))?;
+            for (k, g) in p.steps.iter().enumerate().skip(per_s - 1).step_by(per_s) {
+                // The law's ellipse of the 1-σ ellipse's mass (0.393): the 1-σ ellipse of a
+                // Gaussian, the wider highest-density ellipse of a Student t.
+                let radius =
+                    p.ellipse_radius(k, trajrisk_core::metrics::CALIBRATED_COVERAGE_1SIGMA);
+                let outline = ellipse(g, radius);
+                chart.draw_series(std::iter::once(Polygon::new(
+                    outline.clone(),
+                    colour.mix(0.35),
+                )))?;
                 chart.draw_series(std::iter::once(PathElement::new(
-                    ellipse(g),
+                    outline,
                     colour.stroke_width(2),
                 )))?;
             }
@@ -432,6 +442,7 @@ pub fn scene_figure<'a>(
                 .collect(),
             prediction: prediction.map(|p| Prediction {
                 step_s: p.step_s,
+                dof: p.dof.clone(),
                 steps: p
                     .steps
                     .iter()

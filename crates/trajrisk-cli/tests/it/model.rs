@@ -141,28 +141,37 @@ fn train_then_eval_json_and_learning_curve() {
         calibrated <= raw + 1e-9,
         "calibrated {calibrated} > raw {raw}"
     );
-    // `calibrate` writes it again; the plain maximum-likelihood scales (no lower bound) fit the
-    // validation NLL at least as well as the default ones that only widen.
-    let out = trajrisk(&[
-        "calibrate",
-        "--run",
-        s(&run),
-        "--data",
-        s(&data.join("cache")),
+    // `calibrate` writes it again. For the Gaussian, the plain maximum-likelihood scales (no
+    // lower bound, no confidence rule) fit the validation NLL at least as well as the default
+    // ones that only widen; a Student t by maximum likelihood, whose degrees of freedom reach
+    // a near-Gaussian, at least as well as either (to its range's 1e-3).
+    let calibrate = |extra: &[&str]| {
+        let mut args = vec!["calibrate", "--run", s(&run), "--data"];
+        let cache = data.join("cache");
+        args.push(s(&cache));
+        args.extend_from_slice(extra);
+        let out = trajrisk(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (nll, flag) = nll_val(&run);
+        assert_eq!(flag, true);
+        nll
+    };
+    let bounded = calibrate(&["--law", "gaussian"]);
+    let free = calibrate(&[
+        "--law",
+        "gaussian",
         "--min-variance-scale",
         "0",
+        "--confidence-z",
+        "0",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let (free, flag) = nll_val(&run);
-    assert_eq!(flag, true);
-    assert!(
-        free <= calibrated + 1e-9,
-        "free {free} > bounded {calibrated}"
-    );
+    assert!(free <= bounded + 1e-9, "free {free} > bounded {bounded}");
+    let t_ml = calibrate(&["--law", "student-t-max-likelihood"]);
+    assert!(t_ml <= free + 1e-3, "t {t_ml} > gaussian {free}");
 
     let out = trajrisk(&["experiment", "curve", "--out", s(&run)]);
     assert!(
