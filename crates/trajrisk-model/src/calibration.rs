@@ -39,7 +39,11 @@
 //! Gaussian's 4; bisection on `ln ν` within `[1, 1000]`) and `c = q1 / r_ν(0.393)`. Where no
 //! `ν` in range matches both (a ratio above 31.4 or below that of `ν = 1000`), `ν` is the
 //! bound and `c` matches the 0.865 ellipse, the one the risk engine's draws lean on.
-//! `"student_t_max_likelihood"` fits `c` and `ν` by maximum likelihood instead: the t's NLL
+//! The coverage fit needs windows: the 0.865 quantile of `n` values is uncertain by about
+//! `sqrt(0.865 * 0.135 / n)` in mass (0.038 for the real-US101 model's 81 validation windows,
+//! on which it raised the validation NLL at 1 s by 0.7 nats), so with fewer than
+//! [`MIN_COVERAGE_WINDOWS`] (500: 0.015) it falls back to maximum likelihood, and `method`
+//! says so. `"student_t_max_likelihood"` fits `c` and `ν` by maximum likelihood always: the t's NLL
 //! is `ln c + (ν/2 + 1) ln(1 + d²/(c ν))` plus terms free of both; for a fixed `ν` the best
 //! `ln c` is the root of the increasing `1 - (ν/2 + 1) mean(w / (1 + w))`, `w = d²/(c ν)`
 //! (bisection), `ν` is searched on `[1, 1000]` (a grid on `ln ν`, then golden section). On the
@@ -147,6 +151,10 @@ pub struct Calibration {
 /// Bounds on a fitted scale, so that a degenerate split (all errors zero, or one wild window)
 /// cannot produce a zero or absurd covariance.
 const SCALE_RANGE: (f64, f64) = (1e-4, 1e4);
+
+/// Fewest windows the Student t's coverage fit rests on; with fewer it is fitted by maximum
+/// likelihood (see the module documentation).
+pub const MIN_COVERAGE_WINDOWS: usize = 500;
 
 /// The degrees of freedom a Student-t calibration searches: from a law with just a mean to
 /// one indistinguishable from the Gaussian.
@@ -296,6 +304,8 @@ impl CalibrationFit {
         let (mut nll_before, mut nll_after) =
             (Vec::with_capacity(steps), Vec::with_capacity(steps));
         let mut axis_ratio = Vec::with_capacity(steps);
+        let max_likelihood =
+            law == CalibrationLaw::StudentTMaxLikelihood || self.samples < MIN_COVERAGE_WINDOWS;
         for (k, z) in self.z.iter().enumerate() {
             let before = self.sum_nll[k] / n;
             // The Gaussian NLL is `log_norm + d²/2`, log_norm = ln 2π + ln sqrt|Σ|; the axis
@@ -316,7 +326,7 @@ impl CalibrationFit {
                     (zx * zx - 2.0 * rho * zx * zy + zy * zy) / (1.0 - rho * rho)
                 })
                 .collect();
-            let (c, nu, nll) = if law == CalibrationLaw::StudentTMaxLikelihood {
+            let (c, nu, nll) = if max_likelihood {
                 fit_student_t(&d2)
             } else {
                 let (c, nu) = coverage_student_t(&d2);
@@ -330,10 +340,13 @@ impl CalibrationFit {
         }
         Some(Calibration {
             method: match law {
-                CalibrationLaw::StudentTMaxLikelihood => "student_t_max_likelihood",
-                _ => "student_t_coverage",
-            }
-            .to_owned(),
+                CalibrationLaw::StudentTMaxLikelihood => "student_t_max_likelihood".to_owned(),
+                _ if max_likelihood => format!(
+                    "student_t_max_likelihood (fewer than {MIN_COVERAGE_WINDOWS} windows for \
+                     the coverage fit)"
+                ),
+                _ => "student_t_coverage".to_owned(),
+            },
             law,
             min_variance_scale: 0.0,
             confidence_z: 0.0,
@@ -804,6 +817,28 @@ mod tests {
             assert_eq!(fitted.rho, rho);
             assert!((cal.dof[0] - 4.0).abs() < 1.0, "{cal:?}");
         }
+    }
+
+    #[test]
+    fn few_windows_fall_back_to_maximum_likelihood() {
+        let draws = normals(41, 2 * 200);
+        let mut fit = CalibrationFit::new(1);
+        for d in draws.chunks_exact(2) {
+            fit.add(&[unit(1.0)], &[[d[0].0, d[1].1]]);
+        }
+        let few = fit
+            .finish("val", 0.2, ScaleRule::student_t(CalibrationLaw::StudentT))
+            .unwrap();
+        let ml = fit
+            .finish(
+                "val",
+                0.2,
+                ScaleRule::student_t(CalibrationLaw::StudentTMaxLikelihood),
+            )
+            .unwrap();
+        assert!(few.method.starts_with("student_t_max_likelihood ("), "{}", few.method);
+        assert_eq!(few.law, CalibrationLaw::StudentT);
+        assert_eq!((few.variance_scale.clone(), few.dof.clone()), (ml.variance_scale, ml.dof));
     }
 
     #[test]

@@ -69,15 +69,11 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
     }
     let file = args.run.join(trajrisk_model::calibration::FILE);
     match calibration.law {
-        law @ (CalibrationLaw::StudentT | CalibrationLaw::StudentTMaxLikelihood) => eprintln!(
-            "calibrated a Student t on {} validation windows (scale and degrees of freedom per \
-             step, {}; NLL before: the network's Gaussians); wrote {}",
+        CalibrationLaw::StudentT | CalibrationLaw::StudentTMaxLikelihood => eprintln!(
+            "calibrated a Student t on {} validation windows (axis ratio, scale and degrees of \
+             freedom per step; method {}; NLL before: the network's Gaussians); wrote {}",
             calibration.samples,
-            if law == CalibrationLaw::StudentT {
-                "matching the coverage of its 0.393 and 0.865 ellipses"
-            } else {
-                "by maximum likelihood"
-            },
+            calibration.method,
             file.display()
         ),
         CalibrationLaw::Gaussian => eprintln!(
