@@ -19,6 +19,9 @@ trajrisk-model --example sigma_probe -- RUN CACHE val|test raw` and prints, per 
    validation, scored on test by the coverage of its own highest-density ellipses of mass
    0.393 and 0.865 (for a t, `d² <= c nu ((1 - p)^(-2/nu) - 1)`) and by its NLL.
 
+Section 5 is what `trajrisk_model::calibration` now ships (`calibration_law = "student_t"`,
+with a coverage fit and an axis ratio on top; the model's README compares them).
+
 Usage: python3 scripts/calibration_study.py VAL_PREFIX TEST_PREFIX [floor_m]
 (numpy only; the constrained search takes a few minutes on two cores.)
 """

@@ -107,7 +107,7 @@ def assess(
     it has lists), a JSON string, or a path to a scene file. config: None (Table IV), a dict
     of the [risk] table, or a path to a TOML run configuration. covariances: {vehicle id:
     [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point, or [S, 4] with a Student t's
-    degrees of freedom last (inf: Gaussian)} for the uncertainty-aware mode,
+    degrees of freedom last (finite, >= 1)} for the uncertainty-aware mode,
     ``samples`` draws per listed vehicle, seeded by ``seed``."""
 
 PathLike = Union[str, "os.PathLike[str]"]

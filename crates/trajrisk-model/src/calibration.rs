@@ -836,9 +836,16 @@ mod tests {
                 ScaleRule::student_t(CalibrationLaw::StudentTMaxLikelihood),
             )
             .unwrap();
-        assert!(few.method.starts_with("student_t_max_likelihood ("), "{}", few.method);
+        assert!(
+            few.method.starts_with("student_t_max_likelihood ("),
+            "{}",
+            few.method
+        );
         assert_eq!(few.law, CalibrationLaw::StudentT);
-        assert_eq!((few.variance_scale.clone(), few.dof.clone()), (ml.variance_scale, ml.dof));
+        assert_eq!(
+            (few.variance_scale.clone(), few.dof.clone()),
+            (ml.variance_scale, ml.dof)
+        );
     }
 
     #[test]

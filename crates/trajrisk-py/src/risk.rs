@@ -136,7 +136,7 @@ pub fn risk_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RiskConfig> 
 
 /// Per other vehicle of `scene` (in scene order), its prediction from the scene's predicted
 /// means and the `covariances` rows `(sigma_x_m, sigma_y_m, rho)` given for its id, with a
-/// fourth column `dof` when the step's law is a Student t (infinite: Gaussian).
+/// fourth column `dof` when the step's law is a Student t (finite, at least 1).
 fn predictions_from(
     scene: &Scene,
     covariances: &Bound<'_, PyDict>,
@@ -176,10 +176,11 @@ fn predictions_from(
         let mut dof = Vec::new();
         if columns == 4 {
             for (j, r) in rows.data.chunks_exact(4).enumerate() {
+                // f64_array has refused non-finite values already.
                 let tail = trajrisk_core::Tail::from_dof(Some(r[3]));
-                if r[3].is_nan() || !tail.is_valid() {
+                if !tail.is_valid() {
                     return Err(PyValueError::new_err(format!(
-                        "{name}: row {j}: dof = {} (must be >= {}, or inf for a Gaussian)",
+                        "{name}: row {j}: dof = {} (must be >= {}; three columns for a Gaussian)",
                         r[3],
                         trajrisk_core::law::MIN_DOF
                     )));
@@ -227,7 +228,7 @@ fn predictions_from(
 ///     configuration (its [risk] table).
 /// covariances: for the uncertainty-aware mode, {vehicle id: [S, 3] array of (sigma_x_m,
 ///     sigma_y_m, rho)} per predicted point of that vehicle, or [S, 4] with a Student t's
-///     degrees of freedom last (inf: Gaussian); each listed vehicle is drawn `samples` times
+///     degrees of freedom last (finite, >= 1); each listed vehicle is drawn `samples` times
 ///     around its predicted means (one radius quantile and direction per trajectory: for a
 ///     Gaussian one standard-normal pair), the others keep their predicted or
 ///     constant-velocity motion.

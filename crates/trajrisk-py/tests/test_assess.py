@@ -195,6 +195,32 @@ def test_config_dict_and_errors(repo, cli, tmp_path):
         trajrisk.assess(scene, 3)
 
 
+def test_student_t_covariances(repo):
+    scene = cut_in(repo)
+    ids = predicted_ids(scene)
+    n = {v["id"]: len(v["predicted"]) for v in scene["others"] if v.get("predicted")}
+    wide = {i: np.column_stack([np.linspace(0.2, 3.0, n[i]), np.linspace(0.1, 1.0, n[i]),
+                                np.zeros(n[i])]) for i in ids}
+    # A t with very many degrees of freedom is the Gaussian: the same draws to rounding.
+    big = {i: np.column_stack([w, np.full(n[i], 1e9)]) for i, w in wide.items()}
+    a = trajrisk.assess(scene, covariances=wide, samples=20, seed=3)
+    b = trajrisk.assess(scene, covariances=big, samples=20, seed=3)
+    np.testing.assert_allclose(a.expected_maps, b.expected_maps, rtol=0, atol=1e-6)
+    # Heavy tails on the same scales: other draws, risks still in [0, 1].
+    heavy = {i: np.column_stack([w, np.full(n[i], 1.5)]) for i, w in wide.items()}
+    t = trajrisk.assess(scene, covariances=heavy, samples=20, seed=3)
+    assert not np.array_equal(t.expected_maps, a.expected_maps)
+    assert np.all((t.expected_maps >= 0) & (t.expected_maps <= 1))
+    i = ids[0]
+    bad = big[i].copy()
+    bad[2, 3] = 0.5
+    with pytest.raises(ValueError, match=rf"covariances\[{i}\]: row 2: dof = 0.5 \(must be >= 1"):
+        trajrisk.assess(scene, covariances={i: bad})
+    bad[2, 3] = np.inf
+    with pytest.raises(ValueError, match=rf"covariances\[{i}\]: inf at index \(2, 3\)"):
+        trajrisk.assess(scene, covariances={i: bad})
+
+
 def test_bad_covariances_name_the_vehicle(repo):
     scene = cut_in(repo)
     i = predicted_ids(scene)[0]

@@ -105,6 +105,22 @@ def test_predictions_score_as_the_command_s_eval(repo, cli, cache):
                       "--data", out, "--json")
     assert theirs["samples"] == len(test)
     np.testing.assert_allclose(ours, theirs["rmse_m"], rtol=0, atol=1e-6)
+    # The shipped model's law is a bivariate Student t per step: its NLL and the coverage of
+    # its ellipses of mass 0.393 / 0.865, from the t's textbook density and radius law here,
+    # equal the command's.
+    nu = p.dof
+    assert nu.shape == (25,) and np.all(np.isfinite(nu)) and np.all(nu >= 1)
+    fut = c["fut"][test].astype(np.float64)
+    mx, my, sx, sy, rho = (pred[:, :, i] for i in range(5))
+    zx, zy = (fut[:, :, 0] - mx) / sx, (fut[:, :, 1] - my) / sy
+    d2 = (zx * zx - 2 * rho * zx * zy + zy * zy) / (1 - rho * rho)
+    nll = (np.log(2 * np.pi) + np.log(sx) + np.log(sy) + 0.5 * np.log(1 - rho * rho)
+           + (nu / 2 + 1) * np.log1p(d2 / nu))
+    steps = [4, 9, 14, 19, 24]
+    np.testing.assert_allclose(nll.mean(0)[steps], theirs["nll"], rtol=0, atol=1e-6)
+    for mass, key in ((1 - math.exp(-0.5), "coverage_1sigma"), (1 - math.exp(-2), "coverage_2sigma")):
+        radius = nu * ((1 - mass) ** (-2 / nu) - 1)
+        np.testing.assert_allclose((d2 <= radius).mean(0)[steps], theirs[key], rtol=0, atol=1e-9)
 
 
 def test_predict_scene_and_assess_equal_the_command_s_assess(repo, cli, recording, tmp_path):
@@ -126,6 +142,11 @@ def test_predict_scene_and_assess_equal_the_command_s_assess(repo, cli, recordin
     step = 5  # 0.2 s at 25 Hz
     by_id = {v["id"]: v for v in theirs["vehicles"]}
     assert sorted(by_id) == sorted(v["id"] for v in ps["scene"]["others"])
+    for vid, cov in ps["covariances"].items():
+        # sigma_x, sigma_y, rho as in "predictions", and the Student t's dof last.
+        assert cov.shape == (25, 4)
+        np.testing.assert_array_equal(cov[:, :3], ps["predictions"][vid][:, 2:])
+        np.testing.assert_array_equal(cov[:, 3], p.dof)
     for vid, pred in ps["predictions"].items():
         assert pred.shape == (25, 5)
         errs = []

@@ -288,7 +288,7 @@ fn trajectory_panel<DB: DrawingBackend>(
     let (y0, y1) = (below - 0.3, above + 0.3);
     let mut chart = panel_chart(
         area,
-        "(b) predictions (solid; 1σ ellipses, or a t's of the same 39 % mass, at 1-5 s) vs truth (dashed)",
+        "(b) predictions (solid; ellipses of 39 % mass, a Gaussian's 1σ, at 1-5 s) vs truth (dashed)",
         x0..x1,
         y0..y1,
         (
