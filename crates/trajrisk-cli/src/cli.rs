@@ -31,7 +31,7 @@ pub enum Command {
     Train(TrainArgs),
     /// Score a trained run on a split of a sample cache.
     Eval(EvalArgs),
-    /// Fit a run's per-step variance scales again (calibration.json) on a cache's validation split.
+    /// Fit a run's per-step law again (calibration.json: a Student t or a scaled Gaussian) on a cache's validation split.
     Calibrate(CalibrateArgs),
     /// Measure training throughput and inference latency on synthetic batches.
     Bench(BenchArgs),

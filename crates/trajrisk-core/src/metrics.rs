@@ -47,18 +47,20 @@ pub struct HorizonMetrics {
     pub horizons_s: Vec<f64>,
     /// RMSE at each horizon, m.
     pub rmse_m: Vec<f64>,
-    /// Mean NLL at each horizon (only when Gaussians were scored).
+    /// Mean NLL of the scored law at each horizon (only when laws were scored).
     pub nll: Option<Vec<f64>>,
     /// Fraction of samples whose true position lies within the predicted 1-σ ellipse
-    /// (squared Mahalanobis distance <= 1), at each horizon (only when Gaussians were scored).
+    /// (squared Mahalanobis distance <= 1 for a Gaussian; for a Student t its highest-density
+    /// ellipse of the same mass, 0.393), at each horizon (only when laws were scored).
     #[serde(default)]
     pub coverage_1sigma: Option<Vec<f64>>,
-    /// The same within the 2-σ ellipse (squared Mahalanobis distance <= 4).
+    /// The same within the 2-σ ellipse (squared Mahalanobis distance <= 4; mass 0.865).
     #[serde(default)]
     pub coverage_2sigma: Option<Vec<f64>>,
     /// Per axis of the OV frame (x along the OV's heading at t0, y to its left): the fraction
     /// of samples whose error on that axis alone is within its sigma, `|error_x| <= sigma_x`
-    /// (0.683 for a calibrated Gaussian). Tells which axis a 2-D coverage off 0.393 comes from.
+    /// (for a Student t, within the central interval of its x marginal holding 0.683; 0.683
+    /// when calibrated). Tells which axis a 2-D coverage off 0.393 comes from.
     #[serde(default)]
     pub coverage_1sigma_x: Option<Vec<f64>>,
     /// The same for y, `|error_y| <= sigma_y`.

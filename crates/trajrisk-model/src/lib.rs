@@ -9,8 +9,8 @@
 //! [`engine`] runs batches in fixed-size shards over rayon threads (results independent of the
 //! thread count); [`train`] is the schedule (RMSE then NLL epochs, early stopping, atomic
 //! checkpoints, bit-identical resume); [`predictor`] loads a run and predicts many targets in
-//! one call, applying the per-step variance scales of [`calibration`] (fitted on the
-//! validation split after training); [`checkpoint`] reads and writes safetensors; [`bench`](mod@bench) measures the engine.
+//! one call, applying the per-step law of [`calibration`] (a Student t or scaled
+//! Gaussian, fitted on the validation split after training); [`checkpoint`] reads and writes safetensors; [`bench`](mod@bench) measures the engine.
 //!
 //! Layers take plain slices and shapes and never allocate; a GPU backend would implement the
 //! same forward/backward signatures over device buffers (none is built).

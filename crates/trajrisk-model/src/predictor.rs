@@ -26,7 +26,7 @@ pub struct Predictor {
 
 impl Predictor {
     /// Loads `model.safetensors`, the configuration, the normalisation and, when there is
-    /// one, `calibration.json` of a run directory (without it every variance scale is 1; see
+    /// one, `calibration.json` of a run directory (without it the network's Gaussians are the law; see
     /// [`crate::calibration`] for why that is not an error). Batches of up to `max_batch`
     /// targets run in one call, split over the rayon threads.
     pub fn load(run: &Path, max_batch: usize) -> Result<Self, ModelError> {
@@ -72,7 +72,7 @@ impl Predictor {
         }
     }
 
-    /// The same predictor with `calibration`'s variance scales applied to every prediction
+    /// The same predictor with `calibration`'s law applied to every prediction
     /// (`None`: the network's own sigmas).
     pub fn with_calibration(mut self, calibration: Option<Calibration>) -> Self {
         self.calibration = calibration;

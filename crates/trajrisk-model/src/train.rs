@@ -11,7 +11,8 @@
 //! - `checkpoint.safetensors`: the state after the last finished epoch (weights, Adam moments,
 //!   shuffling RNG position, early-stopping state);
 //! - `metrics.jsonl`: one [`EpochMetrics`] line per finished epoch;
-//! - `calibration.json`: per-step variance scales of the kept weights, fitted on the
+//! - `calibration.json`: the per-step law of the kept weights (a Student t's axis ratio, scale
+//!   and degrees of freedom, or a Gaussian's variance scale), fitted on the
 //!   validation split when training ends ([`crate::calibration`]);
 //! - `checksums.json`: size and xxh3-128 of every file above but the metrics log, checked
 //!   whenever the run is loaded ([`crate::artefact`]); impossible values (a non-positive scale,
@@ -154,7 +155,7 @@ pub struct TrainSummary {
     pub epochs: usize,
     /// Best validation loss of the last phase.
     pub best_val: f64,
-    /// The variance scales fitted on the validation split (also in `calibration.json`).
+    /// The law fitted on the validation split (also in `calibration.json`).
     pub calibration: Calibration,
 }
 
@@ -670,7 +671,7 @@ pub fn train(
     })
 }
 
-/// Fits the per-step variance scales of `params` on `indices` by `rule` (see
+/// Fits the per-step law of `params` on `indices` by `rule` (see
 /// [`crate::calibration`]).
 pub fn fit_calibration(
     engine: &mut Engine,
