@@ -51,5 +51,6 @@ SEP=$'\n%%trajrisk-fuzz%%\n'
 join() { local first=1; for f in "$@"; do [ $first = 1 ] || printf '%s' "$SEP"; first=0; cat "$f"; done; }
 join "$T/cache-3/manifest.json" "$T/cache-3/samples.safetensors" > $C/sample_cache/small.bin
 join "$T/run/config.toml" "$T/run/normalization.json" "$T/run/model.safetensors" > $C/run_dir/tiny.bin
+join "$T/run/config.toml" "$T/run/normalization.json" "$T/run/model.safetensors" "$T/run/calibration.json" > $C/run_dir/tiny-calibrated.bin
 join "$T/run/config.toml" "$T/run/normalization.json" "$T/run/checkpoint.safetensors" > $C/checkpoint/tiny.bin
 du -sh $C/* | sed 's/^/seed /'

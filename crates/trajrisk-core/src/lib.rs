@@ -2,8 +2,8 @@
 //!
 //! Every crate downstream of the readers sees SI units in one road frame (see [`frame`]):
 //! positions in metres, velocities in m/s, accelerations in m/s², times in seconds.
-//! This crate holds the types that cross crate borders (vehicle states, per-step Gaussian
-//! predictions) and the metrics every evaluator must share, so that a baseline and a network
+//! This crate holds the types that cross crate borders (vehicle states, per-step predictions:
+//! a Gaussian, or a Student t on it, per step) and the metrics every evaluator must share, so that a baseline and a network
 //! are scored by the same code.
 
 pub mod frame;

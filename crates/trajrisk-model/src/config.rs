@@ -422,4 +422,21 @@ mod tests {
         assert_eq!(partial.model.features.sv_columns(), &[0, 1, 2, 3]);
         assert!(toml::from_str::<RunConfig>("[model]\nencoder = 3\n").is_err());
     }
+
+    #[test]
+    fn calibration_law_defaults_to_the_t_and_names_the_choices() {
+        assert_eq!(
+            RunConfig::default().train.calibration_law,
+            CalibrationLaw::StudentT
+        );
+        let paper: RunConfig = toml::from_str("[train]\ncalibration_law = \"gaussian\"\n").unwrap();
+        assert_eq!(paper.train.calibration_law, CalibrationLaw::Gaussian);
+        let err = toml::from_str::<RunConfig>("[train]\ncalibration_law = \"t\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("line 2") && err.contains("student_t_max_likelihood"),
+            "{err}"
+        );
+    }
 }
