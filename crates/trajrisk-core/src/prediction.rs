@@ -162,7 +162,9 @@ impl Prediction {
     /// follows that step's law exactly (an elliptical law is its radius times a uniform
     /// direction); for a Gaussian this is the Box-Muller pair. One draw per trajectory keeps it
     /// as smooth as the mean and the spread: the errors of one vehicle are one wrong speed or
-    /// one missed lane change, not per-step jitter.
+    /// one missed lane change, not per-step jitter. A t's survival is taken at least
+    /// `f64::EPSILON` (its radius at `2^-1074` overflows; what is cut off has probability
+    /// 2e-16), so every draw is finite.
     pub fn sample(&self, survival: f64, angle_rad: f64) -> Vec<[f64; 2]> {
         let (s, c) = angle_rad.sin_cos();
         let mut radius = f64::NAN;
@@ -173,7 +175,11 @@ impl Prediction {
             .map(|(k, g)| {
                 let tail = self.tail(k);
                 if last_tail != Some(tail) {
-                    radius = tail.radius_sq_for_survival(survival).sqrt();
+                    let s = match tail {
+                        Tail::Gaussian => survival,
+                        Tail::StudentT { .. } => survival.max(f64::EPSILON),
+                    };
+                    radius = tail.radius_sq_for_survival(s).sqrt();
                     last_tail = Some(tail);
                 }
                 let z = [radius * c, radius * s];
@@ -346,6 +352,18 @@ mod tests {
         for k in 1..4 {
             assert!((d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0]).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn the_farthest_draws_are_finite() {
+        let mut p = Prediction::gaussian(0.2, vec![Gaussian2::point(0.0, 0.0); 2]);
+        p.dof = vec![1.0, 1.3];
+        for survival in [f64::MIN_POSITIVE, 1e-300, f64::EPSILON, 1.0] {
+            let d = p.sample(survival, 0.3);
+            assert!(d.iter().flatten().all(|v| v.is_finite()), "{survival}: {d:?}");
+        }
+        p.dof.clear();
+        assert!(p.sample(f64::MIN_POSITIVE, 0.3).iter().flatten().all(|v| v.is_finite()));
     }
 
     #[test]
