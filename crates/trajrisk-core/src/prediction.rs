@@ -360,10 +360,18 @@ mod tests {
         p.dof = vec![1.0, 1.3];
         for survival in [f64::MIN_POSITIVE, 1e-300, f64::EPSILON, 1.0] {
             let d = p.sample(survival, 0.3);
-            assert!(d.iter().flatten().all(|v| v.is_finite()), "{survival}: {d:?}");
+            assert!(
+                d.iter().flatten().all(|v| v.is_finite()),
+                "{survival}: {d:?}"
+            );
         }
         p.dof.clear();
-        assert!(p.sample(f64::MIN_POSITIVE, 0.3).iter().flatten().all(|v| v.is_finite()));
+        assert!(
+            p.sample(f64::MIN_POSITIVE, 0.3)
+                .iter()
+                .flatten()
+                .all(|v| v.is_finite())
+        );
     }
 
     #[test]

@@ -1,13 +1,14 @@
 //! `trajrisk eval`: score a trained run on a split of a sample cache with the shared metrics
-//! (RMSE, NLL and 1-σ / 2-σ coverage per horizon, ADE, FDE), with the run's variance
-//! calibration applied when it has one (`"calibrated"` in the JSON says whether).
+//! (RMSE, NLL and 1-σ / 2-σ coverage per horizon, ADE, FDE), with the run's calibrated law
+//! applied when it has one (`"calibrated"` in the JSON says whether, `"law"` which:
+//! `"gaussian"`, also for an uncalibrated run, or `"student_t"` / `"student_t_max_likelihood"`).
 
 use anyhow::Result;
 use serde_json::json;
 use trajrisk_cli::report::{metrics_table, nll_line};
 use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache};
 use trajrisk_data::Split;
-use trajrisk_model::calibration::Calibration;
+use trajrisk_model::calibration::{Calibration, CalibrationLaw};
 
 use crate::cli::EvalArgs;
 
@@ -21,6 +22,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         args.threads,
     )?;
     let split_name = split.map_or("all", Split::name);
+    let calibration = Calibration::read(&args.run)?;
+    let law = calibration
+        .as_ref()
+        .map_or(CalibrationLaw::Gaussian, |c| c.law);
     if args.json {
         let out = json!({
             "samples": m.samples,
@@ -30,7 +35,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
             "coverage_2sigma": m.coverage_2sigma,
             "coverage_1sigma_x": m.coverage_1sigma_x,
             "coverage_1sigma_y": m.coverage_1sigma_y,
-            "calibrated": Calibration::read(&args.run)?.is_some(),
+            "calibrated": calibration.is_some(),
+            "law": law.name(),
             "ade_m": m.ade_m,
             "fde_m": m.fde_m,
         });
@@ -38,6 +44,12 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     } else {
         print!("{}", metrics_table(&format!("model ({split_name})"), &m));
         print!("{}", nll_line(&m));
+        if law.is_student_t() {
+            println!(
+                "law: a bivariate Student t per step (calibration.json); NLL of the t, coverage \
+                 of its ellipses of mass 0.393 / 0.865 and of its marginals' central 0.683"
+            );
+        }
     }
     Ok(())
 }
