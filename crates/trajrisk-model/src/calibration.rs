@@ -537,64 +537,45 @@ impl Calibration {
         }
     }
 
-    /// Checks the scales against a model's future: one per step, finite and positive, the
-    /// same step length.
+    /// Checks the file against a model's future: the same step length; one finite positive
+    /// scale per step, and for a t one degrees of freedom (>= 1) per step; axis ratios, if
+    /// any, one finite positive per step.
     pub fn check(&self, path: &Path, future_len: usize, step_s: f64) -> Result<(), ModelError> {
         let bad = |message: String| ModelError::Format {
             path: path.to_owned(),
             message,
         };
-        if self.variance_scale.len() != future_len {
-            return Err(bad(format!(
-                "variance_scale has {} entries, the model predicts {future_len} steps",
-                self.variance_scale.len()
-            )));
-        }
         if (self.step_s - step_s).abs() > 1e-9 {
             return Err(bad(format!(
                 "step_s is {} s, the model's step is {step_s} s",
                 self.step_s
             )));
         }
-        if let Some((k, c)) = self
-            .variance_scale
-            .iter()
-            .enumerate()
-            .find(|(_, c)| !(c.is_finite() && **c > 0.0))
-        {
-            return Err(bad(format!(
-                "variance_scale[{k}] = {c}: must be finite and > 0"
-            )));
-        }
-        match self.law {
-            CalibrationLaw::Gaussian if !self.dof.is_empty() => {
+        // Every scale and axis ratio finite and positive; the t's arrays one per step.
+        let per_step = |name: &str, values: &[f64], required: bool| {
+            if (required || !values.is_empty()) && values.len() != future_len {
                 return Err(bad(format!(
-                    "dof has {} entries but the law is gaussian",
-                    self.dof.len()
+                    "{name} has {} entries, the model predicts {future_len} steps",
+                    values.len()
                 )));
             }
-            CalibrationLaw::StudentT if self.dof.len() != future_len => {
-                return Err(bad(format!(
-                    "dof has {} entries, the model predicts {future_len} steps",
-                    self.dof.len()
-                )));
+            match values
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            {
+                Some((k, v)) => Err(bad(format!("{name}[{k}] = {v}: must be finite and > 0"))),
+                None => Ok(()),
             }
-            _ => {}
-        }
-        if !self.axis_ratio.is_empty() && self.axis_ratio.len() != future_len {
+        };
+        per_step("variance_scale", &self.variance_scale, true)?;
+        per_step("axis_ratio", &self.axis_ratio, false)?;
+        if self.law.is_student_t() {
+            per_step("dof", &self.dof, true)?;
+        } else if !self.dof.is_empty() {
             return Err(bad(format!(
-                "axis_ratio has {} entries, the model predicts {future_len} steps",
-                self.axis_ratio.len()
-            )));
-        }
-        if let Some((k, m)) = self
-            .axis_ratio
-            .iter()
-            .enumerate()
-            .find(|(_, m)| !(m.is_finite() && **m > 0.0))
-        {
-            return Err(bad(format!(
-                "axis_ratio[{k}] = {m}: must be finite and > 0"
+                "dof has {} entries but the law is gaussian",
+                self.dof.len()
             )));
         }
         if let Some((k, v)) = self
@@ -776,6 +757,16 @@ mod tests {
         let mut wrong = back.clone();
         wrong.law = CalibrationLaw::Gaussian;
         assert!(wrong.check(&path, 2, 0.2).is_err());
+        for law in [
+            CalibrationLaw::StudentT,
+            CalibrationLaw::StudentTMaxLikelihood,
+        ] {
+            wrong = back.clone();
+            wrong.law = law;
+            wrong.dof.pop();
+            let err = wrong.check(&path, 2, 0.2).unwrap_err().to_string();
+            assert!(err.contains("dof has 1 entries"), "{err}");
+        }
         wrong = back.clone();
         wrong.dof[1] = 0.5;
         let err = wrong.check(&path, 2, 0.2).unwrap_err().to_string();
