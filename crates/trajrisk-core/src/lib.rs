@@ -22,3 +22,6 @@ pub use prediction::{Gaussian2, Prediction};
 pub use protocol::{ProtocolMismatch, TimeProtocol};
 pub use state::{VehicleSize, VehicleState};
 pub use track::{Carriageway, RecordedTrack, Recording};
+
+#[cfg(test)]
+pub(crate) mod test_rng;

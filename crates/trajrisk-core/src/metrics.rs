@@ -402,25 +402,7 @@ mod tests {
         assert!(nll.iter().all(|v| (v - expected).abs() < 1e-12));
     }
 
-    /// Standard normal pairs by Box-Muller from a small fixed-seed generator (splitmix64), so
-    /// the oracle needs no dependency.
-    struct Normals(u64);
-    impl Normals {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-        fn pair(&mut self) -> (f64, f64) {
-            let (u, v) = (self.uniform(), self.uniform());
-            let r = (-2.0 * u.ln()).sqrt();
-            let a = 2.0 * std::f64::consts::PI * v;
-            (r * a.cos(), r * a.sin())
-        }
-    }
+    use crate::test_rng::Normals;
 
     /// Scores `n` samples whose truth at every step is drawn from `truth_g` (a correlated
     /// Gaussian, via the Cholesky factor of its covariance) while `pred_g` is predicted.

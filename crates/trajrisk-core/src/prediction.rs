@@ -262,18 +262,7 @@ mod tests {
         assert_eq!(q.tail(0), Tail::StudentT { dof: 2.5 });
     }
 
-    /// splitmix64 uniforms in (0, 1).
-    fn uniforms(seed: u64) -> impl FnMut() -> f64 {
-        let mut state = seed;
-        move || {
-            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_rng::Normals;
 
     fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
         v.sort_by(f64::total_cmp);
@@ -293,12 +282,9 @@ mod tests {
         };
         let mut p = Prediction::gaussian(0.2, vec![g]);
         p.dof = vec![3.0];
-        let mut u = uniforms(7);
+        let mut normals = Normals(7);
         let n = 100_000;
-        let mut normal = || {
-            let (a, b) = (u(), u());
-            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-        };
+        let mut normal = || normals.pair().0;
         let (mut by_def_x, mut by_def_y) = (Vec::new(), Vec::new());
         for _ in 0..n {
             let (z0, z1) = (normal(), normal());
@@ -307,7 +293,8 @@ mod tests {
             by_def_x.push(g.sigma_x_m * z0 / w.sqrt());
             by_def_y.push(g.sigma_y_m * (g.rho * z0 + c * z1) / w.sqrt());
         }
-        let mut v = uniforms(11);
+        let mut uniforms = Normals(11);
+        let mut v = || uniforms.uniform();
         let (mut drawn_x, mut drawn_y) = (Vec::new(), Vec::new());
         for _ in 0..n {
             let d = p.sample(v(), 2.0 * std::f64::consts::PI * v());

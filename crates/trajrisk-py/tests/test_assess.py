@@ -121,12 +121,16 @@ def test_uncertainty_with_vanishing_spread_is_the_mean_mode(repo):
         assert c["expected_max_risk"] == pytest.approx(c["max_risk"], abs=1e-4)
 
 
+def widening_covariances(scene):
+    """Per predicted vehicle, sigmas growing from (0.2, 0.1) m to (3, 1) m, no correlation."""
+    n = {v["id"]: len(v["predicted"]) for v in scene["others"] if v.get("predicted")}
+    return {i: np.column_stack([np.linspace(0.2, 3.0, k), np.linspace(0.1, 1.0, k), np.zeros(k)])
+            for i, k in n.items()}
+
+
 def test_uncertainty_is_seeded_and_bounded(repo):
     scene = cut_in(repo)
-    ids = predicted_ids(scene)
-    n = {v["id"]: len(v["predicted"]) for v in scene["others"] if v.get("predicted")}
-    wide = {i: np.column_stack([np.linspace(0.2, 3.0, n[i]), np.linspace(0.1, 1.0, n[i]),
-                                np.zeros(n[i])]) for i in ids}
+    wide = widening_covariances(scene)
     a = trajrisk.assess(scene, covariances=wide, samples=20, seed=3)
     b = trajrisk.assess(scene, covariances=wide, samples=20, seed=3)
     c = trajrisk.assess(scene, covariances=wide, samples=20, seed=4)
@@ -198,16 +202,14 @@ def test_config_dict_and_errors(repo, cli, tmp_path):
 def test_student_t_covariances(repo):
     scene = cut_in(repo)
     ids = predicted_ids(scene)
-    n = {v["id"]: len(v["predicted"]) for v in scene["others"] if v.get("predicted")}
-    wide = {i: np.column_stack([np.linspace(0.2, 3.0, n[i]), np.linspace(0.1, 1.0, n[i]),
-                                np.zeros(n[i])]) for i in ids}
+    wide = widening_covariances(scene)
     # A t with very many degrees of freedom is the Gaussian: the same draws to rounding.
-    big = {i: np.column_stack([w, np.full(n[i], 1e9)]) for i, w in wide.items()}
+    big = {i: np.column_stack([w, np.full(len(w), 1e9)]) for i, w in wide.items()}
     a = trajrisk.assess(scene, covariances=wide, samples=20, seed=3)
     b = trajrisk.assess(scene, covariances=big, samples=20, seed=3)
     np.testing.assert_allclose(a.expected_maps, b.expected_maps, rtol=0, atol=1e-6)
     # Heavy tails on the same scales: other draws, risks still in [0, 1].
-    heavy = {i: np.column_stack([w, np.full(n[i], 1.5)]) for i, w in wide.items()}
+    heavy = {i: np.column_stack([w, np.full(len(w), 1.5)]) for i, w in wide.items()}
     t = trajrisk.assess(scene, covariances=heavy, samples=20, seed=3)
     assert not np.array_equal(t.expected_maps, a.expected_maps)
     assert np.all((t.expected_maps >= 0) & (t.expected_maps <= 1))
