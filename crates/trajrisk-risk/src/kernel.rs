@@ -327,7 +327,8 @@ impl<'a> Context<'a> {
                 min_distance(
                     ego,
                     other,
-                    &lb_sq_m2[..n],
+                    lb_sq_m2,
+                    n,
                     (pass.min_lb_sq_m2, pass.min_lb_at),
                     candidates,
                 )
@@ -436,10 +437,16 @@ pub(crate) struct PairPass {
 /// pair that does not touch (most pairs; [`rescale_pair`] redoes it for one that does).
 ///
 /// The certificate: on a sub-step `[t_j, t_j+1]` the boxes cannot touch when the gap on one
-/// of the ego's axes at t_j exceeds what the pair can close in it, `|v_rel(t_j)| h +
-/// slack_ego + slack_other` (see [`crate::track::SoaPoses::slack_m`]), plus the contact
-/// tolerance and a margin for single precision. A fixed axis that separates the projections
-/// separates the boxes; [`PairPass::first_touch`] is the first sub-step without that proof.
+/// of the ego's axes L at t_j exceeds what the pair can close on it, `max(0, -σ v_rel(t_j)·L)
+/// h + slack_ego + slack_other` (σ the side of L the other box is on; the slacks, see
+/// [`crate::track::SoaChunk::slack_m`], bound what acceleration and turning add), plus the
+/// contact tolerance and a margin for single precision: the bound of [`crate::ttc`] on the
+/// ego's two axes. A fixed axis that separates the projections separates the boxes;
+/// [`PairPass::first_touch`] is the first sub-step without that proof.
+///
+/// Where the target has FMA the products are fused (rounding differs from the other targets
+/// by a few ulp; every target stays within the documented 1e-6 of eq. 20/21, see the crate
+/// docs).
 #[allow(clippy::too_many_arguments)]
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
 pub(crate) fn pair_pass(
@@ -454,7 +461,7 @@ pub(crate) fn pair_pass(
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
 ) -> PairPass {
-    pair_pass_impl::<true>(
+    pair_pass_impl::<true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
@@ -485,7 +492,7 @@ pub(crate) fn pair_pass_draw(
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
 ) -> PairPass {
-    pair_pass_impl::<false>(
+    pair_pass_impl::<false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
@@ -499,11 +506,39 @@ pub(crate) fn pair_pass_draw(
     )
 }
 
+/// `a b + c`, fused where the target has FMA (`FMA`, chosen per target-feature version).
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// [`exp_neg_f32`] with the polynomial's products fused where the target has FMA (the same
+/// reduction and polynomial; the rounding differs by a few ulp).
+#[inline(always)]
+fn exp_neg_f32_with<const FMA: bool>(x: f32) -> f32 {
+    if !FMA {
+        return exp_neg_f32(x);
+    }
+    const SHIFT: f32 = 12_582_912.0;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.max(-87.0);
+    let t = x.mul_add(std::f32::consts::LOG2_E, SHIFT);
+    let k = t - SHIFT;
+    let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, x));
+    let r2 = r * r;
+    let p = (1.0 / 720.0f32).mul_add(r2, r.mul_add(1.0 / 120.0, 1.0 / 24.0));
+    let p = p.mul_add(r2, r.mul_add(1.0 / 6.0, 0.5));
+    let p = p.mul_add(r2, 1.0 + r);
+    let scale = f32::from_bits(t.to_bits().wrapping_add(127) << 23);
+    p * scale
+}
+
 /// The body of [`pair_pass`] (`DISTANCE`: with the margin norms) and [`pair_pass_draw`],
-/// inlined into each of their target-feature versions.
+/// inlined into each of their target-feature versions (`FMA`: fused multiply-adds).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn pair_pass_impl<const DISTANCE: bool>(
+fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
@@ -536,6 +571,7 @@ fn pair_pass_impl<const DISTANCE: bool>(
     let w_mdm = w.weight_mdm as f32;
     // f32 positions a few hundred metres from their origin resolve about 3e-5 m.
     let tol = tolerance_m + 1e-3;
+    let sign = |x: f32| x.to_bits() & 0x8000_0000;
     let mut first = [u32::MAX; 8];
     let mut min_lb = [f32::INFINITY; 8];
     let mut min_at = [0u32; 8];
@@ -544,34 +580,37 @@ fn pair_pass_impl<const DISTANCE: bool>(
         let (k_out, sp_out, lb_out) = (&mut keep_out[c], &mut spatial[c], &mut lb_sq[c]);
         for l in 0..8 {
             let (ca, sa, cb, sb) = (e.ux[l], e.uy[l], o.ux[l], o.uy[l]);
-            let c_ab = (ca * cb + sa * sb).abs();
-            let s_ab = (ca * sb - sa * cb).abs();
+            let c_ab = madd::<FMA>(ca, cb, sa * sb).abs();
+            let s_ab = madd::<FMA>(ca, sb, -(sa * cb)).abs();
             let dx = (o.x_m[l] - e.x_m[l]) + off_x;
             let dy = (o.y_m[l] - e.y_m[l]) + off_y;
-            let tx = ca * dx + sa * dy;
-            let ty = ca * dy - sa * dx;
-            let gx = tx.abs() - (le + lo * c_ab + wo * s_ab);
-            let gy = ty.abs() - (we + lo * s_ab + wo * c_ab);
+            let tx = madd::<FMA>(ca, dx, sa * dy);
+            let ty = madd::<FMA>(ca, dy, -(sa * dx));
+            let gx = tx.abs() - madd::<FMA>(lo, c_ab, madd::<FMA>(wo, s_ab, le));
+            let gy = ty.abs() - madd::<FMA>(lo, s_ab, madd::<FMA>(wo, c_ab, we));
+            // The relative velocity along each of the ego's axes, signed so that positive
+            // closes the gap on that axis (the other box lies on the side of tx, ty's sign).
             let (vx, vy) = (o.vx_mps[l] - e.vx_mps[l], o.vy_mps[l] - e.vy_mps[l]);
-            let closing = (vx * vx + vy * vy).sqrt() * h[l] + e.slack_m[l] + o.slack_m[l] + tol;
-            let g = if gx > gy { gx } else { gy };
-            let touch = if g <= closing {
-                (8 * c + l) as u32
-            } else {
-                u32::MAX
-            };
+            let px = madd::<FMA>(vx, ca, vy * sa);
+            let py = madd::<FMA>(vy, ca, -(vx * sa));
+            let close_x = f32::from_bits((-px).to_bits() ^ sign(tx)).max(0.0);
+            let close_y = f32::from_bits((-py).to_bits() ^ sign(ty)).max(0.0);
+            let slack = e.slack_m[l] + o.slack_m[l] + tol;
+            let apart =
+                (gx > madd::<FMA>(close_x, h[l], slack)) | (gy > madd::<FMA>(close_y, h[l], slack));
+            let touch = if apart { u32::MAX } else { (8 * c + l) as u32 };
             first[l] = first[l].min(touch);
             let (mx, my) = (gx.max(0.0), gy.max(0.0));
-            let (mx2, my2) = (mx * mx, my * my);
-            let sp = w_mdm * exp_neg_f32(-(mx2 * k3 + my2 * k4));
+            let my2k = my * my * k4;
+            let sp = w_mdm * exp_neg_f32_with::<FMA>(-madd::<FMA>(mx * k3, mx, my2k));
             sp_out[l] = sp;
             if DISTANCE {
-                let lb = mx2 + my2;
+                let lb = madd::<FMA>(mx, mx, my * my);
                 lb_out[l] = lb;
                 // Per lane the first sample with the smallest bound.
                 let lower = lb < min_lb[l];
-                min_lb[l] = if lower { lb } else { min_lb[l] };
                 min_at[l] = if lower { (8 * c + l) as u32 } else { min_at[l] };
+                min_lb[l] = if lower { lb } else { min_lb[l] };
             }
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
             k_out[l] = k_in[l] * (1.0 - (t[l] + sp)).max(0.0);
@@ -625,18 +664,39 @@ pub(crate) fn accumulate_draw(keep: &[f32], sum: &mut [f32], scenes: &mut [f32])
     }
 }
 
-/// Smallest box distance over the grid samples (to 1e-6 relative), starting from the sample
-/// with the smallest lower bound (`lb_sq_m2`: squared margin norms; `min_lb_sq` the smallest
-/// of them, first reached at sample `start`) and visiting only samples
-/// whose bound can still beat it; `candidates` is a reusable buffer. Only for pairs that never
-/// touch.
+/// Smallest box distance over the first `n` grid samples (to 1e-6 relative), starting from
+/// the sample with the smallest lower bound (`lb_sq_m2`: squared margin norms in chunks of
+/// eight, the lanes past `n` repeating the last sample; `min_lb_sq` the smallest of them,
+/// first reached at sample `start`) and visiting only samples whose bound can still beat it;
+/// `candidates` is a reusable buffer. Only for pairs that never touch.
 fn min_distance(
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
     lb_sq_m2: &[f32],
+    n: usize,
     (min_lb_sq, start): (f32, usize),
     candidates: &mut Vec<usize>,
 ) -> f64 {
+    let chunks = lb_sq_m2.as_chunks::<8>().0;
+    // Eight samples at a time as a bit mask (the comparison vectorises), ascending, below n.
+    #[inline(always)]
+    fn scan(chunks: &[[f32; 8]], n: usize, out: &mut Vec<usize>, hit: impl Fn(f32) -> bool) {
+        for (c, chunk) in chunks.iter().enumerate() {
+            let hits: [bool; 8] = std::array::from_fn(|l| hit(chunk[l]));
+            let mut bits = hits
+                .iter()
+                .enumerate()
+                .fold(0u32, |b, (l, &h)| b | (u32::from(h) << l));
+            while bits != 0 {
+                let j = 8 * c + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if j >= n {
+                    return;
+                }
+                out.push(j);
+            }
+        }
+    }
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
     // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
     // the distance itself; evaluated again in f64.
@@ -660,22 +720,9 @@ fn min_distance(
     // deflated bound is below the distance found.
     let threshold = ((best_sq / deflate) * (1.0 + 1e-6)) as f32;
     candidates.clear();
-    // Eight samples at a time as a bit mask (the comparison vectorises), ascending.
-    for (c, chunk) in lb_sq_m2.chunks(8).enumerate() {
-        let mut bits = 0u32;
-        for (l, &v) in chunk.iter().enumerate() {
-            bits |= u32::from(v < threshold) << l;
-        }
-        while bits != 0 {
-            let j = 8 * c + bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if j != start {
-                candidates.push(j);
-            }
-        }
-    }
+    scan(chunks, n, candidates, |v| v < threshold);
     for &j in candidates.iter() {
-        if f64::from(lb_sq_m2[j]) * deflate < best * best {
+        if j != start && f64::from(lb_sq_m2[j]) * deflate < best * best {
             best = best.min(dist(j));
         }
     }
