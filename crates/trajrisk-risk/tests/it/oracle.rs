@@ -206,7 +206,7 @@ fn vehicle(
         ay_mps2: 0.0,
         length_m: Some(4.0 + (id % 3) as f64),
         width_m: Some(1.8 + 0.1 * (id % 3) as f64),
-        slot: (id % 2 == 0).then(|| CONTEXT_SLOTS[id as usize].to_owned()),
+        slot: id.is_multiple_of(2).then(|| CONTEXT_SLOTS[id as usize].to_owned()),
         predicted: Some(predicted),
     }
 }
