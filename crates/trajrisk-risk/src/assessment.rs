@@ -11,11 +11,11 @@ use crate::candidate::{EgoCandidate, Lateral, Longitudinal, lateral_targets};
 use crate::config::RiskConfig;
 use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
 use crate::kernel::{
-    Context, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid, ego_envelope,
-    ego_track, pair_pass_draw, relevant_vehicles, rescale_pair, temporal_terms,
+    Context, DrawSink, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid,
+    ego_envelope, ego_track, min_of, pair_pass_draw, pair_pass_draw_into, redo_draw,
+    relevant_vehicles, rescale_pair, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
-use crate::ttc::time_to_collision_from;
 
 /// What one candidate risks with one other vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -327,13 +327,12 @@ pub fn assess_expected(
             || {
                 (
                     Vec::<EgoSlot>::new(),
-                    vec![0f32; len],
-                    vec![0f32; len],
+                    [vec![0f32; len], vec![0f32; len], vec![0f32; len]],
                     vec![0f32; len],
                     Vec::new(),
                 )
             },
-            |(slots, keep_one, spatial, lb_sq, temporal), block| {
+            |(slots, [keep_one, sum_before, scene_before], spatial, temporal), block| {
                 let nb = block.len();
                 slots.resize_with(nb.max(slots.len()), EgoSlot::default);
                 let tracks: Vec<&Track<EgoCandidate>> = slots
@@ -345,55 +344,70 @@ pub fn assess_expected(
                     .collect();
                 let mut keep_all = vec![1.0f64; nb * n];
                 let mut no_collision = vec![1.0f64; nb];
-                let mut scene_keep = vec![1f32; nb * n * n_scenes];
-                let mut mean_keep = vec![0f32; nb * n];
+                // Per candidate and scene, and per candidate for the sum over a vehicle's
+                // draws: rows of the padded length, so that the accumulation runs whole
+                // chunks of eight (the lanes past the last sample are never read).
+                let mut scene_keep = vec![1f32; nb * len * n_scenes];
+                let mut mean_keep = vec![0f32; nb * len];
                 let mut hits = vec![0usize; nb];
+                let terms = (
+                    ctx.step_s.as_slice(),
+                    ctx.ttc.contact_tolerance_m as f32,
+                    ctx.temporal_no_contact.as_slice(),
+                );
                 for draws in &per_vehicle {
-                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
                     hits.iter_mut().for_each(|h| *h = 0);
+                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
                     for (k, other) in draws.iter().enumerate() {
-                        // Scene k holds draw k of every vehicle; a vehicle drawn once is in
-                        // every scene.
-                        let scenes = if draws.len() == 1 {
-                            0..n_scenes
-                        } else {
-                            k..k + 1
-                        };
                         for (b, track) in tracks.iter().enumerate() {
-                            // The draw's factor 1 - risk_i(t) (see `Context::evaluate`).
-                            let pass = pair_pass_draw(
-                                &ctx.weights,
-                                track,
-                                other,
-                                &ctx.step_s,
-                                ctx.ttc.contact_tolerance_m as f32,
-                                &ctx.temporal_no_contact,
-                                &ones,
-                                keep_one,
-                                spatial,
-                                lb_sq,
-                            );
-                            let hit = pass.first_touch.and_then(|j| {
-                                time_to_collision_from(&ctx.grid, track, other, &ctx.ttc, j).0
-                            });
+                            let pairs = (&ctx.weights, *track, *other);
+                            let hit = if draws.len() == 1 {
+                                // Drawn once: its factors 1 - risk_i(t) go into every scene.
+                                let pass = pair_pass_draw(
+                                    pairs.0, pairs.1, pairs.2, terms, keep_one, spatial,
+                                );
+                                let hit = ctx.first_contact(track, other, pass);
+                                if let Some(t) = hit {
+                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                    rescale_pair(temporal, spatial, &ones, keep_one);
+                                }
+                                let mean = &mut mean_keep[b * len..(b + 1) * len];
+                                let scenes =
+                                    &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
+                                accumulate_draw(keep_one, mean, scenes);
+                                hit
+                            } else {
+                                // Scene k holds draw k of every vehicle.
+                                let row = (b * n_scenes + k) * len;
+                                let mut sink = DrawSink {
+                                    sum: &mut mean_keep[b * len..(b + 1) * len],
+                                    scene: &mut scene_keep[row..row + len],
+                                    sum_before,
+                                    scene_before,
+                                };
+                                let pass = pair_pass_draw_into(
+                                    pairs.0,
+                                    pairs.1,
+                                    pairs.2,
+                                    terms,
+                                    spatial,
+                                    sink.reborrow(),
+                                );
+                                let hit = ctx.first_contact(track, other, pass);
+                                if let Some(t) = hit {
+                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                    redo_draw(temporal, spatial, sink);
+                                }
+                                hit
+                            };
                             hits[b] += usize::from(hit.is_some());
-                            if let Some(t) = hit {
-                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                rescale_pair(temporal, spatial, &ones, keep_one);
-                            }
-                            let rows = b * n * n_scenes;
-                            accumulate_draw(
-                                &keep_one[..n],
-                                &mut mean_keep[b * n..(b + 1) * n],
-                                &mut scene_keep[rows + scenes.start * n..rows + scenes.end * n],
-                            );
                         }
                     }
                     let k = draws.len() as f64;
                     for b in 0..nb {
                         let (keep, mean) = (
                             &mut keep_all[b * n..(b + 1) * n],
-                            &mean_keep[b * n..(b + 1) * n],
+                            &mean_keep[b * len..b * len + n],
                         );
                         for (a, &s) in keep.iter_mut().zip(mean) {
                             *a *= f64::from(s) / k;
@@ -407,13 +421,11 @@ pub fn assess_expected(
                             .iter()
                             .map(|&k| (1.0 - k).clamp(0.0, 1.0))
                             .collect();
-                        let expected_max = scene_keep[b * n * n_scenes..(b + 1) * n * n_scenes]
-                            .chunks_exact(n)
-                            .map(|keep| {
-                                keep.iter()
-                                    .map(|&k| (1.0 - f64::from(k)).clamp(0.0, 1.0))
-                                    .fold(0.0, f64::max)
-                            })
+                        // max_t (1 - keep) is 1 - min_t keep (both monotone, so the same
+                        // value as clamping every sample).
+                        let expected_max = scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes]
+                            .chunks_exact(len)
+                            .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
                             .sum::<f64>()
                             / n_scenes as f64;
                         (row, expected_max, 1.0 - no_collision[b])

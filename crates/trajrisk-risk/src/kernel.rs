@@ -270,6 +270,19 @@ impl<'a> Context<'a> {
         }
     }
 
+    /// The first contact of a pair after its pass: the TTC search from the first sub-step the
+    /// margins cannot prove apart, none when they prove the whole horizon.
+    #[inline]
+    pub(crate) fn first_contact(
+        &self,
+        ego: &Track<EgoCandidate>,
+        other: &Track<OtherMotion>,
+        pass: PairPass,
+    ) -> Option<f64> {
+        pass.first_touch
+            .and_then(|j| time_to_collision_from(&self.grid, ego, other, &self.ttc, j).0)
+    }
+
     /// Union risk over the time grid and the per-vehicle summaries (the vehicles in the
     /// union, in scene order) of one candidate.
     pub(crate) fn evaluate(
@@ -313,9 +326,7 @@ impl<'a> Context<'a> {
             );
             // The TTC search runs only where the margins cannot prove the boxes apart, from
             // the first sub-step they cannot.
-            let hit = pass
-                .first_touch
-                .and_then(|j| time_to_collision_from(grid, ego, other, &self.ttc, j).0);
+            let hit = self.first_contact(ego, other, pass);
             if let Some(t) = hit {
                 temporal_terms(w, t, &self.times_s, len, temporal);
                 rescale_pair(temporal, spatial, keep, keep_out);
@@ -461,49 +472,125 @@ pub(crate) fn pair_pass(
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
 ) -> PairPass {
+    let nc = n_chunks(ego, other);
+    let keep_in = &keep_in.as_chunks::<8>().0[..nc];
+    let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..nc];
     pair_pass_impl::<true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
-        step_s,
-        tolerance_m,
-        temporal,
-        keep_in,
-        keep_out,
+        (step_s, tolerance_m, temporal),
         spatial,
         lb_sq_m2,
+        // Whole chunks by value: no aliasing for the compiler to fear, so each is one vector.
+        |c, f| {
+            let k_in = keep_in[c];
+            keep_out[c] = std::array::from_fn(|l| k_in[l] * f[l]);
+        },
     )
 }
 
-/// [`pair_pass`] for the draws of the uncertainty-aware mode, which need no minimum distance:
-/// the squared margin norms are neither stored nor minimised (`lb_sq_m2` is left as it is,
-/// and [`PairPass::min_lb_sq_m2`] is infinite).
-#[allow(clippy::too_many_arguments)]
+/// [`pair_pass`] for the draws of the uncertainty-aware mode, which need no minimum distance
+/// ([`PairPass::min_lb_sq_m2`] is infinite): the factors `1 - risk_i(t_j)` of a pair that
+/// does not touch go to `keep_out`.
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
 pub(crate) fn pair_pass_draw(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
-    step_s: &[f32],
-    tolerance_m: f32,
-    temporal: &[f32],
-    keep_in: &[f32],
+    (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
     keep_out: &mut [f32],
     spatial: &mut [f32],
-    lb_sq_m2: &mut [f32],
 ) -> PairPass {
+    let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..n_chunks(ego, other)];
     pair_pass_impl::<false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
-        step_s,
-        tolerance_m,
-        temporal,
-        keep_in,
-        keep_out,
+        (step_s, tolerance_m, temporal),
         spatial,
-        lb_sq_m2,
+        &mut [],
+        |c, f| keep_out[c] = *f,
     )
+}
+
+/// Where one draw of a vehicle goes in the uncertainty-aware mode: the sum over the vehicle's
+/// draws and the product of the draw's scene, each with the value it had before the draw
+/// (so that a pair found to touch can be redone, see [`redo_draw`]); rows of the padded
+/// length.
+pub(crate) struct DrawSink<'a> {
+    pub(crate) sum: &'a mut [f32],
+    pub(crate) scene: &'a mut [f32],
+    pub(crate) sum_before: &'a mut [f32],
+    pub(crate) scene_before: &'a mut [f32],
+}
+
+impl DrawSink<'_> {
+    /// The same rows, borrowed again.
+    pub(crate) fn reborrow(&mut self) -> DrawSink<'_> {
+        DrawSink {
+            sum: self.sum,
+            scene: self.scene,
+            sum_before: self.sum_before,
+            scene_before: self.scene_before,
+        }
+    }
+}
+
+/// [`pair_pass_draw`] with the factors of a pair that does not touch accumulated at once into
+/// `sink` (`sum += f`, `scene *= f`, the same arithmetic as [`accumulate_draws`], draw by
+/// draw), for a vehicle whose draws each belong to one scene.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn pair_pass_draw_into(
+    w: &RiskWeights,
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
+    spatial: &mut [f32],
+    sink: DrawSink<'_>,
+) -> PairPass {
+    let nc = n_chunks(ego, other);
+    let sum = &mut sink.sum.as_chunks_mut::<8>().0[..nc];
+    let scene = &mut sink.scene.as_chunks_mut::<8>().0[..nc];
+    let sum_before = &mut sink.sum_before.as_chunks_mut::<8>().0[..nc];
+    let scene_before = &mut sink.scene_before.as_chunks_mut::<8>().0[..nc];
+    pair_pass_impl::<false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
+        w,
+        ego,
+        other,
+        (step_s, tolerance_m, temporal),
+        spatial,
+        &mut [],
+        // Whole chunks by value: no aliasing for the compiler to fear, so each is one vector.
+        |c, f| {
+            let (s, r) = (sum[c], scene[c]);
+            (sum_before[c], scene_before[c]) = (s, r);
+            sum[c] = std::array::from_fn(|l| s[l] + f[l]);
+            scene[c] = std::array::from_fn(|l| r[l] * f[l]);
+        },
+    )
+}
+
+/// For a pair of [`pair_pass_draw_into`] that touches: its factors again, with its temporal
+/// term and the spatial term the pass stored, into the sum and the scene from their values
+/// before the draw.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn redo_draw(temporal: &[f32], spatial: &[f32], sink: DrawSink<'_>) {
+    let n = sink.sum.len();
+    let (temporal, spatial) = (&temporal[..n], &spatial[..n]);
+    let (sum_before, scene_before) = (&sink.sum_before[..n], &sink.scene_before[..n]);
+    let scene = &mut sink.scene[..n];
+    for j in 0..n {
+        let f = (1.0 - (temporal[j] + spatial[j])).max(0.0);
+        sink.sum[j] = sum_before[j] + f;
+        scene[j] = scene_before[j] * f;
+    }
+}
+
+/// The chunks of eight samples a pair pass runs over.
+#[inline(always)]
+fn n_chunks(ego: &Track<EgoCandidate>, other: &Track<OtherMotion>) -> usize {
+    ego.soa.chunks.len().min(other.soa.chunks.len())
 }
 
 /// `a b + c`, fused where the target has FMA (`FMA`, chosen per target-feature version).
@@ -534,33 +621,30 @@ fn exp_neg_f32_with<const FMA: bool>(x: f32) -> f32 {
     p * scale
 }
 
-/// The body of [`pair_pass`] (`DISTANCE`: with the margin norms) and [`pair_pass_draw`],
-/// inlined into each of their target-feature versions (`FMA`: fused multiply-adds).
-#[allow(clippy::too_many_arguments)]
+/// The body of [`pair_pass`] (`DISTANCE`: with the margin norms), [`pair_pass_draw`] and
+/// [`pair_pass_draw_into`], inlined into each of their target-feature versions (`FMA`: fused
+/// multiply-adds); `factors(c, f)` receives chunk c's factors `1 - risk_i(t_j)` of a pair that
+/// does not touch.
 #[inline(always)]
 fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
-    step_s: &[f32],
-    tolerance_m: f32,
-    temporal: &[f32],
-    keep_in: &[f32],
-    keep_out: &mut [f32],
+    (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
     spatial: &mut [f32],
     lb_sq_m2: &mut [f32],
+    mut factors: impl FnMut(usize, &[f32; 8]),
 ) -> PairPass {
     // Chunks of eight samples (the buffers are padded to whole chunks, see
     // `Context::padded_len`); the tracks' lanes past the last sample repeat it, with no step
     // ahead, so they change neither the first sub-step without a proof nor the smallest bound.
-    let nc = ego.soa.chunks.len().min(other.soa.chunks.len());
+    let nc = n_chunks(ego, other);
     let (ec, oc) = (&ego.soa.chunks[..nc], &other.soa.chunks[..nc]);
     let step = &step_s.as_chunks::<8>().0[..nc];
     let temporal = &temporal.as_chunks::<8>().0[..nc];
-    let keep_in = &keep_in.as_chunks::<8>().0[..nc];
-    let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..nc];
     let spatial = &mut spatial.as_chunks_mut::<8>().0[..nc];
-    let lb_sq = &mut lb_sq_m2.as_chunks_mut::<8>().0[..nc];
+    let lb_sq = lb_sq_m2.as_chunks_mut::<8>().0;
+    let lb_sq = if DISTANCE { &mut lb_sq[..nc] } else { lb_sq };
     // The arrays are relative to each track's origin; the offset between the origins is
     // taken once, in f64.
     let off_x = (other.soa.origin_m[0] - ego.soa.origin_m[0]) as f32;
@@ -576,8 +660,9 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
     let mut min_lb = [f32::INFINITY; 8];
     let mut min_at = [0u32; 8];
     for c in 0..nc {
-        let (e, o, h, t, k_in) = (&ec[c], &oc[c], &step[c], &temporal[c], &keep_in[c]);
-        let (k_out, sp_out, lb_out) = (&mut keep_out[c], &mut spatial[c], &mut lb_sq[c]);
+        let (e, o, h, t) = (&ec[c], &oc[c], &step[c], &temporal[c]);
+        let sp_out = &mut spatial[c];
+        let mut f = [0f32; 8];
         for l in 0..8 {
             let (ca, sa, cb, sb) = (e.ux[l], e.uy[l], o.ux[l], o.uy[l]);
             let c_ab = madd::<FMA>(ca, cb, sa * sb).abs();
@@ -606,15 +691,16 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
             sp_out[l] = sp;
             if DISTANCE {
                 let lb = madd::<FMA>(mx, mx, my * my);
-                lb_out[l] = lb;
+                lb_sq[c][l] = lb;
                 // Per lane the first sample with the smallest bound.
                 let lower = lb < min_lb[l];
                 min_at[l] = if lower { (8 * c + l) as u32 } else { min_at[l] };
                 min_lb[l] = if lower { lb } else { min_lb[l] };
             }
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
-            k_out[l] = k_in[l] * (1.0 - (t[l] + sp)).max(0.0);
+            f[l] = (1.0 - (t[l] + sp)).max(0.0);
         }
+        factors(c, &f);
     }
     let first = first.iter().copied().min().unwrap_or(u32::MAX);
     let min_lb_sq_m2 = min_lb.iter().copied().fold(f32::INFINITY, f32::min);
@@ -647,21 +733,40 @@ pub(crate) fn rescale_pair(
     }
 }
 
-/// One draw's factors `keep[j] = 1 - risk_i(t_j)` into the sum over the vehicle's draws and
-/// into the product of each scene it belongs to (`scenes`: whole rows of `keep.len()`).
+/// One draw's factors `keep[j] = 1 - risk_i(t_j)` of a vehicle drawn once into the sum over
+/// its draws and into the product of every scene (`scenes`: whole rows of `keep.len()`, a
+/// multiple of eight: the padded length).
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
 pub(crate) fn accumulate_draw(keep: &[f32], sum: &mut [f32], scenes: &mut [f32]) {
-    let n = keep.len();
-    let sum = &mut sum[..n];
-    for j in 0..n {
-        sum[j] += keep[j];
-    }
-    for s in 0..scenes.len() / n {
-        let row = &mut scenes[s * n..(s + 1) * n];
-        for j in 0..n {
-            row[j] *= keep[j];
+    let keep = keep.as_chunks::<8>().0;
+    let nc = keep.len();
+    let sum = &mut sum.as_chunks_mut::<8>().0[..nc];
+    for (s, k) in sum.iter_mut().zip(keep) {
+        for l in 0..8 {
+            s[l] += k[l];
         }
     }
+    for row in scenes.as_chunks_mut::<8>().0.chunks_exact_mut(nc) {
+        for (r, k) in row.iter_mut().zip(keep) {
+            for l in 0..8 {
+                r[l] *= k[l];
+            }
+        }
+    }
+}
+
+/// The smallest of `xs` (infinite when empty; NaN-free data), eight lanes at a time.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+pub(crate) fn min_of(xs: &[f32]) -> f32 {
+    let (chunks, rest) = xs.as_chunks::<8>();
+    let mut acc = [f32::INFINITY; 8];
+    for chunk in chunks {
+        for l in 0..8 {
+            acc[l] = if chunk[l] < acc[l] { chunk[l] } else { acc[l] };
+        }
+    }
+    let lanes = acc.iter().copied().fold(f32::INFINITY, f32::min);
+    rest.iter().copied().fold(lanes, f32::min)
 }
 
 /// Smallest box distance over the first `n` grid samples (to 1e-6 relative), starting from

@@ -26,9 +26,9 @@ pub const RISK_TOLERANCE: f64 = 1e-6;
 pub struct Exact {
     /// Risk(t_j) of eq. 21 over the union.
     pub row: Vec<f64>,
-    /// Per vehicle in the union: the TTC search from t0, and the smallest box distance over
-    /// the samples.
-    pub vehicles: Vec<(u64, Option<f64>, f64)>,
+    /// Per vehicle in the union: the TTC search from t0, the smallest box distance over
+    /// the samples (0 on contact) and the factor 1 - risk_i(t_j) of eq. 21 at every sample.
+    pub vehicles: Vec<(u64, Option<f64>, f64, Vec<f64>)>,
 }
 
 fn other_track(
@@ -62,8 +62,14 @@ fn other_track(
     )
 }
 
-/// Eq. 20/21 for every candidate of `result` (in its order), in f64 with libm `exp`.
-pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exact> {
+/// Eq. 20/21 for every candidate `(target_y_m, accel_mps2)` over the vehicles of `scene` in
+/// `in_union`, in f64 with libm `exp`; a vehicle outside the union must touch no candidate.
+pub fn exact(
+    scene: &Scene,
+    config: &RiskConfig,
+    candidates: &[(f64, f64)],
+    in_union: &[u64],
+) -> Vec<Exact> {
     let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
     let params = TtcParams {
         tolerance_s: config.ttc_tolerance_s,
@@ -75,7 +81,7 @@ pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exa
         .map(|o| {
             (
                 o.id,
-                result.in_union.contains(&o.id),
+                in_union.contains(&o.id),
                 other_track(scene, o, config, &grid),
             )
         })
@@ -88,13 +94,12 @@ pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exa
     );
     let e = &scene.ego;
     let size = e.size_or(config.default_size);
-    result
-        .candidates
+    candidates
         .iter()
-        .map(|c| {
-            let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, c.target_y_m, scene.horizon_s);
+        .map(|&(target_y_m, accel_mps2)| {
+            let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, target_y_m, scene.horizon_s);
             let ego = Track::new(
-                EgoCandidate::new(e.x_m, e.vx_mps, c.accel_mps2, lat),
+                EgoCandidate::new(e.x_m, e.vx_mps, accel_mps2, lat),
                 size.length_m,
                 size.width_m,
                 &grid,
@@ -112,6 +117,7 @@ pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exa
                     continue;
                 }
                 let mut min_d = f64::INFINITY;
+                let mut factors = Vec::with_capacity(grid.len());
                 for (j, k) in keep.iter_mut().enumerate() {
                     let t = grid.time_s(j);
                     let (a, b) = (ego.obb_at_sample(j), other.obb_at_sample(j));
@@ -129,9 +135,12 @@ pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exa
                             * (-(t - tc) * (t - tc) * k2).exp()
                     });
                     let spatial = config.weight_mdm * (-(x * x * k3 + y * y * k4)).exp();
-                    *k *= 1.0 - (temporal + spatial);
+                    let factor = 1.0 - (temporal + spatial);
+                    *k *= factor;
+                    factors.push(factor);
                 }
-                vehicles.push((*id, ttc, if ttc.is_some() { 0.0 } else { min_d }));
+                let min_d = if ttc.is_some() { 0.0 } else { min_d };
+                vehicles.push((*id, ttc, min_d, factors));
             }
             Exact {
                 row: keep.iter().map(|k| 1.0 - k).collect(),
@@ -141,10 +150,18 @@ pub fn exact(scene: &Scene, config: &RiskConfig, result: &Assessment) -> Vec<Exa
         .collect()
 }
 
+fn candidates_of(result: &Assessment) -> Vec<(f64, f64)> {
+    result
+        .candidates
+        .iter()
+        .map(|c| (c.target_y_m, c.accel_mps2))
+        .collect()
+}
+
 /// The largest risk difference between the engine and [`exact`]; panics on any difference in
 /// a contact, a TTC beyond 1e-9 s or a minimum distance beyond 1e-6 relative.
 pub fn compare(scene: &Scene, config: &RiskConfig, result: &Assessment) -> f64 {
-    let exact = exact(scene, config, result);
+    let exact = exact(scene, config, &candidates_of(result), &result.in_union);
     let mut worst = 0.0f64;
     for (k, (c, x)) in result.candidates.iter().zip(&exact).enumerate() {
         let map = &result
@@ -157,7 +174,7 @@ pub fn compare(scene: &Scene, config: &RiskConfig, result: &Assessment) -> f64 {
             worst = worst.max((got - want).abs());
         }
         assert_eq!(c.vehicles.len(), x.vehicles.len());
-        for (v, &(id, ttc, min_d)) in c.vehicles.iter().zip(&x.vehicles) {
+        for (v, &(id, ttc, min_d, _)) in c.vehicles.iter().zip(&x.vehicles) {
             assert_eq!(v.id, id);
             let ctx = || {
                 format!(
@@ -206,7 +223,9 @@ fn vehicle(
         ay_mps2: 0.0,
         length_m: Some(4.0 + (id % 3) as f64),
         width_m: Some(1.8 + 0.1 * (id % 3) as f64),
-        slot: id.is_multiple_of(2).then(|| CONTEXT_SLOTS[id as usize].to_owned()),
+        slot: id
+            .is_multiple_of(2)
+            .then(|| CONTEXT_SLOTS[id as usize].to_owned()),
         predicted: Some(predicted),
     }
 }
@@ -287,5 +306,119 @@ fn the_benchmark_scene_matches_the_exact_computation() {
         let worst = compare(&scene, &config, &result);
         eprintln!("scene12 literal={literal}: largest risk difference {worst:e}");
         assert!(worst <= RISK_TOLERANCE, "largest risk difference {worst}");
+    }
+}
+
+/// A number in [-1, 1) from `seed` and two indices (a fixed hash; no state).
+fn noise(seed: u64, a: usize, b: usize) -> f64 {
+    let mut z = seed ^ (a as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (b as u64) << 32;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+proptest! {
+    #![proptest_config(Config { cases: 12, rng_seed: RngSeed::Fixed(0x0_4AC1F), ..Config::default() })]
+
+    /// The uncertainty-aware mode on random scenes with K = 7 draws that drift apart (and one
+    /// vehicle without a prediction, evaluated once): its expected maps, peaks of the expected
+    /// risk and E[max_t Risk] within [`RISK_TOLERANCE`] of the product over the vehicles of
+    /// the exact per-draw factors, its collision probabilities the exact fractions of
+    /// touching draws.
+    #[test]
+    fn expected_maps_match_the_exact_computation_on_random_scenes(
+        ego_v in prop_oneof![Just(30.0), 5.0..40.0f64],
+        ego_vy in prop_oneof![Just(0.0), -1.0..1.0f64],
+        others in proptest::collection::vec(
+            (-60.0..70.0f64, lane(), 0.0..42.0f64, -4.0..2.0f64, lane(), 1.5..5.0f64),
+            1..6,
+        ),
+        seed in proptest::num::u64::ANY,
+    ) {
+        const K: usize = 7;
+        let mut scene = random_scene((ego_v, 6.0, ego_vy, 0.0), &others);
+        // The last vehicle keeps a constant velocity in every draw.
+        if let Some(last) = scene.others.last_mut() {
+            last.predicted = None;
+        }
+        let draws: Vec<Scene> = (0..K)
+            .map(|k| {
+                let mut s = scene.clone();
+                for (i, o) in s.others.iter_mut().enumerate() {
+                    let (dvx, dvy) = (3.0 * noise(seed, k, 2 * i), 0.4 * noise(seed, k, 2 * i + 1));
+                    if let Some(p) = o.predicted.as_mut() {
+                        for (j, q) in p.iter_mut().enumerate() {
+                            let t = 0.2 * (j + 1) as f64;
+                            q[0] += dvx * t;
+                            q[1] += dvy * t;
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        let config = RiskConfig { accel_step_mps2: 1.0, ..RiskConfig::default() };
+        let mean = assess(&scene, &config).unwrap();
+        let e = trajrisk_risk::assess_expected(&scene, &draws, &config).unwrap();
+        let cands = candidates_of(&mean);
+        let base = exact(&scene, &config, &cands, &e.in_union);
+        let per_draw: Vec<Vec<Exact>> =
+            draws.iter().map(|d| exact(d, &config, &cands, &e.in_union)).collect();
+        let drawn: Vec<bool> = scene
+            .others
+            .iter()
+            .filter(|o| e.in_union.contains(&o.id))
+            .map(|o| o.predicted.is_some())
+            .collect();
+        let n_a = mean.accel_mps2.len();
+        let mut worst = 0.0f64;
+        for (c, cand) in mean.candidates.iter().enumerate() {
+            let n = base[c].row.len();
+            // Per vehicle: its factor in draw k (the scene's own when it is not drawn).
+            let factor = |i: usize, k: usize, j: usize| {
+                let x = if drawn[i] { &per_draw[k][c] } else { &base[c] };
+                x.vehicles[i].3[j]
+            };
+            let n_v = drawn.len();
+            let row = &e.maps[c / n_a].risk[(c % n_a) * n..(c % n_a + 1) * n];
+            let mut peak = 0.0f64;
+            for (j, got) in row.iter().enumerate() {
+                let keep: f64 = (0..n_v)
+                    .map(|i| (0..K).map(|k| factor(i, k, j)).sum::<f64>() / K as f64)
+                    .product();
+                let want = (1.0 - keep).clamp(0.0, 1.0);
+                worst = worst.max((got - want).abs());
+                peak = peak.max(want);
+            }
+            worst = worst.max((e.max_expected_risk[c] - peak).abs());
+            let expected_max = (0..K)
+                .map(|k| {
+                    (0..n)
+                        .map(|j| 1.0 - (0..n_v).map(|i| factor(i, k, j)).product::<f64>())
+                        .fold(0.0, f64::max)
+                })
+                .sum::<f64>()
+                / K as f64;
+            worst = worst.max((e.expected_max_risk[c] - expected_max).abs());
+            let mut no_collision = 1.0f64;
+            for (i, &d) in drawn.iter().enumerate() {
+                let hits = if d {
+                    (0..K).filter(|&k| per_draw[k][c].vehicles[i].1.is_some()).count()
+                } else {
+                    usize::from(base[c].vehicles[i].1.is_some())
+                };
+                let k = if d { K } else { 1 };
+                no_collision *= 1.0 - hits as f64 / k as f64;
+            }
+            prop_assert_eq!(
+                e.collision_probability[c],
+                1.0 - no_collision,
+                "{:?} a_x {}",
+                cand.lateral,
+                cand.accel_mps2
+            );
+        }
+        prop_assert!(worst <= RISK_TOLERANCE, "largest risk difference {}", worst);
     }
 }
