@@ -164,36 +164,37 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
     let ctx = Context::new(grid, config, &others, relevant);
     let ego = &scene.ego;
-    let results: Vec<(Vec<f64>, CandidateRisk)> = jobs
-        .par_iter()
-        .with_min_len(8)
-        .map_init(
-            || (EgoSlot::default(), Scratch::default()),
-            |(scratch, buffers), &(m, accel)| {
-                let target = targets[m];
-                let track = ego_track(scratch, ego, accel, &laterals[m], ego_size, &grid, config);
-                let (row, vehicles) = ctx.evaluate(track, buffers);
-                let (max_risk, risk_rise, first_contact_s, first_contact_id) =
-                    summarise(&row, &vehicles);
-                let candidate = CandidateRisk {
-                    lateral: target.lateral,
-                    target_y_m: target.target_y_m,
-                    accel_mps2: accel,
-                    longitudinal: Longitudinal::classify(
-                        accel,
-                        config.constant_speed_threshold_mps2,
-                    ),
-                    max_risk,
-                    risk_rise,
-                    first_contact_s,
-                    first_contact_id,
-                    admissible: false,
-                    vehicles,
-                };
-                (row, candidate)
-            },
-        )
-        .collect();
+    let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch), &(m, accel): &(usize, f64)| {
+        let target: crate::candidate::LateralTarget = targets[m];
+        let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
+        let (row, vehicles) = ctx.evaluate(track, buffers);
+        let (max_risk, risk_rise, first_contact_s, first_contact_id) = summarise(&row, &vehicles);
+        let candidate = CandidateRisk {
+            lateral: target.lateral,
+            target_y_m: target.target_y_m,
+            accel_mps2: accel,
+            longitudinal: Longitudinal::classify(accel, config.constant_speed_threshold_mps2),
+            max_risk,
+            risk_rise,
+            first_contact_s,
+            first_contact_id,
+            admissible: false,
+            vehicles,
+        };
+        (row, candidate)
+    };
+    let init = || (EgoSlot::default(), Scratch::default());
+    // With one thread the candidates run on the calling thread: handing them to the pool's
+    // only worker and waiting for it costs two thread wake-ups and nothing runs alongside.
+    let results: Vec<(Vec<f64>, CandidateRisk)> = if rayon::current_num_threads() <= 1 {
+        let mut state = init();
+        jobs.iter().map(|job| evaluate(&mut state, job)).collect()
+    } else {
+        jobs.par_iter()
+            .with_min_len(8)
+            .map_init(init, evaluate)
+            .collect()
+    };
 
     let n_times = grid.len();
     let mut maps: Vec<RiskMap> = targets
@@ -321,119 +322,125 @@ pub fn assess_expected(
     // block instead of once per candidate (the draws of all vehicles do not fit in the
     // cache). Each candidate's arithmetic is unchanged: vehicle by vehicle, draw by draw.
     const BLOCK: usize = 8;
-    let blocks: Vec<Vec<(Vec<f64>, f64, f64)>> = jobs
-        .par_chunks(BLOCK)
-        .map_init(
-            || {
-                (
-                    Vec::<EgoSlot>::new(),
-                    [vec![0f32; len], vec![0f32; len], vec![0f32; len]],
-                    vec![0f32; len],
-                    Vec::new(),
-                )
-            },
-            |(slots, [keep_one, sum_before, scene_before], spatial, temporal), block| {
-                let nb = block.len();
-                slots.resize_with(nb.max(slots.len()), EgoSlot::default);
-                let tracks: Vec<&Track<EgoCandidate>> = slots
-                    .iter_mut()
-                    .zip(block)
-                    .map(|(slot, &(m, accel))| {
-                        ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
-                    })
-                    .collect();
-                let mut keep_all = vec![1.0f64; nb * n];
-                let mut no_collision = vec![1.0f64; nb];
-                // Per candidate and scene, and per candidate for the sum over a vehicle's
-                // draws: rows of the padded length, so that the accumulation runs whole
-                // chunks of eight (the lanes past the last sample are never read).
-                let mut scene_keep = vec![1f32; nb * len * n_scenes];
-                let mut mean_keep = vec![0f32; nb * len];
-                let mut hits = vec![0usize; nb];
-                let terms = (
-                    ctx.step_s.as_slice(),
-                    ctx.ttc.contact_tolerance_m as f32,
-                    ctx.temporal_no_contact.as_slice(),
-                );
-                for draws in &per_vehicle {
-                    hits.iter_mut().for_each(|h| *h = 0);
-                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
-                    for (k, other) in draws.iter().enumerate() {
-                        for (b, track) in tracks.iter().enumerate() {
-                            let pairs = (&ctx.weights, *track, *other);
-                            let hit = if draws.len() == 1 {
-                                // Drawn once: its factors 1 - risk_i(t) go into every scene.
-                                let pass = pair_pass_draw(
-                                    pairs.0, pairs.1, pairs.2, terms, keep_one, spatial,
-                                );
-                                let hit = ctx.first_contact(track, other, pass);
-                                if let Some(t) = hit {
-                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                    rescale_pair(temporal, spatial, &ones, keep_one);
-                                }
-                                let mean = &mut mean_keep[b * len..(b + 1) * len];
-                                let scenes =
-                                    &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
-                                accumulate_draw(keep_one, mean, scenes);
-                                hit
-                            } else {
-                                // Scene k holds draw k of every vehicle.
-                                let row = (b * n_scenes + k) * len;
-                                let mut sink = DrawSink {
-                                    sum: &mut mean_keep[b * len..(b + 1) * len],
-                                    scene: &mut scene_keep[row..row + len],
-                                    sum_before,
-                                    scene_before,
-                                };
-                                let pass = pair_pass_draw_into(
-                                    pairs.0,
-                                    pairs.1,
-                                    pairs.2,
-                                    terms,
-                                    spatial,
-                                    sink.reborrow(),
-                                );
-                                let hit = ctx.first_contact(track, other, pass);
-                                if let Some(t) = hit {
-                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                    redo_draw(temporal, spatial, sink);
-                                }
-                                hit
+    let init = || {
+        (
+            Vec::<EgoSlot>::new(),
+            [vec![0f32; len], vec![0f32; len], vec![0f32; len]],
+            vec![0f32; len],
+            Vec::new(),
+        )
+    };
+    type BlockState = (Vec<EgoSlot>, [Vec<f32>; 3], Vec<f32>, Vec<f32>);
+    let run_block =
+        |(slots, [keep_one, sum_before, scene_before], spatial, temporal): &mut BlockState,
+         block: &[(usize, f64)]| {
+            let nb = block.len();
+            slots.resize_with(nb.max(slots.len()), EgoSlot::default);
+            let tracks: Vec<&Track<EgoCandidate>> = slots
+                .iter_mut()
+                .zip(block)
+                .map(|(slot, &(m, accel))| {
+                    ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
+                })
+                .collect();
+            let mut keep_all = vec![1.0f64; nb * n];
+            let mut no_collision = vec![1.0f64; nb];
+            // Per candidate and scene, and per candidate for the sum over a vehicle's
+            // draws: rows of the padded length, so that the accumulation runs whole
+            // chunks of eight (the lanes past the last sample are never read).
+            let mut scene_keep = vec![1f32; nb * len * n_scenes];
+            let mut mean_keep = vec![0f32; nb * len];
+            let mut hits = vec![0usize; nb];
+            let terms = (
+                ctx.step_s.as_slice(),
+                ctx.ttc.contact_tolerance_m as f32,
+                ctx.temporal_no_contact.as_slice(),
+            );
+            for draws in &per_vehicle {
+                hits.iter_mut().for_each(|h| *h = 0);
+                mean_keep.iter_mut().for_each(|v| *v = 0.0);
+                for (k, other) in draws.iter().enumerate() {
+                    for (b, track) in tracks.iter().enumerate() {
+                        let pairs = (&ctx.weights, *track, *other);
+                        let hit = if draws.len() == 1 {
+                            // Drawn once: its factors 1 - risk_i(t) go into every scene.
+                            let pass =
+                                pair_pass_draw(pairs.0, pairs.1, pairs.2, terms, keep_one, spatial);
+                            let hit = ctx.first_contact(track, other, pass);
+                            if let Some(t) = hit {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                rescale_pair(temporal, spatial, &ones, keep_one);
+                            }
+                            let mean = &mut mean_keep[b * len..(b + 1) * len];
+                            let scenes =
+                                &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
+                            accumulate_draw(keep_one, mean, scenes);
+                            hit
+                        } else {
+                            // Scene k holds draw k of every vehicle.
+                            let row = (b * n_scenes + k) * len;
+                            let mut sink = DrawSink {
+                                sum: &mut mean_keep[b * len..(b + 1) * len],
+                                scene: &mut scene_keep[row..row + len],
+                                sum_before,
+                                scene_before,
                             };
-                            hits[b] += usize::from(hit.is_some());
-                        }
-                    }
-                    let k = draws.len() as f64;
-                    for b in 0..nb {
-                        let (keep, mean) = (
-                            &mut keep_all[b * n..(b + 1) * n],
-                            &mean_keep[b * len..b * len + n],
-                        );
-                        for (a, &s) in keep.iter_mut().zip(mean) {
-                            *a *= f64::from(s) / k;
-                        }
-                        no_collision[b] *= 1.0 - hits[b] as f64 / k;
+                            let pass = pair_pass_draw_into(
+                                pairs.0,
+                                pairs.1,
+                                pairs.2,
+                                terms,
+                                spatial,
+                                sink.reborrow(),
+                            );
+                            let hit = ctx.first_contact(track, other, pass);
+                            if let Some(t) = hit {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                redo_draw(temporal, spatial, sink);
+                            }
+                            hit
+                        };
+                        hits[b] += usize::from(hit.is_some());
                     }
                 }
-                (0..nb)
-                    .map(|b| {
-                        let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
-                            .iter()
-                            .map(|&k| (1.0 - k).clamp(0.0, 1.0))
-                            .collect();
-                        // max_t (1 - keep) is 1 - min_t keep (both monotone, so the same
-                        // value as clamping every sample).
-                        let expected_max = scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes]
-                            .chunks_exact(len)
-                            .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
-                            .sum::<f64>()
-                            / n_scenes as f64;
-                        (row, expected_max, 1.0 - no_collision[b])
-                    })
-                    .collect()
-            },
-        )
-        .collect();
+                let k = draws.len() as f64;
+                for b in 0..nb {
+                    let (keep, mean) = (
+                        &mut keep_all[b * n..(b + 1) * n],
+                        &mean_keep[b * len..b * len + n],
+                    );
+                    for (a, &s) in keep.iter_mut().zip(mean) {
+                        *a *= f64::from(s) / k;
+                    }
+                    no_collision[b] *= 1.0 - hits[b] as f64 / k;
+                }
+            }
+            (0..nb)
+                .map(|b| {
+                    let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
+                        .iter()
+                        .map(|&k| (1.0 - k).clamp(0.0, 1.0))
+                        .collect();
+                    // max_t (1 - keep) is 1 - min_t keep (both monotone, so the same
+                    // value as clamping every sample).
+                    let expected_max = scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes]
+                        .chunks_exact(len)
+                        .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
+                        .sum::<f64>()
+                        / n_scenes as f64;
+                    (row, expected_max, 1.0 - no_collision[b])
+                })
+                .collect()
+        };
+    // With one thread the blocks run on the calling thread (see `assess`).
+    let blocks: Vec<Vec<(Vec<f64>, f64, f64)>> = if rayon::current_num_threads() <= 1 {
+        let mut state = init();
+        jobs.chunks(BLOCK)
+            .map(|block| run_block(&mut state, block))
+            .collect()
+    } else {
+        jobs.par_chunks(BLOCK).map_init(init, run_block).collect()
+    };
     let results = blocks.into_iter().flatten();
     let mut maps: Vec<RiskMap> = targets
         .iter()

@@ -78,3 +78,25 @@ fn collision_probability_counts_the_colliding_draws() {
         Err(RiskError::Samples)
     );
 }
+
+/// One thread (the calling thread runs every block) and the global pool give the same result.
+#[test]
+fn expected_results_do_not_depend_on_the_thread_count() {
+    let scene = scene12();
+    let mut draws = vec![scene.clone(); 3];
+    for (k, d) in draws.iter_mut().enumerate() {
+        for o in &mut d.others {
+            for (j, p) in o.predicted.iter_mut().flatten().enumerate() {
+                p[0] += 0.05 * (k as f64 - 1.0) * j as f64;
+            }
+        }
+    }
+    let config = RiskConfig::default();
+    let parallel = assess_expected(&scene, &draws, &config).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let serial = pool.install(|| assess_expected(&scene, &draws, &config).unwrap());
+    assert_eq!(parallel, serial);
+}
