@@ -213,9 +213,9 @@ pub(crate) struct Context<'a> {
 }
 
 /// Per-thread buffers of [`Context::evaluate`], one value per grid sample. The per-sample
-/// risk arithmetic runs in f32 (four lanes per SSE register): risks are in [0, 1] and need
-/// about 1e-6, not 1e-16 (`maps_match_the_formula_evaluated_directly` checks 1e-5 against an
-/// f64 evaluation with libm).
+/// risk arithmetic runs in f32 (eight lanes per AVX register): risks are in [0, 1] and need
+/// 1e-6, not 1e-16 (the `oracle` integration tests check 1e-6 against an f64 evaluation with
+/// libm on random scenes).
 #[derive(Default)]
 pub(crate) struct Scratch {
     keep: Vec<f32>,

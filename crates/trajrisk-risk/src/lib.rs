@@ -25,6 +25,14 @@
 //! The union of eq. 21 runs over the vehicles a scene marks with a lane-adjacency slot and over
 //! every other vehicle that some candidate could reach ([`reach`]); the rest are reported in
 //! [`Assessment::out_of_reach`]. The decision is in [`decision`].
+//!
+//! Accuracy: every risk value (maps, per-candidate peaks and rises, expected maps, their peaks,
+//! E[max_t Risk]) is within 1e-6 absolute of eq. 20/21 evaluated exactly in f64 (in practice
+//! within 5e-7; the per-sample arithmetic runs in single precision, with fused multiply-adds
+//! where the CPU has them). TTCs and contacts are those of the continuous search from t0 on
+//! every pair, minimum distances are within 1e-6 relative of the smallest box distance over
+//! the grid samples, collision probabilities are exact fractions of touching draws. The
+//! integration test `oracle` checks all of it against a direct evaluation on random scenes.
 
 pub mod assessment;
 pub mod candidate;
