@@ -805,7 +805,7 @@ fn min_distance(
     let dist = |j: usize| distance_disjoint_obb_obb(&ego.obb_at_sample(j), &other.obb_at_sample(j));
     // For parallel boxes (the common case of two cars along the lanes) the margins' norm is
     // the distance itself; evaluated again in f64.
-    let (ua, ub) = (ego.axis_at_sample(start), other.axis_at_sample(start));
+    let (ua, ub) = (ego.samples[start].axis, other.samples[start].axis);
     if (ua[0] * ub[1] - ua[1] * ub[0]).abs() <= 1e-12 {
         let m = margins_obb_obb(&ego.obb_at_sample(start), &other.obb_at_sample(start));
         let (x, y) = (m.longitudinal_m, m.lateral_m);

@@ -65,7 +65,7 @@ impl EgoEnvelope {
     pub fn can_reach<M: Motion>(&self, other: &Track<M>, grid: &TimeGrid, slack_m: f64) -> bool {
         let reach = self.radius_m + other.radius_m + slack_m;
         self.bounds_m.iter().enumerate().any(|(j, e)| {
-            let (a, b) = (other.sample(j), other.sample(j + 1));
+            let (a, b) = (&other.samples[j], &other.samples[j + 1]);
             let h = grid.time_s(j + 1) - grid.time_s(j);
             let pad = a.accel_bound_mps2 * h * h / 8.0 + reach;
             let (ox_min, ox_max) = (

@@ -116,8 +116,8 @@ pub struct Sample {
 pub struct Track<M> {
     /// The continuous motion.
     pub motion: M,
-    /// One sample per grid point, field by field (see [`Track::sample`]).
-    states: SampleArrays,
+    /// One sample per grid point.
+    pub samples: Vec<Sample>,
     /// The samples' centres and axes as separate arrays (x, y, axis x, axis y), for loops
     /// that the compiler vectorises.
     pub soa: SoaPoses,
@@ -159,7 +159,7 @@ impl<M: Motion> Track<M> {
     ) -> Self {
         let mut track = Self {
             motion,
-            states: SampleArrays::default(),
+            samples: Vec::with_capacity(grid.len()),
             soa: SoaPoses::default(),
             half_length_m: 0.5 * length_m,
             half_width_m: 0.5 * width_m,
@@ -219,45 +219,24 @@ impl<M: Motion> Track<M> {
     /// that the per-sample arithmetic vectorises (the ego's track is refilled per candidate).
     fn fill_from(&mut self, grid: &TimeGrid, st: &mut StateArrays) {
         st.prepare_derived(grid);
-        let (a, w) = fill_arrays(self.hold_speed_mps, self.radius_m, st, &mut self.soa);
-        self.states.take_from(st);
+        let (a, w) = fill_arrays(
+            self.hold_speed_mps,
+            self.radius_m,
+            st,
+            &mut self.samples,
+            &mut self.soa,
+        );
         self.max_accel_mps2 = a;
         self.max_turn_rate_radps = w;
-    }
-
-    /// Sample `j` (one per grid point).
-    #[inline]
-    pub fn sample(&self, j: usize) -> Sample {
-        let a = &self.states;
-        Sample {
-            centre_m: [a.cx[j], a.cy[j]],
-            velocity_mps: [a.vx[j], a.vy[j]],
-            axis: [a.ux[j], a.uy[j]],
-            accel_bound_mps2: a.accel[j],
-            turn_rate_bound_radps: a.turn[j],
-            accel_bound_ahead_mps2: a.ahead_a[j],
-            turn_rate_bound_ahead_radps: a.ahead_w[j],
-        }
-    }
-
-    /// Every sample, in grid order.
-    pub fn samples(&self) -> Vec<Sample> {
-        (0..self.states.cx.len()).map(|j| self.sample(j)).collect()
-    }
-
-    /// The unit heading at sample `j`.
-    #[inline]
-    pub fn axis_at_sample(&self, j: usize) -> [f64; 2] {
-        [self.states.ux[j], self.states.uy[j]]
     }
 
     /// The box at sample `j`.
     #[inline]
     pub fn obb_at_sample(&self, j: usize) -> Obb {
-        let a = &self.states;
+        let s = &self.samples[j];
         Obb {
-            centre_m: [a.cx[j], a.cy[j]],
-            axis: [a.ux[j], a.uy[j]],
+            centre_m: s.centre_m,
+            axis: s.axis,
             half_length_m: self.half_length_m,
             half_width_m: self.half_width_m,
         }
@@ -271,7 +250,7 @@ impl<M: Motion> Track<M> {
         let axis = if speed >= self.hold_speed_mps && speed > 0.0 {
             [v[0] / speed, v[1] / speed]
         } else {
-            self.axis_at_sample(grid.step_index(t_s))
+            self.samples[grid.step_index(t_s)].axis
         };
         (
             Obb {
@@ -375,41 +354,6 @@ impl SoaPoses {
     }
 }
 
-/// A track's samples field by field, taken over from the [`StateArrays`] that computed them
-/// (the buffers are exchanged, not copied).
-#[derive(Debug, Clone, Default, PartialEq)]
-struct SampleArrays {
-    cx: Vec<f64>,
-    cy: Vec<f64>,
-    vx: Vec<f64>,
-    vy: Vec<f64>,
-    ux: Vec<f64>,
-    uy: Vec<f64>,
-    accel: Vec<f64>,
-    turn: Vec<f64>,
-    ahead_a: Vec<f64>,
-    ahead_w: Vec<f64>,
-}
-
-impl SampleArrays {
-    /// Exchanges the buffers with `st` after [`fill_arrays`]: the track gets the samples, `st`
-    /// the track's previous buffers (their values are overwritten by the next fill, which
-    /// sizes them).
-    fn take_from(&mut self, st: &mut StateArrays) {
-        use std::mem::swap;
-        swap(&mut self.cx, &mut st.cx);
-        swap(&mut self.cy, &mut st.cy);
-        swap(&mut self.vx, &mut st.vx);
-        swap(&mut self.vy, &mut st.vy);
-        swap(&mut self.ux, &mut st.ux);
-        swap(&mut self.uy, &mut st.uy);
-        swap(&mut self.accel, &mut st.accel);
-        swap(&mut self.turn, &mut st.turn);
-        swap(&mut self.ahead_a, &mut st.ahead_a);
-        swap(&mut self.ahead_w, &mut st.ahead_w);
-    }
-}
-
 /// The state of a motion at every grid sample, from which a track is filled: centre (m),
 /// velocity (m/s) and the |a_x|, |a_y| bounds over each sub-step `[t_j, t_j+1]` (m/s²; the
 /// last sample's are not used), plus the buffers derived from them. Reusable: a caller that
@@ -503,7 +447,13 @@ impl StateArrays {
 /// Array by array, so that the per-sample arithmetic vectorises (the ego's track is refilled
 /// per candidate).
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
-fn fill_arrays(hold: f64, radius_m: f64, st: &mut StateArrays, soa: &mut SoaPoses) -> (f64, f64) {
+fn fill_arrays(
+    hold: f64,
+    radius_m: f64,
+    st: &mut StateArrays,
+    samples: &mut Vec<Sample>,
+    soa: &mut SoaPoses,
+) -> (f64, f64) {
     let n = st.cx.len();
     let all_moving = derive_bounds(
         hold,
@@ -516,6 +466,8 @@ fn fill_arrays(hold: f64, radius_m: f64, st: &mut StateArrays, soa: &mut SoaPose
         (*a, *w) = (0.0, 0.0);
     }
     let StateArrays {
+        cx,
+        cy,
         vx,
         vy,
         accel,
@@ -538,13 +490,26 @@ fn fill_arrays(hold: f64, radius_m: f64, st: &mut StateArrays, soa: &mut SoaPose
         }
     }
     // Suffix maxima: bounds valid from each sample to the horizon.
-    let (accel, turn) = (&accel[..n], &turn[..n]);
+    let (cx, cy, vx, vy) = (&cx[..n], &cy[..n], &vx[..n], &vy[..n]);
+    let (ux, uy, accel, turn) = (&ux[..n], &uy[..n], &accel[..n], &turn[..n]);
     let (ahead_a, ahead_w) = (&mut ahead_a[..n], &mut ahead_w[..n]);
     let (mut a, mut w) = (0.0f64, 0.0f64);
     for j in (0..n).rev() {
         a = a.max(accel[j]);
         w = w.max(turn[j]);
         (ahead_a[j], ahead_w[j]) = (a, w);
+    }
+    samples.resize(n, Sample::default());
+    for (j, s) in samples[..n].iter_mut().enumerate() {
+        *s = Sample {
+            centre_m: [cx[j], cy[j]],
+            velocity_mps: [vx[j], vy[j]],
+            axis: [ux[j], uy[j]],
+            accel_bound_mps2: accel[j],
+            turn_rate_bound_radps: turn[j],
+            accel_bound_ahead_mps2: ahead_a[j],
+            turn_rate_bound_ahead_radps: ahead_w[j],
+        };
     }
     // The slack of every sub-step (0 at the last sample: no sub-step ahead, and its bounds
     // are 0).
@@ -743,7 +708,7 @@ mod tests {
     fn assert_same_as_reference<M: Motion + Clone>(track: &Track<M>, grid: &TimeGrid) {
         let (samples, soa, max_a, max_w) =
             reference(&track.motion, track.radius_m, grid, track.hold_speed_mps);
-        assert_eq!(track.samples(), samples);
+        assert_eq!(track.samples, samples);
         assert_eq!(track.soa, soa);
         assert_eq!(track.max_accel_mps2.to_bits(), max_a.to_bits());
         assert_eq!(track.max_turn_rate_radps.to_bits(), max_w.to_bits());
@@ -828,7 +793,7 @@ mod tests {
         let s = CubicSpline2::new(0.5, &pts, [1.0, 1.0]).unwrap();
         let track = Track::new(OtherMotion::Spline(s), 4.0, 2.0, &g, 0.5);
         let h = std::f64::consts::FRAC_1_SQRT_2;
-        let last = *track.samples().last().unwrap();
+        let last = track.samples.last().unwrap();
         assert!((last.axis[0].abs() - h).abs() < 1e-6 && (last.axis[1].abs() - h).abs() < 1e-6);
         // A standing vehicle points along the road.
         let still = OtherMotion::ConstantVelocity {
@@ -836,14 +801,14 @@ mod tests {
             velocity_mps: [0.0, 0.1],
         };
         let track = Track::new(still, 4.0, 2.0, &g, 0.5);
-        assert!(track.samples().iter().all(|s| s.axis == [1.0, 0.0]));
+        assert!(track.samples.iter().all(|s| s.axis == [1.0, 0.0]));
         assert_eq!(track.max_turn_rate_radps, 0.0);
     }
 
     fn check_turn_bounds<M: Motion>(track: &Track<M>, grid: &TimeGrid) {
         for j in 0..grid.n_steps() {
             let (t0, t1) = (grid.time_s(j), grid.time_s(j + 1));
-            let s = &track.sample(j);
+            let s = &track.samples[j];
             if !s.turn_rate_bound_radps.is_finite() {
                 continue;
             }

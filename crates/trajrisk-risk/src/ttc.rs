@@ -129,11 +129,11 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             if gaps.max_gap_m() <= tol_m {
                 return Some(t);
             }
-            let va = self.ego.sample(j).velocity_mps;
-            let vb = self.other.sample(j).velocity_mps;
+            let va = self.ego.samples[j].velocity_mps;
+            let vb = self.other.samples[j].velocity_mps;
             let v_rel = [vb[0] - va[0], vb[1] - va[1]];
             // Skip as much of the horizon as the bounds from here to the horizon allow.
-            let (se, so) = (self.ego.sample(j), self.other.sample(j));
+            let (se, so) = (&self.ego.samples[j], &self.other.samples[j]);
             let ahead = Bounds {
                 accel_mps2: se.accel_bound_ahead_mps2 + so.accel_bound_ahead_mps2,
                 ego_turn_radps: se.turn_rate_bound_ahead_radps,
@@ -150,9 +150,10 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             }
             // Otherwise advance through this sub-step with its own (tighter) bounds.
             let local = Bounds {
-                accel_mps2: se.accel_bound_mps2 + so.accel_bound_mps2,
-                ego_turn_radps: se.turn_rate_bound_radps,
-                other_turn_radps: so.turn_rate_bound_radps,
+                accel_mps2: self.ego.samples[j].accel_bound_mps2
+                    + self.other.samples[j].accel_bound_mps2,
+                ego_turn_radps: self.ego.samples[j].turn_rate_bound_radps,
+                other_turn_radps: self.other.samples[j].turn_rate_bound_radps,
             };
             if let Some(hit) = self.advance(t, grid.time_s(j + 1), gaps, v_rel, &local) {
                 return Some(hit);
