@@ -494,9 +494,11 @@ fn fill_arrays(
     let (ux, uy, accel, turn) = (&ux[..n], &uy[..n], &accel[..n], &turn[..n]);
     let (ahead_a, ahead_w) = (&mut ahead_a[..n], &mut ahead_w[..n]);
     let (mut a, mut w) = (0.0f64, 0.0f64);
+    // A plain comparison, not f64::max: the bounds are never NaN, and without max's NaN
+    // handling the running maximum is one instruction per sample on its dependency chain.
     for j in (0..n).rev() {
-        a = a.max(accel[j]);
-        w = w.max(turn[j]);
+        a = if accel[j] > a { accel[j] } else { a };
+        w = if turn[j] > w { turn[j] } else { w };
         (ahead_a[j], ahead_w[j]) = (a, w);
     }
     samples.resize(n, Sample::default());
