@@ -459,7 +459,11 @@ pub(crate) struct PairPass {
 /// by a few ulp; every target stays within the documented 1e-6 of eq. 20/21, see the crate
 /// docs).
 #[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1"
+))]
 pub(crate) fn pair_pass(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
@@ -493,7 +497,11 @@ pub(crate) fn pair_pass(
 /// [`pair_pass`] for the draws of the uncertainty-aware mode, which need no minimum distance
 /// ([`PairPass::min_lb_sq_m2`] is infinite): the factors `1 - risk_i(t_j)` of a pair that
 /// does not touch go to `keep_out`.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1"
+))]
 pub(crate) fn pair_pass_draw(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
@@ -540,7 +548,11 @@ impl DrawSink<'_> {
 /// [`pair_pass_draw`] with the factors of a pair that does not touch accumulated at once into
 /// `sink` (`sum += f`, `scene *= f`, the same arithmetic as [`accumulate_draws`], draw by
 /// draw), for a vehicle whose draws each belong to one scene.
-#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.1"))]
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1"
+))]
 pub(crate) fn pair_pass_draw_into(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
