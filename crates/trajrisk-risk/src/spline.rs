@@ -32,15 +32,15 @@ impl CubicSpline2 {
         if n == 0 || step_s.is_nan() || step_s <= 0.0 {
             return None;
         }
-        let mut coeffs = vec![[[0.0; 4]; 2]; n];
-        let mut slopes = vec![0.0; n + 1];
-        for dim in 0..2 {
-            let p: Vec<f64> = points_m.iter().map(|q| q[dim]).collect();
-            solve_slopes(step_s, &p, start_velocity_mps[dim], &mut slopes);
-            for k in 0..n {
-                coeffs[k][dim] = hermite(step_s, p[k], p[k + 1], slopes[k], slopes[k + 1]);
-            }
-        }
+        let slopes = solve_slopes(step_s, points_m, start_velocity_mps);
+        let coeffs = (0..n)
+            .map(|k| {
+                std::array::from_fn(|dim| {
+                    let (p0, p1) = (points_m[k][dim], points_m[k + 1][dim]);
+                    hermite(step_s, p0, p1, slopes[k][dim], slopes[k + 1][dim])
+                })
+            })
+            .collect();
         Some(Self { step_s, coeffs })
     }
 
@@ -119,43 +119,53 @@ impl CubicSpline2 {
     }
 }
 
-/// Slopes at the knots: `m[0] = v0`; C² continuity at interior knots; not-a-knot at the last
-/// interior knot. Tridiagonal, solved by the Thomas algorithm.
-fn solve_slopes(h: f64, p: &[f64], v0: f64, m: &mut [f64]) {
+/// Slopes at the knots, both coordinates at once: `m[0] = v0`; C² continuity at interior
+/// knots; not-a-knot at the last interior knot. Tridiagonal, solved by the Thomas algorithm;
+/// the matrix is the same for both coordinates, so its elimination is done once.
+fn solve_slopes(h: f64, p: &[[f64; 2]], v0: [f64; 2]) -> Vec<[f64; 2]> {
     let n = p.len() - 1;
+    let d: Vec<[f64; 2]> = p
+        .windows(2)
+        .map(|w| std::array::from_fn(|i| (w[1][i] - w[0][i]) / h))
+        .collect();
+    let mut m = vec![[0.0; 2]; n + 1];
     m[0] = v0;
-    let d: Vec<f64> = p.windows(2).map(|w| (w[1] - w[0]) / h).collect();
     if n == 1 {
         // Quadratic: zero third derivative.
-        m[1] = 2.0 * d[0] - v0;
-        return;
+        m[1] = std::array::from_fn(|i| 2.0 * d[0][i] - v0[i]);
+        return m;
     }
     // Unknowns m[1..=n]. Rows k = 1..n-1: m[k-1] + 4 m[k] + m[k+1] = 3 (d[k-1] + d[k]).
     // Last row (not-a-knot at knot n-1, combined with row n-1): 4 m[n-1] + 2 m[n] = d[n-2] + 5 d[n-1].
-    let mut sub = vec![0.0; n + 1];
-    let mut diag = vec![0.0; n + 1];
-    let mut sup = vec![0.0; n + 1];
-    let mut rhs = vec![0.0; n + 1];
-    for k in 1..n {
-        sub[k] = 1.0;
-        diag[k] = 4.0;
-        sup[k] = 1.0;
-        rhs[k] = 3.0 * (d[k - 1] + d[k]);
-    }
-    rhs[1] -= v0; // m[0] is known
-    sub[n] = 4.0;
+    // Sub-diagonal 1 (4 in the last row), diagonal 4 (2 in the last row), super-diagonal 1.
+    let sub = |k: usize| if k == n { 4.0 } else { 1.0 };
+    let mut diag = vec![4.0f64; n + 1];
     diag[n] = 2.0;
-    rhs[n] = d[n - 2] + 5.0 * d[n - 1];
+    let mut rhs = vec![[0.0f64; 2]; n + 1];
+    for k in 1..n {
+        rhs[k] = std::array::from_fn(|i| 3.0 * (d[k - 1][i] + d[k][i]));
+    }
+    for i in 0..2 {
+        rhs[1][i] -= v0[i]; // m[0] is known
+        rhs[n][i] = d[n - 2][i] + 5.0 * d[n - 1][i];
+    }
     // Forward elimination from row 1.
     for k in 2..=n {
-        let w = sub[k] / diag[k - 1];
-        diag[k] -= w * sup[k - 1];
-        rhs[k] -= w * rhs[k - 1];
+        let w = sub(k) / diag[k - 1];
+        diag[k] -= w;
+        for i in 0..2 {
+            rhs[k][i] -= w * rhs[k - 1][i];
+        }
     }
-    m[n] = rhs[n] / diag[n];
+    for i in 0..2 {
+        m[n][i] = rhs[n][i] / diag[n];
+    }
     for k in (1..n).rev() {
-        m[k] = (rhs[k] - sup[k] * m[k + 1]) / diag[k];
+        for i in 0..2 {
+            m[k][i] = (rhs[k][i] - m[k + 1][i]) / diag[k];
+        }
     }
+    m
 }
 
 /// Cubic through `(0, p0)`, `(h, p1)` with slopes `m0`, `m1`, as power-basis coefficients.
