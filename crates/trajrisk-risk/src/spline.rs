@@ -153,17 +153,13 @@ fn solve_slopes(h: f64, p: &[[f64; 2]], v0: [f64; 2]) -> Vec<[f64; 2]> {
     for k in 2..=n {
         let w = sub(k) / diag[k - 1];
         diag[k] -= w;
-        for i in 0..2 {
-            rhs[k][i] -= w * rhs[k - 1][i];
-        }
+        let above = rhs[k - 1];
+        rhs[k] = std::array::from_fn(|i| rhs[k][i] - w * above[i]);
     }
-    for i in 0..2 {
-        m[n][i] = rhs[n][i] / diag[n];
-    }
+    m[n] = std::array::from_fn(|i| rhs[n][i] / diag[n]);
     for k in (1..n).rev() {
-        for i in 0..2 {
-            m[k][i] = (rhs[k][i] - m[k + 1][i]) / diag[k];
-        }
+        let below = m[k + 1];
+        m[k] = std::array::from_fn(|i| (rhs[k][i] - below[i]) / diag[k]);
     }
     m
 }
