@@ -118,7 +118,9 @@ impl Assessment {
 
 /// Max, rise above the first sample and first contact of one candidate's row.
 fn summarise(row: &[f64], vehicles: &[VehicleRisk]) -> (f64, f64, Option<f64>, Option<u64>) {
-    let max_risk = row.iter().copied().fold(0.0, f64::max);
+    // A plain comparison, not f64::max (risks are never NaN): one instruction per sample on
+    // the dependency chain instead of three.
+    let max_risk = row.iter().fold(0.0, |m, &r| if r > m { r } else { m });
     let risk_rise = max_risk - row.first().copied().unwrap_or(0.0);
     let first = vehicles
         .iter()
@@ -164,12 +166,14 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
     let ctx = Context::new(grid, config, &others, relevant);
     let ego = &scene.ego;
-    let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch), &(m, accel): &(usize, f64)| {
+    let n_times = grid.len();
+    let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch),
+                    (&(m, accel), row): (&(usize, f64), &mut [f64])| {
         let target: crate::candidate::LateralTarget = targets[m];
         let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
-        let (row, vehicles) = ctx.evaluate(track, buffers);
-        let (max_risk, risk_rise, first_contact_s, first_contact_id) = summarise(&row, &vehicles);
-        let candidate = CandidateRisk {
+        let vehicles = ctx.evaluate(track, buffers, row);
+        let (max_risk, risk_rise, first_contact_s, first_contact_id) = summarise(row, &vehicles);
+        CandidateRisk {
             lateral: target.lateral,
             target_y_m: target.target_y_m,
             accel_mps2: accel,
@@ -180,37 +184,38 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             first_contact_id,
             admissible: false,
             vehicles,
-        };
-        (row, candidate)
+        }
     };
     let init = || (EgoSlot::default(), Scratch::default());
+    // Every candidate's row goes straight into one buffer: the maps' rows, map by map (the
+    // jobs' order).
+    let mut rows = vec![0.0f64; jobs.len() * n_times];
     // With one thread the candidates run on the calling thread: handing them to the pool's
     // only worker and waiting for it costs two thread wake-ups and nothing runs alongside.
-    let results: Vec<(Vec<f64>, CandidateRisk)> = if rayon::current_num_threads() <= 1 {
+    let mut candidates: Vec<CandidateRisk> = if rayon::current_num_threads() <= 1 {
         let mut state = init();
-        jobs.iter().map(|job| evaluate(&mut state, job)).collect()
+        jobs.iter()
+            .zip(rows.chunks_exact_mut(n_times))
+            .map(|job| evaluate(&mut state, job))
+            .collect()
     } else {
         jobs.par_iter()
+            .zip(rows.par_chunks_exact_mut(n_times))
             .with_min_len(8)
             .map_init(init, evaluate)
             .collect()
     };
-
-    let n_times = grid.len();
-    let mut maps: Vec<RiskMap> = targets
+    let per_map = accels.len() * n_times;
+    let maps: Vec<RiskMap> = targets
         .iter()
-        .map(|t| RiskMap {
+        .zip(rows.chunks(per_map))
+        .map(|(t, risk)| RiskMap {
             lateral: t.lateral,
             target_y_m: t.target_y_m,
-            risk: Vec::with_capacity(accels.len() * n_times),
+            risk: risk.to_vec(),
             n_times,
         })
         .collect();
-    let mut candidates = Vec::with_capacity(results.len());
-    for ((m, _), (row, candidate)) in jobs.iter().zip(results) {
-        maps[*m].risk.extend_from_slice(&row);
-        candidates.push(candidate);
-    }
     let lowest_peak_risk = mark_admissible(&mut candidates, config);
     let recommendation = recommend(&candidates, scene.ego.ax_mps2, config);
     let optional = optional_behaviours(&maps, &candidates);
@@ -458,7 +463,7 @@ pub fn assess_expected(
     let mut expected_max_risk = Vec::with_capacity(jobs.len());
     let mut collision_probability = Vec::with_capacity(jobs.len());
     for ((m, _), (row, expected_max, p)) in jobs.iter().zip(results) {
-        max_expected_risk.push(row.iter().copied().fold(0.0, f64::max));
+        max_expected_risk.push(row.iter().fold(0.0, |m, &r| if r > m { r } else { m }));
         expected_max_risk.push(expected_max);
         maps[*m].risk.extend_from_slice(&row);
         collision_probability.push(p);

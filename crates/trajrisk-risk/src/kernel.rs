@@ -283,13 +283,14 @@ impl<'a> Context<'a> {
             .and_then(|j| time_to_collision_from(&self.grid, ego, other, &self.ttc, j).0)
     }
 
-    /// Union risk over the time grid and the per-vehicle summaries (the vehicles in the
-    /// union, in scene order) of one candidate.
+    /// Union risk over the time grid (into `row`, one value per sample) and the per-vehicle
+    /// summaries (the vehicles in the union, in scene order) of one candidate.
     pub(crate) fn evaluate(
         &self,
         ego: &Track<EgoCandidate>,
         scratch: &mut Scratch,
-    ) -> (Vec<f64>, Vec<VehicleRisk>) {
+        row: &mut [f64],
+    ) -> Vec<VehicleRisk> {
         let grid = &self.grid;
         let n = grid.len();
         let w = &self.weights;
@@ -351,8 +352,10 @@ impl<'a> Context<'a> {
                 min_distance_m,
             });
         }
-        let row = keep[..n].iter().map(|&k| 1.0 - f64::from(k)).collect();
-        (row, vehicles)
+        for (r, &k) in row.iter_mut().zip(&keep[..n]) {
+            *r = 1.0 - f64::from(k);
+        }
+        vehicles
     }
 }
 
