@@ -322,25 +322,6 @@ mod tests {
     }
 
     #[test]
-    fn sampled_trajectories_are_smooth() {
-        // With one draw per trajectory, the offset from the mean grows linearly with the
-        // spread: second differences of a draw equal those of the mean plus sigma's, which are
-        // zero here; for a Student t with the same dof at every step too.
-        let mut p = prediction();
-        let d = p.sample(0.2, 2.1);
-        for k in 1..24 {
-            let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
-            assert!(dd.abs() < 1e-9, "{k}: {dd}");
-        }
-        p.dof = vec![2.0; 25];
-        let d = p.sample(0.2, 2.1);
-        for k in 1..24 {
-            let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
-            assert!(dd.abs() < 1e-9, "{k}: {dd}");
-        }
-    }
-
-    #[test]
     fn max_errors_skip_missing_truth() {
         let p = prediction();
         let mut truth: Vec<Option<[f64; 2]>> = p

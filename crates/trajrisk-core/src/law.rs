@@ -122,16 +122,9 @@ impl Tail {
     /// `P(|x - mu_x| <= q sigma_x)` of one coordinate's marginal (a Gaussian, or a Student t
     /// with the same degrees of freedom: the t's marginals are t).
     pub fn axis_mass_within(self, q: f64) -> f64 {
-        let q = q.abs();
         match self {
-            Self::Gaussian => erf(q / std::f64::consts::SQRT_2),
-            Self::StudentT { dof } => {
-                // With x = sqrt(ν) tan θ the t density dx becomes cos^(ν-1) θ dθ on
-                // (-π/2, π/2): the mass is a ratio of two integrals of a bounded function.
-                let a = dof - 1.0;
-                let upper = (q / dof.sqrt()).atan();
-                cos_power_integral(a, upper) / cos_power_integral(a, std::f64::consts::FRAC_PI_2)
-            }
+            Self::Gaussian => erf(q.abs() / std::f64::consts::SQRT_2),
+            Self::StudentT { dof } => student_axis_mass(dof, q, student_axis_total(dof)),
         }
     }
 
@@ -140,16 +133,19 @@ impl Tail {
     pub fn axis_one_sigma(self) -> f64 {
         match self {
             Self::Gaussian => 1.0,
-            Self::StudentT { .. } => {
+            Self::StudentT { dof } => {
                 let target = erf(std::f64::consts::FRAC_1_SQRT_2);
+                // The normaliser is the same for every q of the search.
+                let total = student_axis_total(dof);
+                let mass = |q: f64| student_axis_mass(dof, q, total);
                 // The mass rises with q; the Gaussian's 1 is a lower bound for ν >= 1.
                 let (mut lo, mut hi) = (1.0f64, 2.0f64);
-                while self.axis_mass_within(hi) < target {
+                while mass(hi) < target {
                     hi *= 2.0;
                 }
                 for _ in 0..60 {
                     let mid = 0.5 * (lo + hi);
-                    if self.axis_mass_within(mid) < target {
+                    if mass(mid) < target {
                         lo = mid;
                     } else {
                         hi = mid;
@@ -159,6 +155,18 @@ impl Tail {
             }
         }
     }
+}
+
+/// `P(|x| <= q)` of a univariate t with `dof` degrees of freedom, `total` its
+/// [`student_axis_total`]: with `x = sqrt(ν) tan θ` the density dx becomes `cos^(ν-1) θ dθ`
+/// on (-π/2, π/2), so the mass is a ratio of two integrals of a bounded function.
+fn student_axis_mass(dof: f64, q: f64, total: f64) -> f64 {
+    cos_power_integral(dof - 1.0, (q.abs() / dof.sqrt()).atan()) / total
+}
+
+/// The normaliser of [`student_axis_mass`], `∫_0^(π/2) cos^(ν-1) θ dθ`.
+fn student_axis_total(dof: f64) -> f64 {
+    cos_power_integral(dof - 1.0, std::f64::consts::FRAC_PI_2)
 }
 
 /// `∫_0^upper cos^a θ dθ` for `a >= 0` and `upper <= π/2` (Simpson's rule; `cos^a` is bounded

@@ -147,12 +147,7 @@ impl Prediction {
     /// How far (in the step's sigmas) the ellipse of the highest density holding `mass`
     /// reaches: 1 for a Gaussian at mass 0.393 (the 1-σ ellipse), more for a t.
     pub fn ellipse_radius(&self, k: usize, mass: f64) -> f64 {
-        match self.tail(k) {
-            Tail::Gaussian if (mass - crate::metrics::CALIBRATED_COVERAGE_1SIGMA).abs() < 1e-15 => {
-                1.0
-            }
-            tail => tail.radius_sq_for_mass(mass).sqrt(),
-        }
+        self.tail(k).radius_sq_for_mass(mass).sqrt()
     }
 
     /// One trajectory drawn from the prediction: every step's point at the same quantile of its
@@ -167,21 +162,16 @@ impl Prediction {
     /// 2e-16), so every draw is finite.
     pub fn sample(&self, survival: f64, angle_rad: f64) -> Vec<[f64; 2]> {
         let (s, c) = angle_rad.sin_cos();
-        let mut radius = f64::NAN;
-        let mut last_tail = None;
         self.steps
             .iter()
             .enumerate()
             .map(|(k, g)| {
                 let tail = self.tail(k);
-                if last_tail != Some(tail) {
-                    let s = match tail {
-                        Tail::Gaussian => survival,
-                        Tail::StudentT { .. } => survival.max(f64::EPSILON),
-                    };
-                    radius = tail.radius_sq_for_survival(s).sqrt();
-                    last_tail = Some(tail);
-                }
+                let survival = match tail {
+                    Tail::Gaussian => survival,
+                    Tail::StudentT { .. } => survival.max(f64::EPSILON),
+                };
+                let radius = tail.radius_sq_for_survival(survival).sqrt();
                 let z = [radius * c, radius * s];
                 let cr = (1.0 - g.rho * g.rho).max(0.0).sqrt();
                 [
@@ -335,10 +325,29 @@ mod tests {
             ];
             assert!((q[0] - want[0]).abs() < 1e-12 && (q[1] - want[1]).abs() < 1e-12);
         }
-        // Sigmas linear in k and the same draw at every step: second differences vanish.
+        // Sigmas linear in k and the same draw at every step: second differences vanish, for
+        // a Student t with the same dof at every step too.
         for k in 1..4 {
             assert!((d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0]).abs() < 1e-9);
         }
+        let mut t = p.clone();
+        t.dof = vec![2.0; 5];
+        let d = t.sample(0.2, 2.1);
+        for k in 1..4 {
+            let dd = d[k + 1][0] - 2.0 * d[k][0] + d[k - 1][0];
+            assert!(dd.abs() < 1e-9, "{k}: {dd}");
+        }
+    }
+
+    #[test]
+    fn a_gaussian_s_ellipse_of_the_1_sigma_mass_is_its_1_sigma_ellipse() {
+        let mut p = Prediction::gaussian(0.2, vec![Gaussian2::point(0.0, 0.0); 2]);
+        let one_sigma = crate::metrics::CALIBRATED_COVERAGE_1SIGMA;
+        assert_eq!(p.ellipse_radius(0, one_sigma), 1.0);
+        p.dof = vec![2.0, 2.0];
+        // A t of 2 dof: d² <= r holds r / (2 + r), so mass 0.393 needs r = 2 p / (1 - p).
+        let r = 2.0 * one_sigma / (1.0 - one_sigma);
+        assert!((p.ellipse_radius(1, one_sigma) - r.sqrt()).abs() < 1e-12);
     }
 
     #[test]
