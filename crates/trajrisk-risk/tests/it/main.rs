@@ -13,3 +13,13 @@ mod oracle;
 mod scene12;
 mod scene_json;
 mod ttc_oracle;
+
+/// The reading of eq. 17 for a pair that never touches: the literal one (`TTC = t_f`) or
+/// ours (no temporal term); the tests that cover both loop over `literal`.
+fn no_contact_reading(literal: bool) -> trajrisk_risk::NoContactTtc {
+    if literal {
+        trajrisk_risk::NoContactTtc::Horizon
+    } else {
+        trajrisk_risk::NoContactTtc::None
+    }
+}

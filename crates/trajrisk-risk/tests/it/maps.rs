@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use trajrisk_risk::decision::recommend;
-use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, NoContactTtc, RiskConfig, assess};
+use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, RiskConfig, assess};
 
 use crate::analytic::scene_with;
 use crate::scene12::scene12;
@@ -171,11 +171,7 @@ fn maps_match_the_formula_evaluated_directly() {
     let mut checked = 0;
     for literal in [false, true] {
         let config = RiskConfig {
-            no_contact_ttc: if literal {
-                NoContactTtc::Horizon
-            } else {
-                NoContactTtc::None
-            },
+            no_contact_ttc: crate::no_contact_reading(literal),
             ..RiskConfig::default()
         };
         let result = assess(&scene, &config).unwrap();

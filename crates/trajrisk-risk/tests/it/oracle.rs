@@ -280,7 +280,7 @@ proptest! {
         let scene = random_scene((ego_v, ego_y, ego_vy, ego_ay), &others);
         let config = RiskConfig {
             accel_step_mps2: 0.5,
-            no_contact_ttc: if literal { NoContactTtc::Horizon } else { NoContactTtc::None },
+            no_contact_ttc: crate::no_contact_reading(literal),
             ..RiskConfig::default()
         };
         let result = assess(&scene, &config).unwrap();
@@ -295,11 +295,7 @@ fn the_benchmark_scene_matches_the_exact_computation() {
     let scene = crate::scene12::scene12();
     for literal in [false, true] {
         let config = RiskConfig {
-            no_contact_ttc: if literal {
-                NoContactTtc::Horizon
-            } else {
-                NoContactTtc::None
-            },
+            no_contact_ttc: crate::no_contact_reading(literal),
             ..RiskConfig::default()
         };
         let result = assess(&scene, &config).unwrap();
