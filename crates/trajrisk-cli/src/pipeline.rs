@@ -126,6 +126,7 @@ pub fn predict_scene(
             width_m: Some(track.size.width_m),
             slot: slot.map(str::to_owned),
             predicted: prediction.as_ref().map(Prediction::means_m),
+            modes: None,
         });
         predictions.push(prediction);
     }

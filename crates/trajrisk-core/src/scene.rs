@@ -14,11 +14,24 @@
 //!
 //! Times are relative to the scene's current instant t0. `predicted[k]` is the position at
 //! `t0 + (k + 1) * dt_s`, so a vehicle with predictions has exactly `horizon_s / dt_s` points.
+//!
+//! A multimodal predictor gives `modes` instead of `predicted`: each mode a probability (> 0,
+//! the modes' summing to 1 within 1e-6), a path of `horizon_s / dt_s` points and, optionally,
+//! per point the law around it, `[sigma_x_m, sigma_y_m, rho]` (a bivariate Gaussian) or
+//! `[sigma_x_m, sigma_y_m, rho, dof]` (a bivariate Student t with `dof` degrees of freedom on
+//! those scales):
+//!
+//! ```json
+//! "modes": [ { "probability": 0.7, "predicted": [[44.0, 3.0], [48.0, 4.0]],
+//!              "covariance": [[0.1, 0.05, 0.0], [0.2, 0.1, 0.0, 3.0]] },
+//!            { "probability": 0.3, "predicted": [[44.0, 6.0], [48.0, 6.0]] } ]
+//! ```
 //! `lanes_y_m`, `length_m` and `width_m` may be omitted; the consumer then uses its configured
 //! defaults (the paper's lane centres and its 5.21 m x 2.04 m car). Unknown fields are errors.
 
 use serde::{Deserialize, Serialize};
 
+use crate::prediction::{Gaussian2, Prediction};
 use crate::state::{VehicleSize, VehicleState};
 
 /// The names of the 11 lane-adjacency slots around a vehicle (the paper's social tensor, in
@@ -44,6 +57,10 @@ pub enum SceneError {
     /// The horizon is not a whole number of prediction steps.
     #[error("horizon_s ({horizon_s} s) must be a whole number of dt_s ({dt_s} s) steps")]
     HorizonNotMultiple { horizon_s: f64, dt_s: f64 },
+    /// A vehicle's modes are malformed: an empty list, a probability that is not positive, or
+    /// probabilities that do not sum to 1, both `predicted` and `modes`, a bad covariance.
+    #[error("{field}: {reason}")]
+    Modes { field: String, reason: String },
     /// A vehicle's prediction does not have one point per step of the horizon.
     #[error("{field} has {got} points, expected {expected} (horizon_s / dt_s)")]
     PredictedCount {
@@ -138,6 +155,27 @@ pub struct SceneVehicle {
     /// (for example the means of a [`crate::Prediction`]); absent means "no prediction".
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub predicted: Option<Vec<[f64; 2]>>,
+    /// Manoeuvre modes of a multimodal predictor (exclusive with `predicted`): each with its
+    /// probability, its path and optionally its per-step law; absent means "no modes".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub modes: Option<Vec<SceneMode>>,
+}
+
+/// Tolerance on the sum of a vehicle's mode probabilities.
+pub const MODE_PROBABILITY_TOLERANCE: f64 = 1e-6;
+
+/// One manoeuvre mode of another vehicle: how likely it is, where it goes and how sure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneMode {
+    /// Probability of the mode, in (0, 1]; a vehicle's modes sum to 1.
+    pub probability: f64,
+    /// Predicted centre positions `[x_m, y_m]` at `t0 + dt_s, ..., t0 + horizon_s`.
+    pub predicted: Vec<[f64; 2]>,
+    /// Per point, `[sigma_x_m, sigma_y_m, rho]` or `[sigma_x_m, sigma_y_m, rho, dof]` (a
+    /// Student t's degrees of freedom, >= 1); absent: the path is taken as certain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<Vec<Vec<f64>>>,
 }
 
 /// A scene: the ego vehicle, the other vehicles and the horizon to assess.
@@ -200,6 +238,84 @@ impl SceneVehicle {
             length_m: self.length_m.unwrap_or(default.length_m),
             width_m: self.width_m.unwrap_or(default.width_m),
         }
+    }
+}
+
+impl SceneMode {
+    /// A mode with `prediction`'s means as its path and its per-step laws as its covariance.
+    pub fn from_prediction(probability: f64, prediction: &Prediction) -> Self {
+        let covariance = prediction
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(k, g)| {
+                let mut c = vec![g.sigma_x_m, g.sigma_y_m, g.rho];
+                if let Some(&dof) = prediction.dof.get(k)
+                    && dof.is_finite()
+                {
+                    c.push(dof);
+                }
+                c
+            })
+            .collect();
+        Self {
+            probability,
+            predicted: prediction.means_m(),
+            covariance: Some(covariance),
+        }
+    }
+
+    /// The mode's per-step law around its path (steps `dt_s` apart), `None` without a
+    /// covariance (a certain path). Meaningful once the scene is validated.
+    pub fn law(&self, dt_s: f64) -> Option<Prediction> {
+        let cov = self.covariance.as_ref()?;
+        let steps = self
+            .predicted
+            .iter()
+            .zip(cov)
+            .map(|(p, c)| Gaussian2 {
+                mu_x_m: p[0],
+                mu_y_m: p[1],
+                sigma_x_m: c.first().copied().unwrap_or(0.0),
+                sigma_y_m: c.get(1).copied().unwrap_or(0.0),
+                rho: c.get(2).copied().unwrap_or(0.0),
+            })
+            .collect();
+        let has_t = cov.iter().any(|c| c.get(3).is_some_and(|d| d.is_finite()));
+        let dof = if has_t {
+            cov.iter()
+                .map(|c| c.get(3).copied().unwrap_or(f64::INFINITY))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Some(Prediction {
+            step_s: dt_s,
+            steps,
+            dof,
+        })
+    }
+}
+
+impl SceneVehicle {
+    /// The most probable predicted path: the mode of highest probability (the first of equal
+    /// ones), else `predicted`; `None` without a prediction.
+    pub fn most_probable_path(&self) -> Option<&[[f64; 2]]> {
+        match &self.modes {
+            Some(modes) => modes
+                .iter()
+                .fold(None::<&SceneMode>, |best, m| match best {
+                    Some(b) if b.probability >= m.probability => Some(b),
+                    _ => Some(m),
+                })
+                .map(|m| m.predicted.as_slice()),
+            None => self.predicted.as_deref(),
+        }
+    }
+
+    /// Whether the vehicle has more than one mode.
+    pub fn is_multimodal(&self) -> bool {
+        self.modes.as_ref().is_some_and(|m| m.len() > 1)
     }
 }
 
@@ -271,23 +387,110 @@ impl Scene {
             check_state(&prefix, &other.state())?;
             check_size(&prefix, other.length_m, other.width_m)?;
             if let Some(points) = &other.predicted {
-                if points.len() != n_steps {
-                    return Err(SceneError::PredictedCount {
-                        field: format!("{prefix}.predicted"),
-                        expected: n_steps,
-                        got: points.len(),
-                    });
-                }
-                for (k, p) in points.iter().enumerate() {
-                    if !(p[0].is_finite() && p[1].is_finite()) {
-                        finite(&format!("{prefix}.predicted[{k}][0]"), p[0])?;
-                        finite(&format!("{prefix}.predicted[{k}][1]"), p[1])?;
-                    }
-                }
+                check_path(&format!("{prefix}.predicted"), points, n_steps)?;
+            }
+            if let Some(modes) = &other.modes {
+                check_modes(&prefix, other.predicted.is_some(), modes, n_steps)?;
             }
         }
         Ok(())
     }
+}
+
+fn check_path(field: &str, points: &[[f64; 2]], n_steps: usize) -> Result<(), SceneError> {
+    if points.len() != n_steps {
+        return Err(SceneError::PredictedCount {
+            field: field.to_owned(),
+            expected: n_steps,
+            got: points.len(),
+        });
+    }
+    for (k, p) in points.iter().enumerate() {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            finite(&format!("{field}[{k}][0]"), p[0])?;
+            finite(&format!("{field}[{k}][1]"), p[1])?;
+        }
+    }
+    Ok(())
+}
+
+fn check_modes(
+    prefix: &str,
+    has_predicted: bool,
+    modes: &[SceneMode],
+    n_steps: usize,
+) -> Result<(), SceneError> {
+    let error = |field: String, reason: String| Err(SceneError::Modes { field, reason });
+    if has_predicted {
+        return error(
+            format!("{prefix}.modes"),
+            "a vehicle has either `predicted` or `modes`, not both".to_owned(),
+        );
+    }
+    if modes.is_empty() {
+        return error(
+            format!("{prefix}.modes"),
+            "the list is empty (omit `modes` for a vehicle without a prediction)".to_owned(),
+        );
+    }
+    let mut sum = 0.0;
+    for (m, mode) in modes.iter().enumerate() {
+        let field = format!("{prefix}.modes[{m}]");
+        let p = mode.probability;
+        if !(p.is_finite() && p > 0.0 && p <= 1.0 + MODE_PROBABILITY_TOLERANCE) {
+            return error(
+                format!("{field}.probability"),
+                format!("must be in (0, 1], got {p}"),
+            );
+        }
+        sum += p;
+        check_path(&format!("{field}.predicted"), &mode.predicted, n_steps)?;
+        if let Some(cov) = &mode.covariance {
+            if cov.len() != n_steps {
+                return Err(SceneError::PredictedCount {
+                    field: format!("{field}.covariance"),
+                    expected: n_steps,
+                    got: cov.len(),
+                });
+            }
+            for (k, c) in cov.iter().enumerate() {
+                let f = format!("{field}.covariance[{k}]");
+                if !(c.len() == 3 || c.len() == 4) {
+                    return error(
+                        f,
+                        format!(
+                            "has {} values, expected [sigma_x_m, sigma_y_m, rho] or with a fourth, dof",
+                            c.len()
+                        ),
+                    );
+                }
+                positive(&format!("{f}[0]"), c[0])?;
+                positive(&format!("{f}[1]"), c[1])?;
+                finite(&format!("{f}[2]"), c[2])?;
+                if c[2].abs() >= 1.0 {
+                    return error(
+                        format!("{f}[2]"),
+                        format!("rho must be in (-1, 1), got {}", c[2]),
+                    );
+                }
+                if let Some(&dof) = c.get(3)
+                    && (dof.is_nan() || dof < 1.0)
+                {
+                    return error(
+                        format!("{f}[3]"),
+                        format!("dof must be at least 1 (inf for a Gaussian), got {dof}"),
+                    );
+                }
+            }
+        }
+    }
+    if (sum - 1.0).abs() > MODE_PROBABILITY_TOLERANCE {
+        return error(
+            format!("{prefix}.modes"),
+            format!("the probabilities sum to {sum}, not 1"),
+        );
+    }
+    Ok(())
 }
 
 fn finite(field: &str, value: f64) -> Result<(), SceneError> {
@@ -365,6 +568,7 @@ mod tests {
                 width_m: Some(2.04),
                 slot: Some("ef".into()),
                 predicted: Some((1..=5).map(|k| [40.0 + 4.0 * k as f64, 2.0]).collect()),
+                modes: None,
             }],
         }
     }
@@ -399,6 +603,78 @@ mod tests {
                 .to_string()
                 .contains("horizon_s / dt_s")
         );
+    }
+
+    fn two_modes() -> Vec<SceneMode> {
+        let path = |y: f64| (1..=5).map(|k| [40.0 + 4.0 * k as f64, y]).collect();
+        vec![
+            SceneMode {
+                probability: 0.7,
+                predicted: path(2.0),
+                covariance: Some(vec![vec![0.1, 0.05, 0.0]; 5]),
+            },
+            SceneMode {
+                probability: 0.3,
+                predicted: path(6.0),
+                covariance: None,
+            },
+        ]
+    }
+
+    #[test]
+    fn modes_are_checked_naming_vehicle_and_field() {
+        let mut s = scene();
+        s.others[0].predicted = None;
+        s.others[0].modes = Some(two_modes());
+        assert_eq!(s.validate(), Ok(()));
+        assert_eq!(s.others[0].most_probable_path().unwrap()[0], [44.0, 2.0]);
+        let reason = |s: &Scene| s.validate().unwrap_err().to_string();
+
+        let mut both = s.clone();
+        both.others[0].predicted = Some(vec![[0.0, 0.0]; 5]);
+        assert!(reason(&both).starts_with("others[0].modes: a vehicle has either"));
+        let mut empty = s.clone();
+        empty.others[0].modes = Some(vec![]);
+        assert!(reason(&empty).contains("empty"), "{}", reason(&empty));
+        for bad in [-0.1, 0.0, f64::NAN] {
+            let mut m = s.clone();
+            m.others[0].modes.as_mut().unwrap()[1].probability = bad;
+            assert!(
+                reason(&m).starts_with("others[0].modes[1].probability"),
+                "{}",
+                reason(&m)
+            );
+        }
+        let mut sum = s.clone();
+        sum.others[0].modes.as_mut().unwrap()[1].probability = 0.2;
+        assert!(reason(&sum).contains("sum to 0.8999"), "{}", reason(&sum));
+        let mut short = s.clone();
+        short.others[0].modes.as_mut().unwrap()[1].predicted.pop();
+        assert!(reason(&short).starts_with("others[0].modes[1].predicted has 4 points"));
+        let mut cov = s.clone();
+        cov.others[0].modes.as_mut().unwrap()[0]
+            .covariance
+            .as_mut()
+            .unwrap()[2] = vec![0.1, 0.1];
+        assert!(reason(&cov).starts_with("others[0].modes[0].covariance[2]: has 2 values"));
+        let mut rho = s.clone();
+        rho.others[0].modes.as_mut().unwrap()[0]
+            .covariance
+            .as_mut()
+            .unwrap()[1] = vec![0.1, 0.1, 1.0];
+        assert!(reason(&rho).starts_with("others[0].modes[0].covariance[1][2]"));
+        let mut dof = s.clone();
+        dof.others[0].modes.as_mut().unwrap()[0]
+            .covariance
+            .as_mut()
+            .unwrap()[1] = vec![0.1, 0.1, 0.0, 0.5];
+        assert!(reason(&dof).starts_with("others[0].modes[0].covariance[1][3]"));
+        // The JSON schema of the module docs parses.
+        let json = r#"{"probability": 0.3, "predicted": [[44.0, 6.0]], "covariance": [[0.1, 0.05, 0.0, 3.0]]}"#;
+        let mode: SceneMode = serde_json::from_str(json).unwrap();
+        let law = mode.law(0.2).unwrap();
+        assert_eq!(law.dof, vec![3.0]);
+        assert_eq!(SceneMode::from_prediction(0.3, &law), mode);
     }
 
     #[test]

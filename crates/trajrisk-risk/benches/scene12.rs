@@ -67,6 +67,7 @@ pub fn scene12() -> Scene {
                 width_m: Some(2.04),
                 slot: SLOTS[i].map(str::to_owned),
                 predicted: Some(predicted),
+                modes: None,
             }
         })
         .collect();

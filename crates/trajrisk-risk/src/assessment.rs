@@ -4,12 +4,14 @@
 //! [`crate::kernel`].
 
 use rayon::prelude::*;
-use trajrisk_core::scene::Scene;
+use trajrisk_core::scene::{Scene, SceneVehicle};
 
 use crate::RiskError;
 use crate::candidate::{EgoCandidate, Lateral, Longitudinal, lateral_targets};
 use crate::config::RiskConfig;
-use crate::decision::{OptionalBehaviour, Recommendation, optional_behaviours, recommend};
+use crate::decision::{
+    OptionalBehaviour, Recommendation, mark_admissible, optional_behaviours, recommend,
+};
 use crate::kernel::{
     Context, DrawSink, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid,
     ego_envelope, ego_track, min_of, pair_pass_draw, pair_pass_draw_into, redo_draw,
@@ -45,13 +47,20 @@ pub struct CandidateRisk {
     pub max_risk: f64,
     /// max_t Risk(t) - Risk(t0): how far the risk rises above the present one.
     pub risk_rise: f64,
+    /// The mean of the union risk over the time grid (the dense-traffic criterion of
+    /// [`crate::decision`]).
+    pub mean_risk: f64,
     /// Earliest contact with any vehicle, s since t0; `None` when the candidate touches nobody
     /// within the horizon.
     pub first_contact_s: Option<f64>,
     /// The vehicle of that first contact.
     pub first_contact_id: Option<u64>,
-    /// No contact, and a peak risk at most `admissible_rise` above the lowest peak risk of
-    /// any contact-free candidate (see [`crate::decision`]).
+    /// Probability that the ego's box touches another vehicle's within the horizon: over the
+    /// vehicles' modes (weighted by their probabilities) and, after
+    /// [`crate::assess_uncertain`], over the draws within each mode; vehicles independent,
+    /// `1 - prod_i (1 - P_i)`. Without modes and draws, 0 or 1 from the prediction.
+    pub collision_probability: f64,
+    /// Whether the decision rule admits it (see [`crate::decision`]).
     pub admissible: bool,
     /// Per vehicle in the union (see [`Assessment::in_union`]), in scene order.
     pub vehicles: Vec<VehicleRisk>,
@@ -116,35 +125,31 @@ impl Assessment {
     }
 }
 
-/// Max, rise above the first sample and first contact of one candidate's row.
-fn summarise(row: &[f64], vehicles: &[VehicleRisk]) -> (f64, f64, Option<f64>, Option<u64>) {
+/// Peak, rise above the first sample and mean of one candidate's row.
+pub(crate) fn row_summary(row: &[f64]) -> (f64, f64, f64) {
     // A plain comparison, not f64::max (risks are never NaN): one instruction per sample on
     // the dependency chain instead of three.
     let max_risk = row.iter().fold(0.0, |m, &r| if r > m { r } else { m });
     let risk_rise = max_risk - row.first().copied().unwrap_or(0.0);
+    let mean_risk = row.iter().sum::<f64>() / row.len().max(1) as f64;
+    (max_risk, risk_rise, mean_risk)
+}
+
+/// Max, rise above the first sample, mean and first contact of one candidate's row.
+fn summarise(row: &[f64], vehicles: &[VehicleRisk]) -> (f64, f64, f64, Option<f64>, Option<u64>) {
+    let (max_risk, risk_rise, mean_risk) = row_summary(row);
     let first = vehicles
         .iter()
         .filter(|v| v.collides)
         .min_by(|a, b| a.ttc_s.total_cmp(&b.ttc_s).then(a.id.cmp(&b.id)));
     let (first_contact_s, first_contact_id) = (first.map(|v| v.ttc_s), first.map(|v| v.id));
-    (max_risk, risk_rise, first_contact_s, first_contact_id)
-}
-
-/// Marks the admissible candidates (see [`crate::decision`]); returns the lowest peak risk of
-/// a contact-free candidate, if there is one.
-fn mark_admissible(candidates: &mut [CandidateRisk], config: &RiskConfig) -> Option<f64> {
-    let best = candidates
-        .iter()
-        .filter(|c| c.first_contact_s.is_none())
-        .map(|c| c.max_risk)
-        .min_by(f64::total_cmp);
-    for c in candidates.iter_mut() {
-        // Risks are computed in f32 arithmetic; 1e-6 keeps equal peaks equal.
-        c.admissible = best.is_some_and(|best| {
-            c.first_contact_s.is_none() && c.max_risk <= best + config.admissible_rise + 1e-6
-        });
-    }
-    best
+    (
+        max_risk,
+        risk_rise,
+        mean_risk,
+        first_contact_s,
+        first_contact_id,
+    )
 }
 
 /// Assesses every ego candidate of a scene: risk maps, per-candidate summaries, the optional
@@ -172,7 +177,8 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
         let target: crate::candidate::LateralTarget = targets[m];
         let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
         let vehicles = ctx.evaluate(track, buffers, row);
-        let (max_risk, risk_rise, first_contact_s, first_contact_id) = summarise(row, &vehicles);
+        let (max_risk, risk_rise, mean_risk, first_contact_s, first_contact_id) =
+            summarise(row, &vehicles);
         CandidateRisk {
             lateral: target.lateral,
             target_y_m: target.target_y_m,
@@ -180,8 +186,10 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             longitudinal: Longitudinal::classify(accel, config.constant_speed_threshold_mps2),
             max_risk,
             risk_rise,
+            mean_risk,
             first_contact_s,
             first_contact_id,
+            collision_probability: if first_contact_s.is_some() { 1.0 } else { 0.0 },
             admissible: false,
             vehicles,
         }
@@ -206,7 +214,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             .collect()
     };
     let per_map = accels.len() * n_times;
-    let maps: Vec<RiskMap> = targets
+    let mut maps: Vec<RiskMap> = targets
         .iter()
         .zip(rows.chunks(per_map))
         .map(|(t, risk)| RiskMap {
@@ -216,21 +224,55 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             n_times,
         })
         .collect();
-    let lowest_peak_risk = mark_admissible(&mut candidates, config);
-    let recommendation = recommend(&candidates, scene.ego.ax_mps2, config);
-    let optional = optional_behaviours(&maps, &candidates);
-    Ok(Assessment {
+    let mut in_union: Vec<u64> = in_union;
+    let mut out_of_reach: Vec<u64> = out_of_reach;
+    if scene.others.iter().any(SceneVehicle::is_multimodal) {
+        // A vehicle's risk is the probability-weighted risk of its modes, and so is its
+        // probability of contact: the modes' paths as weighted draws.
+        let draws = crate::uncertain::mode_draws(scene, &[], 0, 0);
+        let e = assess_draws(scene, &draws, config)?;
+        for (c, (i, p)) in candidates
+            .iter_mut()
+            .zip(e.collision_probability.iter().enumerate())
+        {
+            c.collision_probability = *p;
+            let (m, a) = (i / accels.len(), i % accels.len());
+            let row = &e.maps[m].risk[a * n_times..(a + 1) * n_times];
+            (c.max_risk, c.risk_rise, c.mean_risk) = row_summary(row);
+        }
+        maps = e.maps;
+        (in_union, out_of_reach) = (e.in_union, e.out_of_reach);
+    }
+    let mut assessment = Assessment {
         time_s: grid.times_s(),
         accel_mps2: accels,
         maps,
         candidates,
-        recommended: recommendation.index,
-        recommendation,
-        optional,
-        lowest_peak_risk,
+        recommended: 0,
+        recommendation: Recommendation {
+            index: 0,
+            admissible: false,
+            reason: String::new(),
+        },
+        optional: Vec::new(),
+        lowest_peak_risk: None,
         in_union,
         out_of_reach,
-    })
+    };
+    assessment.decide(scene.ego.ax_mps2, config);
+    Ok(assessment)
+}
+
+impl Assessment {
+    /// Marks the admissible candidates, the optional behaviours and the recommended candidate
+    /// from the candidates' contacts, collision probabilities and risks (see
+    /// [`crate::decision`]); `accel_now_mps2` is the ego's current a_x.
+    pub fn decide(&mut self, accel_now_mps2: f64, config: &RiskConfig) {
+        self.lowest_peak_risk = mark_admissible(&mut self.candidates, config);
+        self.recommendation = recommend(&self.candidates, accel_now_mps2, config);
+        self.recommended = self.recommendation.index;
+        self.optional = optional_behaviours(&self.maps, &self.candidates);
+    }
 }
 
 /// The uncertainty-aware assessment (beyond the paper): the risk of every candidate over
@@ -276,8 +318,60 @@ pub fn assess_expected(
     samples: &[Scene],
     config: &RiskConfig,
 ) -> Result<ExpectedAssessment, RiskError> {
+    let k = samples.len();
+    let draws = Draws {
+        offsets: Vec::new(),
+        scenes: samples.to_vec(),
+        groups: scene
+            .others
+            .iter()
+            .map(|v| {
+                if v.predicted.is_some() && k > 0 {
+                    vec![(k, 1.0)]
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect(),
+    };
+    assess_draws(scene, &draws, config)
+}
+
+/// Weighted draws of the other vehicles' trajectories: scene `s` of `scenes` holds draw `s` of
+/// every vehicle that has one, `groups[i]` lists vehicle i's draws in order as runs of
+/// equally weighted draws, `(count, weight of the whole run)` (e.g. one run per manoeuvre mode,
+/// weighing its probability; a vehicle's runs weigh 1 together); a vehicle with no run keeps the
+/// scene's own motion, evaluated once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Draws {
+    /// The sampled scenes, identical to the scene but for the others' `predicted` paths.
+    pub scenes: Vec<Scene>,
+    /// Per vehicle of the scene, its runs of equally weighted draws: (count, the run's weight).
+    pub groups: Vec<Vec<(usize, f64)>>,
+    /// Per vehicle, the scene its draw 0 is in (draw `d` in scene `(d + offset) % scenes`):
+    /// a random rotation keeps the runs of one vehicle's modes from always meeting the same
+    /// runs of another's in the paired scenes of `E[max_t Risk(t)]`. Empty: all 0.
+    pub offsets: Vec<usize>,
+}
+
+/// [`assess_expected`] over weighted draws (see [`Draws`]): `E[1 - risk_i(t)]` and `P_i` are
+/// the weighted means over vehicle i's draws; `E[max_t Risk(t)]` the mean over the scenes.
+pub fn assess_draws(
+    scene: &Scene,
+    draws: &Draws,
+    config: &RiskConfig,
+) -> Result<ExpectedAssessment, RiskError> {
+    let samples = draws.scenes.as_slice();
     config.validate()?;
     scene.validate()?;
+    if draws.groups.len() != scene.others.len()
+        || draws.groups.iter().any(|g| {
+            let n: usize = g.iter().map(|&(n, _)| n).sum();
+            n > samples.len() || g.iter().any(|&(_, w)| !(w.is_finite() && w >= 0.0))
+        })
+    {
+        return Err(RiskError::Samples);
+    }
     for s in samples {
         s.validate()?;
         let same = s.others.len() == scene.others.len()
@@ -309,18 +403,27 @@ pub fn assess_expected(
     let (relevant, left_out) = relevant_vehicles(&envelope, &motions, &grid, config);
     let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
     let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
-    // Per vehicle in the union: its draws, or the scene's own motion once.
-    let per_vehicle: Vec<Vec<&Track<OtherMotion>>> = relevant
+    // Per vehicle in the union: its draws with their runs of weights, or the scene's own
+    // motion once.
+    let once = [(1usize, 1.0f64)];
+    let n_scenes = samples.len().max(1);
+    type VehicleDraws<'d> = (Vec<&'d Track<OtherMotion>>, &'d [(usize, f64)], usize);
+    let per_vehicle: Vec<VehicleDraws> = relevant
         .iter()
         .map(|&i| {
-            if scene.others[i].predicted.is_some() && !drawn.is_empty() {
-                drawn.iter().map(|d| &d.tracks[i]).collect()
+            let groups = draws.groups[i].as_slice();
+            let n: usize = groups.iter().map(|&(n, _)| n).sum();
+            let offset = draws.offsets.get(i).copied().unwrap_or(0) % n_scenes;
+            if n > 0 {
+                let tracks = (0..n)
+                    .map(|d| &drawn[(d + offset) % n_scenes].tracks[i])
+                    .collect();
+                (tracks, groups, offset)
             } else {
-                vec![&base.tracks[i]]
+                (vec![&base.tracks[i]], &once[..], 0)
             }
         })
         .collect();
-    let n_scenes = samples.len().max(1);
     let ctx = Context::new(grid, config, &base, relevant);
     let ego = &scene.ego;
     let n = grid.len();
@@ -358,69 +461,90 @@ pub fn assess_expected(
             // chunks of eight (the lanes past the last sample are never read).
             let mut scene_keep = vec![1f32; nb * len * n_scenes];
             let mut mean_keep = vec![0f32; nb * len];
+            let mut vehicle_keep = vec![0f64; nb * n];
             let mut hits = vec![0usize; nb];
+            let mut vehicle_hits = vec![0f64; nb];
             let terms = (
                 ctx.step_s.as_slice(),
                 ctx.ttc.contact_tolerance_m as f32,
                 ctx.temporal_no_contact.as_slice(),
             );
-            for draws in &per_vehicle {
-                hits.iter_mut().for_each(|h| *h = 0);
-                mean_keep.iter_mut().for_each(|v| *v = 0.0);
-                for (k, other) in draws.iter().enumerate() {
-                    for (b, track) in tracks.iter().enumerate() {
-                        let pairs = (&ctx.weights, *track, *other);
-                        let hit = if draws.len() == 1 {
-                            // Drawn once: its factors 1 - risk_i(t) go into every scene.
-                            let pass =
-                                pair_pass_draw(pairs.0, pairs.1, pairs.2, terms, keep_one, spatial);
-                            let hit = ctx.first_contact(track, other, pass);
-                            if let Some(t) = hit {
-                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                rescale_pair(temporal, spatial, &ones, keep_one);
-                            }
-                            let mean = &mut mean_keep[b * len..(b + 1) * len];
-                            let scenes =
-                                &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
-                            accumulate_draw(keep_one, mean, scenes);
-                            hit
-                        } else {
-                            // Scene k holds draw k of every vehicle.
-                            let row = (b * n_scenes + k) * len;
-                            let mut sink = DrawSink {
-                                sum: &mut mean_keep[b * len..(b + 1) * len],
-                                scene: &mut scene_keep[row..row + len],
-                                sum_before,
-                                scene_before,
+            for (draws, groups, offset) in &per_vehicle {
+                vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
+                vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
+                // One run of equally weighted draws at a time: the kernel sums its factors,
+                // the run's weight scales the sum.
+                let mut first = 0;
+                for &(count, weight) in groups.iter() {
+                    hits.iter_mut().for_each(|h| *h = 0);
+                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
+                    for (k, other) in draws.iter().enumerate().skip(first).take(count) {
+                        for (b, track) in tracks.iter().enumerate() {
+                            let pairs = (&ctx.weights, *track, *other);
+                            let hit = if draws.len() == 1 {
+                                // Drawn once: its factors 1 - risk_i(t) go into every scene.
+                                let pass = pair_pass_draw(
+                                    pairs.0, pairs.1, pairs.2, terms, keep_one, spatial,
+                                );
+                                let hit = ctx.first_contact(track, other, pass);
+                                if let Some(t) = hit {
+                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                    rescale_pair(temporal, spatial, &ones, keep_one);
+                                }
+                                let mean = &mut mean_keep[b * len..(b + 1) * len];
+                                let scenes =
+                                    &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
+                                accumulate_draw(keep_one, mean, scenes);
+                                hit
+                            } else {
+                                // Scene k holds draw k of every vehicle.
+                                let row = (b * n_scenes + (k + offset) % n_scenes) * len;
+                                let mut sink = DrawSink {
+                                    sum: &mut mean_keep[b * len..(b + 1) * len],
+                                    scene: &mut scene_keep[row..row + len],
+                                    sum_before,
+                                    scene_before,
+                                };
+                                let pass = pair_pass_draw_into(
+                                    pairs.0,
+                                    pairs.1,
+                                    pairs.2,
+                                    terms,
+                                    spatial,
+                                    sink.reborrow(),
+                                );
+                                let hit = ctx.first_contact(track, other, pass);
+                                if let Some(t) = hit {
+                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                    redo_draw(temporal, spatial, sink);
+                                }
+                                hit
                             };
-                            let pass = pair_pass_draw_into(
-                                pairs.0,
-                                pairs.1,
-                                pairs.2,
-                                terms,
-                                spatial,
-                                sink.reborrow(),
-                            );
-                            let hit = ctx.first_contact(track, other, pass);
-                            if let Some(t) = hit {
-                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                redo_draw(temporal, spatial, sink);
-                            }
-                            hit
-                        };
-                        hits[b] += usize::from(hit.is_some());
+                            hits[b] += usize::from(hit.is_some());
+                        }
                     }
+                    for b in 0..nb {
+                        let (keep, mean) = (
+                            &mut vehicle_keep[b * n..(b + 1) * n],
+                            &mean_keep[b * len..b * len + n],
+                        );
+                        let count = count as f64;
+                        for (a, &s) in keep.iter_mut().zip(mean) {
+                            *a += weight * (f64::from(s) / count);
+                        }
+                        vehicle_hits[b] += weight * (hits[b] as f64 / count);
+                    }
+                    first += count;
                 }
-                let k = draws.len() as f64;
                 for b in 0..nb {
-                    let (keep, mean) = (
+                    let (keep, vehicle) = (
                         &mut keep_all[b * n..(b + 1) * n],
-                        &mean_keep[b * len..b * len + n],
+                        &vehicle_keep[b * n..(b + 1) * n],
                     );
-                    for (a, &s) in keep.iter_mut().zip(mean) {
-                        *a *= f64::from(s) / k;
+                    for (a, &s) in keep.iter_mut().zip(vehicle) {
+                        *a *= s;
                     }
-                    no_collision[b] *= 1.0 - hits[b] as f64 / k;
+                    no_collision[b] *= (1.0 - vehicle_hits[b]).max(0.0);
                 }
             }
             (0..nb)

@@ -57,9 +57,61 @@ pub struct RiskConfig {
     /// gives every such pair a bump of w_TTC exp(-t_f²/(2σ1²)) peaking at t_f, however far
     /// away the vehicle is).
     pub no_contact_ttc: NoContactTtc,
-    /// A candidate is admissible when it touches nobody within the horizon and its union risk
-    /// never rises more than this above Risk(t0) (dimensionless, in [0, 1]).
+    /// The risk criterion's tolerance: a candidate's criterion value (`risk_criterion`) may be
+    /// at most this above the lowest among the candidates otherwise admissible
+    /// (dimensionless, in [0, 1]; see [`crate::decision`]).
     pub admissible_rise: f64,
+    /// The decision rule: `"collision_probability"` (the default: admissible only with a
+    /// probability of contact of at most `max_collision_probability`) or `"mean_contact"`
+    /// (contacts under the prediction alone, with the peak criterion).
+    pub decision: DecisionRule,
+    /// Highest probability of contact within the horizon an admissible candidate may have
+    /// (in [0, 1]).
+    pub max_collision_probability: f64,
+    /// What `admissible_rise` compares under the probability rule: `"mean"` (the union risk
+    /// averaged over the horizon, the default), `"peak"` (max_t Risk(t)) or `"none"`.
+    pub risk_criterion: RiskCriterion,
+}
+
+/// Default of [`RiskConfig::max_collision_probability`].
+pub const DEFAULT_MAX_COLLISION_PROBABILITY: f64 = 0.01;
+
+/// How the decision admits candidates (see [`crate::decision`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionRule {
+    /// The probability of contact decides, over modes and draws.
+    #[default]
+    CollisionProbability,
+    /// Contacts under the prediction alone, with the peak criterion.
+    MeanContact,
+}
+
+/// The risk criterion of the probability rule (see [`crate::decision`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RiskCriterion {
+    /// The union risk averaged over the time grid.
+    Mean,
+    /// The peak of the union risk over the horizon.
+    #[default]
+    Peak,
+    /// How far the union risk rises above Risk(t0).
+    Rise,
+    /// No risk criterion.
+    None,
+}
+
+impl RiskCriterion {
+    /// Its name in a configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Mean => "mean",
+            Self::Peak => "peak",
+            Self::Rise => "rise",
+            Self::None => "no",
+        }
+    }
 }
 
 /// What eq. 17's TTC is for a pair that does not touch within the horizon.
@@ -96,6 +148,9 @@ impl Default for RiskConfig {
             tie_tolerance: 1e-3,
             no_contact_ttc: NoContactTtc::None,
             admissible_rise: DEFAULT_ADMISSIBLE_RISE,
+            decision: DecisionRule::default(),
+            max_collision_probability: DEFAULT_MAX_COLLISION_PROBABILITY,
+            risk_criterion: RiskCriterion::default(),
         }
     }
 }
@@ -164,14 +219,18 @@ impl RiskConfig {
                 return Err(ConfigError::Negative { field, value });
             }
         }
-        let rise = self.admissible_rise;
-        if !(rise.is_finite() && (0.0..=1.0).contains(&rise)) {
-            return Err(ConfigError::OutOfRange {
-                field: "admissible_rise",
-                value: rise,
-                min: 0.0,
-                max: 1.0,
-            });
+        for (field, value) in [
+            ("admissible_rise", self.admissible_rise),
+            ("max_collision_probability", self.max_collision_probability),
+        ] {
+            if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+                return Err(ConfigError::OutOfRange {
+                    field,
+                    value,
+                    min: 0.0,
+                    max: 1.0,
+                });
+            }
         }
         let (min, max) = (self.accel_min_mps2, self.accel_max_mps2);
         if !(min.is_finite() && max.is_finite() && min <= max) {

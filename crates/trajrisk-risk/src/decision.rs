@@ -1,26 +1,37 @@
-//! The decision, as the paper reads its maps (section VI): the set of acceptable behaviours,
-//! and the one of them that changes least.
+//! The decision, as the paper reads its maps (section VI), made over the probability of
+//! contact: the set of acceptable behaviours, and the one of them that changes least.
 //!
-//! - A candidate is *admissible* when its box touches nobody within the horizon and its peak
-//!   union risk max_t Risk(t) is at most `admissible_rise` above the lowest peak of any
-//!   contact-free candidate. The reference is the best available, not Risk(t0): in a cut-in
-//!   the risk rises whatever the ego does (the other car moves into its lane), and what the
-//!   map should say is which behaviours make it rise more than the best one does. Whenever a
-//!   contact-free candidate exists, at least one candidate is admissible.
+//! Under `decision = "collision_probability"` (the default):
+//! - A candidate is *admissible* when (1) its probability of contact within the horizon (over
+//!   the vehicles' modes and, after [`crate::assess_uncertain`], the draws within them) is at
+//!   most `max_collision_probability`, (2) its box touches nobody under the most probable
+//!   prediction, and (3) it passes the risk criterion `risk_criterion`: by default (`"mean"`)
+//!   its union risk averaged over the horizon is at most `admissible_rise` above the lowest
+//!   such mean among the candidates meeting (1) and (2). The mean, not the peak: in dense
+//!   traffic every candidate starts at the same Risk(t0) (about 0.9 behind a close leader),
+//!   which is then every candidate's peak, so a peak criterion admits them all, while the
+//!   mean still tells a candidate that closes the gap from one that opens it. `"peak"` is the
+//!   paper's reading (max_t Risk(t)), `"none"` no risk criterion.
 //! - The *optional behaviours*: per lateral behaviour, the a_x intervals of admissible
 //!   candidates (contiguous runs on the a_x grid).
 //! - The *recommended* candidate: the admissible one that changes least from what the ego is
 //!   doing: keep the lane before changing it (keep, then left, then right), then the a_x
 //!   nearest the ego's current acceleration (on an exact tie, the lower a_x). When none is
-//!   admissible: the candidate whose first contact comes latest (a contact-free candidate
-//!   counts as latest; contacts within `ttc_tolerance_s` tie), then the lowest maximum risk
-//!   (within `tie_tolerance`), then the least change; flagged as not admissible, with the
-//!   reason.
+//!   admissible: the lowest probability of contact (within `tie_tolerance`), then the latest
+//!   first contact under the most probable prediction (a contact-free candidate counts as
+//!   latest; contacts within `ttc_tolerance_s` tie), then the lowest criterion value (within
+//!   `tie_tolerance`), then the least change; flagged as not admissible, with the reason.
+//!
+//! `decision = "mean_contact"` keeps the rule of contacts under the prediction alone: admissible
+//! when contact-free and the peak risk is at most `admissible_rise` above the lowest
+//! contact-free peak; when none is, the latest first contact, then the lowest peak, then the
+//! least change. Without modes and draws, the probability of contact is 0 or 1 from the
+//! prediction, and both rules coincide but for the criterion.
 
 use serde::Serialize;
 
 use crate::candidate::Lateral;
-use crate::config::RiskConfig;
+use crate::config::{DecisionRule, RiskConfig, RiskCriterion};
 use crate::{CandidateRisk, RiskMap};
 
 /// The admissible a_x interval of one lateral behaviour (an optional behaviour of the paper).
@@ -70,6 +81,49 @@ fn least_change<'a>(
         .map(|(k, _)| k)
 }
 
+/// The value the risk criterion compares (see the module docs).
+fn criterion(c: &CandidateRisk, config: &RiskConfig) -> f64 {
+    match (config.decision, config.risk_criterion) {
+        (DecisionRule::MeanContact, _) | (_, RiskCriterion::Peak) => c.max_risk,
+        (_, RiskCriterion::Mean) => c.mean_risk,
+        (_, RiskCriterion::Rise) => c.risk_rise,
+        (_, RiskCriterion::None) => 0.0,
+    }
+}
+
+/// Whether `c` may be admitted before the risk criterion: contact-free under the most probable
+/// prediction and, under the probability rule, a probability of contact within the limit.
+fn eligible(c: &CandidateRisk, config: &RiskConfig) -> bool {
+    c.first_contact_s.is_none()
+        && match config.decision {
+            DecisionRule::CollisionProbability => {
+                // Probabilities are sums of weights: 1e-9 keeps an exact limit exact.
+                c.collision_probability <= config.max_collision_probability + 1e-9
+            }
+            DecisionRule::MeanContact => true,
+        }
+}
+
+/// Marks the admissible candidates (see the module docs); returns the lowest criterion value
+/// among the eligible candidates (the reference of `admissible_rise`), if there is one.
+pub(crate) fn mark_admissible(
+    candidates: &mut [CandidateRisk],
+    config: &RiskConfig,
+) -> Option<f64> {
+    let best = candidates
+        .iter()
+        .filter(|c| eligible(c, config))
+        .map(|c| criterion(c, config))
+        .min_by(f64::total_cmp);
+    for c in candidates.iter_mut() {
+        // Risks are computed in f32 arithmetic; 1e-6 keeps equal values equal.
+        c.admissible = best.is_some_and(|best| {
+            eligible(c, config) && criterion(c, config) <= best + config.admissible_rise + 1e-6
+        });
+    }
+    best
+}
+
 /// The recommended candidate (see the module docs); `accel_now_mps2` is the ego's current
 /// longitudinal acceleration. Index 0, not admissible, for an empty list.
 pub fn recommend(
@@ -77,40 +131,57 @@ pub fn recommend(
     accel_now_mps2: f64,
     config: &RiskConfig,
 ) -> Recommendation {
+    let by_probability = config.decision == DecisionRule::CollisionProbability;
     if let Some(index) = least_change(
         candidates.iter().enumerate().filter(|(_, c)| c.admissible),
         accel_now_mps2,
     ) {
         let c = &candidates[index];
+        let reason = if by_probability {
+            format!(
+                "admissible (P(contact) {:.3} <= {}, no contact under the most probable prediction, {} risk {:.3} within {} of the lowest); the admissible candidate that changes least",
+                c.collision_probability,
+                config.max_collision_probability,
+                config.risk_criterion.name(),
+                criterion(c, config),
+                config.admissible_rise
+            )
+        } else {
+            format!(
+                "admissible (no contact within the horizon, peak risk {:.3} within {} of the lowest contact-free peak); the admissible candidate that changes least",
+                c.max_risk, config.admissible_rise
+            )
+        };
         return Recommendation {
             index,
             admissible: true,
-            reason: format!(
-                "admissible (no contact within the horizon, peak risk {:.3} within {} of the lowest contact-free peak); the admissible candidate that changes least",
-                c.max_risk, config.admissible_rise
-            ),
+            reason,
         };
     }
+    let mut pool: Vec<(usize, &CandidateRisk)> = candidates.iter().enumerate().collect();
+    if by_probability {
+        let lowest = pool
+            .iter()
+            .map(|(_, c)| c.collision_probability)
+            .fold(f64::INFINITY, f64::min);
+        pool.retain(|(_, c)| c.collision_probability <= lowest + config.tie_tolerance);
+    }
     let contact = |c: &CandidateRisk| c.first_contact_s.unwrap_or(f64::INFINITY);
-    let latest = candidates
+    let latest = pool
         .iter()
-        .map(contact)
+        .map(|(_, c)| contact(c))
         .fold(f64::NEG_INFINITY, f64::max);
-    let late: Vec<(usize, &CandidateRisk)> = candidates
+    pool.retain(|(_, c)| {
+        let t = contact(c);
+        t == latest || t >= latest - config.ttc_tolerance_s
+    });
+    let lowest = pool
         .iter()
-        .enumerate()
-        .filter(|(_, c)| {
-            let t = contact(c);
-            t == latest || t >= latest - config.ttc_tolerance_s
-        })
-        .collect();
-    let lowest = late
-        .iter()
-        .map(|(_, c)| c.max_risk)
+        .map(|(_, c)| criterion(c, config))
         .fold(f64::INFINITY, f64::min);
     let index = least_change(
-        late.into_iter()
-            .filter(|(_, c)| c.max_risk <= lowest + config.tie_tolerance),
+        pool.into_iter()
+            .filter(|(_, c)| criterion(c, config) <= lowest + config.tie_tolerance),
         accel_now_mps2,
     )
     .unwrap_or(0);
@@ -121,8 +192,20 @@ pub fn recommend(
                 "not admissible: the ego already overlaps vehicle {id} at t0 (TTC 0), so every candidate touches it"
             ),
             (Some(t), id) => format!(
-                "not admissible: every candidate touches another vehicle within the horizon; this one's first contact comes latest, at {t:.2} s (vehicle {})",
+                "not admissible: every candidate touches another vehicle within the horizon{}; this one's first contact comes latest, at {t:.2} s (vehicle {})",
+                if by_probability {
+                    format!(
+                        " or has P(contact) above {}; this one has the lowest, {:.3}",
+                        config.max_collision_probability, c.collision_probability
+                    )
+                } else {
+                    String::new()
+                },
                 id.map_or_else(|| "?".to_owned(), |id| id.to_string())
+            ),
+            (None, _) if by_probability => format!(
+                "not admissible: no candidate has P(contact) <= {} without a contact under the most probable prediction; this one has the lowest, {:.3}, and no contact under it",
+                config.max_collision_probability, c.collision_probability
             ),
             (None, _) => "not admissible: no candidate was marked admissible".to_owned(),
         },

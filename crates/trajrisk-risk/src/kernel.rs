@@ -34,7 +34,8 @@ impl PreparedOthers {
         for other in &scene.others {
             let p0 = [other.x_m, other.y_m];
             let v0 = [other.vx_mps, other.vy_mps];
-            let spline = other.predicted.as_ref().and_then(|pts| {
+            // A vehicle with modes moves along its most probable one.
+            let spline = other.most_probable_path().and_then(|pts| {
                 let mut knots = Vec::with_capacity(pts.len() + 1);
                 knots.push(p0);
                 knots.extend_from_slice(pts);

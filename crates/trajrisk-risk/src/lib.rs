@@ -46,13 +46,16 @@ pub mod sampled;
 pub mod spline;
 pub mod track;
 pub mod ttc;
+pub mod uncertain;
 
 pub use assessment::{
-    Assessment, CandidateRisk, ExpectedAssessment, RiskMap, VehicleRisk, assess, assess_expected,
+    Assessment, CandidateRisk, Draws, ExpectedAssessment, RiskMap, VehicleRisk, assess,
+    assess_draws, assess_expected,
 };
 pub use candidate::{Lateral, Longitudinal};
-pub use config::{ConfigError, NoContactTtc, RiskConfig};
+pub use config::{ConfigError, DecisionRule, NoContactTtc, RiskConfig, RiskCriterion};
 pub use decision::{OptionalBehaviour, Recommendation};
+pub use uncertain::{UncertainAssessment, UncertainCandidate, assess_uncertain, mode_draws};
 
 /// Why an assessment could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -70,8 +70,10 @@ fn cand(
         longitudinal: Longitudinal::classify(accel_mps2, 0.5),
         max_risk: 0.3,
         risk_rise: 0.0,
+        mean_risk: 0.3,
         first_contact_s: contact,
         first_contact_id: contact.map(|_| 9),
+        collision_probability: if contact.is_some() { 1.0 } else { 0.0 },
         admissible,
         vehicles: Vec::new(),
     }

@@ -227,6 +227,7 @@ fn vehicle(
             .is_multiple_of(2)
             .then(|| CONTEXT_SLOTS[id as usize].to_owned()),
         predicted: Some(predicted),
+        modes: None,
     }
 }
 
