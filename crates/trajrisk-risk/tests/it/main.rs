@@ -8,6 +8,7 @@ mod decisions;
 mod expected;
 mod geometry;
 mod maps;
+mod modes;
 mod oracle;
 #[path = "../../benches/scene12.rs"]
 mod scene12;
