@@ -60,6 +60,9 @@ pub struct CandidateRisk {
     /// [`crate::assess_uncertain`], over the draws within each mode; vehicles independent,
     /// `1 - prod_i (1 - P_i)`. Without modes and draws, 0 or 1 from the prediction.
     pub collision_probability: f64,
+    /// The same probability counting only the vehicles ahead of the ego at t0 (centre ahead
+    /// of the ego's centre).
+    pub collision_probability_ahead: f64,
     /// Whether the decision rule admits it (see [`crate::decision`]).
     pub admissible: bool,
     /// Per vehicle in the union (see [`Assessment::in_union`]), in scene order.
@@ -172,6 +175,12 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let ctx = Context::new(grid, config, &others, relevant);
     let ego = &scene.ego;
     let n_times = grid.len();
+    let ahead_ids: Vec<u64> = scene
+        .others
+        .iter()
+        .filter(|v| v.x_m > ego.x_m)
+        .map(|v| v.id)
+        .collect();
     let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch),
                     (&(m, accel), row): (&(usize, f64), &mut [f64])| {
         let target: crate::candidate::LateralTarget = targets[m];
@@ -190,6 +199,13 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             first_contact_s,
             first_contact_id,
             collision_probability: if first_contact_s.is_some() { 1.0 } else { 0.0 },
+            collision_probability_ahead: if vehicles.iter().any(|v| {
+                v.collides && ahead_ids.contains(&v.id)
+            }) {
+                1.0
+            } else {
+                0.0
+            },
             admissible: false,
             vehicles,
         }
@@ -236,6 +252,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             .zip(e.collision_probability.iter().enumerate())
         {
             c.collision_probability = *p;
+            c.collision_probability_ahead = e.collision_probability_ahead[i];
             let (m, a) = (i / accels.len(), i % accels.len());
             let row = &e.maps[m].risk[a * n_times..(a + 1) * n_times];
             (c.max_risk, c.risk_rise, c.mean_risk) = row_summary(row);
@@ -296,6 +313,9 @@ pub struct ExpectedAssessment {
     /// horizon, under the sampling model of the draws (see ARCHITECTURE.md: with one draw per
     /// trajectory it is near the lower end of what the per-step marginals allow).
     pub collision_probability: Vec<f64>,
+    /// Per candidate: the same probability counting only the vehicles ahead of the ego at t0
+    /// (centre ahead of the ego's centre): the contacts the ego would be answerable for.
+    pub collision_probability_ahead: Vec<f64>,
     /// Scene ids of the vehicles in the union (in a slot, or reachable in the scene or in
     /// any draw).
     pub in_union: Vec<u64>,
@@ -407,20 +427,22 @@ pub fn assess_draws(
     // motion once.
     let once = [(1usize, 1.0f64)];
     let n_scenes = samples.len().max(1);
-    type VehicleDraws<'d> = (Vec<&'d Track<OtherMotion>>, &'d [(usize, f64)], usize);
+    // (draw tracks, runs, offset, ahead of the ego at t0)
+    type VehicleDraws<'d> = (Vec<&'d Track<OtherMotion>>, &'d [(usize, f64)], usize, bool);
     let per_vehicle: Vec<VehicleDraws> = relevant
         .iter()
         .map(|&i| {
             let groups = draws.groups[i].as_slice();
             let n: usize = groups.iter().map(|&(n, _)| n).sum();
             let offset = draws.offsets.get(i).copied().unwrap_or(0) % n_scenes;
+            let ahead = scene.others[i].x_m > scene.ego.x_m;
             if n > 0 {
                 let tracks = (0..n)
                     .map(|d| &drawn[(d + offset) % n_scenes].tracks[i])
                     .collect();
-                (tracks, groups, offset)
+                (tracks, groups, offset, ahead)
             } else {
-                (vec![&base.tracks[i]], &once[..], 0)
+                (vec![&base.tracks[i]], &once[..], 0, ahead)
             }
         })
         .collect();
@@ -456,6 +478,7 @@ pub fn assess_draws(
                 .collect();
             let mut keep_all = vec![1.0f64; nb * n];
             let mut no_collision = vec![1.0f64; nb];
+            let mut no_collision_ahead = vec![1.0f64; nb];
             // Per candidate and scene, and per candidate for the sum over a vehicle's
             // draws: rows of the padded length, so that the accumulation runs whole
             // chunks of eight (the lanes past the last sample are never read).
@@ -469,7 +492,7 @@ pub fn assess_draws(
                 ctx.ttc.contact_tolerance_m as f32,
                 ctx.temporal_no_contact.as_slice(),
             );
-            for (draws, groups, offset) in &per_vehicle {
+            for (draws, groups, offset, ahead) in &per_vehicle {
                 vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
                 vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
                 // One run of equally weighted draws at a time: the kernel sums its factors,
@@ -545,6 +568,9 @@ pub fn assess_draws(
                         *a *= s;
                     }
                     no_collision[b] *= (1.0 - vehicle_hits[b]).max(0.0);
+                    if *ahead {
+                        no_collision_ahead[b] *= (1.0 - vehicle_hits[b]).max(0.0);
+                    }
                 }
             }
             (0..nb)
@@ -560,12 +586,17 @@ pub fn assess_draws(
                         .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
                         .sum::<f64>()
                         / n_scenes as f64;
-                    (row, expected_max, 1.0 - no_collision[b])
+                    (
+                        row,
+                        expected_max,
+                        1.0 - no_collision[b],
+                        1.0 - no_collision_ahead[b],
+                    )
                 })
                 .collect()
         };
     // With one thread the blocks run on the calling thread (see `assess`).
-    let blocks: Vec<Vec<(Vec<f64>, f64, f64)>> = if rayon::current_num_threads() <= 1 {
+    let blocks: Vec<Vec<(Vec<f64>, f64, f64, f64)>> = if rayon::current_num_threads() <= 1 {
         let mut state = init();
         jobs.chunks(BLOCK)
             .map(|block| run_block(&mut state, block))
@@ -586,7 +617,9 @@ pub fn assess_draws(
     let mut max_expected_risk = Vec::with_capacity(jobs.len());
     let mut expected_max_risk = Vec::with_capacity(jobs.len());
     let mut collision_probability = Vec::with_capacity(jobs.len());
-    for ((m, _), (row, expected_max, p)) in jobs.iter().zip(results) {
+    let mut collision_probability_ahead = Vec::with_capacity(jobs.len());
+    for ((m, _), (row, expected_max, p, p_ahead)) in jobs.iter().zip(results) {
+        collision_probability_ahead.push(p_ahead);
         max_expected_risk.push(row.iter().fold(0.0, |m, &r| if r > m { r } else { m }));
         expected_max_risk.push(expected_max);
         maps[*m].risk.extend_from_slice(&row);
@@ -598,6 +631,7 @@ pub fn assess_draws(
         max_expected_risk,
         expected_max_risk,
         collision_probability,
+        collision_probability_ahead,
         in_union,
         out_of_reach,
     })

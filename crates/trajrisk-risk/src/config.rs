@@ -68,10 +68,19 @@ pub struct RiskConfig {
     /// Highest probability of contact within the horizon an admissible candidate may have
     /// (in [0, 1]).
     pub max_collision_probability: f64,
-    /// What `admissible_rise` compares under the probability rule: `"mean"` (the union risk
-    /// averaged over the horizon, the default), `"peak"` (max_t Risk(t)) or `"none"`.
+    /// What `admissible_rise` compares under the probability rule: `"rise"` (max_t Risk(t) -
+    /// Risk(t0), the default), `"peak"` (max_t Risk(t)), `"mean"` (the union risk averaged
+    /// over the horizon) or `"none"`.
     pub risk_criterion: RiskCriterion,
+    /// When no candidate is admissible under the probability rule: the candidates within this
+    /// of the lowest probability of contact are pooled, and of them the one with the lowest
+    /// probability of touching a vehicle ahead of the ego is taken (the contacts the ego is
+    /// answerable for); 0 takes the lowest probability alone (in [0, 1]).
+    pub fallback_probability_margin: f64,
 }
+
+/// Default of [`RiskConfig::fallback_probability_margin`].
+pub const DEFAULT_FALLBACK_PROBABILITY_MARGIN: f64 = 0.2;
 
 /// Default of [`RiskConfig::max_collision_probability`].
 pub const DEFAULT_MAX_COLLISION_PROBABILITY: f64 = 0.01;
@@ -91,13 +100,13 @@ pub enum DecisionRule {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum RiskCriterion {
+    /// How far the union risk rises above Risk(t0): max_t Risk(t) - Risk(t0).
+    #[default]
+    Rise,
+    /// The peak of the union risk over the horizon (the paper's reading).
+    Peak,
     /// The union risk averaged over the time grid.
     Mean,
-    /// The peak of the union risk over the horizon.
-    #[default]
-    Peak,
-    /// How far the union risk rises above Risk(t0).
-    Rise,
     /// No risk criterion.
     None,
 }
@@ -151,6 +160,7 @@ impl Default for RiskConfig {
             decision: DecisionRule::default(),
             max_collision_probability: DEFAULT_MAX_COLLISION_PROBABILITY,
             risk_criterion: RiskCriterion::default(),
+            fallback_probability_margin: DEFAULT_FALLBACK_PROBABILITY_MARGIN,
         }
     }
 }
@@ -222,6 +232,10 @@ impl RiskConfig {
         for (field, value) in [
             ("admissible_rise", self.admissible_rise),
             ("max_collision_probability", self.max_collision_probability),
+            (
+                "fallback_probability_margin",
+                self.fallback_probability_margin,
+            ),
         ] {
             if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
                 return Err(ConfigError::OutOfRange {

@@ -5,20 +5,25 @@
 //! - A candidate is *admissible* when (1) its probability of contact within the horizon (over
 //!   the vehicles' modes and, after [`crate::assess_uncertain`], the draws within them) is at
 //!   most `max_collision_probability`, (2) its box touches nobody under the most probable
-//!   prediction, and (3) it passes the risk criterion `risk_criterion`: by default (`"mean"`)
-//!   its union risk averaged over the horizon is at most `admissible_rise` above the lowest
-//!   such mean among the candidates meeting (1) and (2). The mean, not the peak: in dense
+//!   prediction, and (3) it passes the risk criterion `risk_criterion`: by default (`"rise"`)
+//!   how far its union risk rises above Risk(t0) is at most `admissible_rise` above the lowest
+//!   such rise among the candidates meeting (1) and (2). The rise, not the peak: in dense
 //!   traffic every candidate starts at the same Risk(t0) (about 0.9 behind a close leader),
 //!   which is then every candidate's peak, so a peak criterion admits them all, while the
-//!   mean still tells a candidate that closes the gap from one that opens it. `"peak"` is the
-//!   paper's reading (max_t Risk(t)), `"none"` no risk criterion.
+//!   rise still tells a candidate that raises the risk from one that lowers it. `"peak"` is
+//!   the paper's reading (max_t Risk(t)), `"mean"` the risk averaged over the horizon (it
+//!   also ranks lane changes into emptier lanes above keeping a safe lane, and its
+//!   recommendations change a_x twice as much on replayed traffic), `"none"` no criterion.
 //! - The *optional behaviours*: per lateral behaviour, the a_x intervals of admissible
 //!   candidates (contiguous runs on the a_x grid).
 //! - The *recommended* candidate: the admissible one that changes least from what the ego is
 //!   doing: keep the lane before changing it (keep, then left, then right), then the a_x
 //!   nearest the ego's current acceleration (on an exact tie, the lower a_x). When none is
-//!   admissible: the lowest probability of contact (within `tie_tolerance`), then the latest
-//!   first contact under the most probable prediction (a contact-free candidate counts as
+//!   admissible: of the candidates within `fallback_probability_margin` of the lowest
+//!   probability of contact, those with the lowest probability of touching a vehicle ahead of
+//!   the ego (the contacts it is answerable for; from behind, the follower is), then the lowest
+//!   probability of contact (within `tie_tolerance`), then the latest first contact under the
+//!   most probable prediction (a contact-free candidate counts as
 //!   latest; contacts within `ttc_tolerance_s` tie), then the lowest criterion value (within
 //!   `tie_tolerance`), then the least change; flagged as not admissible, with the reason.
 //!
@@ -160,11 +165,18 @@ pub fn recommend(
     }
     let mut pool: Vec<(usize, &CandidateRisk)> = candidates.iter().enumerate().collect();
     if by_probability {
-        let lowest = pool
-            .iter()
-            .map(|(_, c)| c.collision_probability)
-            .fold(f64::INFINITY, f64::min);
-        pool.retain(|(_, c)| c.collision_probability <= lowest + config.tie_tolerance);
+        let lowest = |pool: &[(usize, &CandidateRisk)], p: fn(&CandidateRisk) -> f64| {
+            pool.iter().map(|(_, c)| p(c)).fold(f64::INFINITY, f64::min)
+        };
+        let total = |c: &CandidateRisk| c.collision_probability;
+        let ahead = |c: &CandidateRisk| c.collision_probability_ahead;
+        let low = lowest(&pool, total);
+        let margin = config.fallback_probability_margin.max(config.tie_tolerance);
+        pool.retain(|(_, c)| c.collision_probability <= low + margin);
+        let low = lowest(&pool, ahead);
+        pool.retain(|(_, c)| c.collision_probability_ahead <= low + config.tie_tolerance);
+        let low = lowest(&pool, total);
+        pool.retain(|(_, c)| c.collision_probability <= low + config.tie_tolerance);
     }
     let contact = |c: &CandidateRisk| c.first_contact_s.unwrap_or(f64::INFINITY);
     let latest = pool

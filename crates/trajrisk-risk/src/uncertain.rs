@@ -232,8 +232,9 @@ pub fn assess_uncertain(
     if e.collision_probability.len() != mean.candidates.len() {
         return Err(RiskError::Samples);
     }
-    for (c, &p) in mean.candidates.iter_mut().zip(&e.collision_probability) {
-        c.collision_probability = p;
+    for (i, c) in mean.candidates.iter_mut().enumerate() {
+        c.collision_probability = e.collision_probability[i];
+        c.collision_probability_ahead = e.collision_probability_ahead[i];
     }
     mean.decide(scene.ego.ax_mps2, config);
     let candidates = mean

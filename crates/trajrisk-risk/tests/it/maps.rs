@@ -74,6 +74,7 @@ fn cand(
         first_contact_s: contact,
         first_contact_id: contact.map(|_| 9),
         collision_probability: if contact.is_some() { 1.0 } else { 0.0 },
+        collision_probability_ahead: 0.0,
         admissible,
         vehicles: Vec::new(),
     }
