@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use trajrisk_cli::pipeline::{SceneOptions, assess_uncertain, predict_scene};
+use trajrisk::pipeline::{SceneOptions, assess_uncertain, predict_scene};
 use trajrisk_data::DataConfig;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::prepare::{Format, NoProgress, read_recordings};

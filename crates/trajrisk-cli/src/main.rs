@@ -1,5 +1,6 @@
 //! The `trajrisk` binary: parse, run, map the result to an exit code. What the subcommands
-//! share lives in the library half (`trajrisk_cli`).
+//! share lives in the libraries: what they compute in `trajrisk`, what they draw and print in
+//! `trajrisk_cli`.
 
 mod cli;
 mod commands;

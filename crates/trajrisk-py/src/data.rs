@@ -58,7 +58,7 @@ pub fn data_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<DataConfig> 
             .map_err(|e| PyValueError::new_err(located("config", e)));
     }
     if let Ok(path) = obj.extract::<PathBuf>() {
-        return trajrisk_cli::config::RunFile::load(Some(&path))
+        return trajrisk::config::RunFile::load(Some(&path))
             .map(|f| f.data().clone())
             .map_err(|e| lib_error(e.as_ref()));
     }
@@ -250,7 +250,7 @@ pub fn prepare<'py>(
     let config = data_config_from(config)?;
     let out_dir = out.clone();
     let summary = compute(py, move || {
-        let bar = trajrisk_cli::progress::Bar::new(!progress);
+        let bar = trajrisk::progress::Bar::new(!progress);
         let result = trajrisk_data::prepare::prepare(format, &inputs, &out_dir, &config, &bar);
         bar.finish();
         result

@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
-use trajrisk_cli::pipeline::{PredictedScene, UncertainAssessment, assess_uncertain};
+use trajrisk::pipeline::{PredictedScene, UncertainAssessment, assess_uncertain};
 use trajrisk_core::scene::Scene;
 use trajrisk_core::{Gaussian2, Prediction};
 use trajrisk_risk::{
@@ -119,7 +119,7 @@ pub fn risk_config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<RiskConfig> 
         serde_path_to_error::deserialize(&mut de)
             .map_err(|e| PyValueError::new_err(located("config", e)))?
     } else if let Ok(path) = obj.extract::<PathBuf>() {
-        trajrisk_cli::config::RunFile::load(Some(&path))
+        trajrisk::config::RunFile::load(Some(&path))
             .map(|f| f.risk().clone())
             .map_err(|e| lib_error(e.as_ref()))?
     } else {
@@ -294,7 +294,7 @@ pub struct Assessment {
 fn candidate_dict<'py>(
     py: Python<'py>,
     c: &CandidateRisk,
-    u: Option<&trajrisk_cli::pipeline::UncertainCandidate>,
+    u: Option<&trajrisk::pipeline::UncertainCandidate>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("lateral", c.lateral.as_str())?;

@@ -5,9 +5,9 @@
 use std::io::Write;
 
 use anyhow::{Context, Result, bail};
+use trajrisk::config::RunFile;
+use trajrisk::runs::ModelSource;
 use trajrisk_cli::assessment::assess_to_files;
-use trajrisk_cli::config::RunFile;
-use trajrisk_cli::runs::ModelSource;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::read::{RecordingChoice, choose_recording};
 use trajrisk_data::samples::FrameIndex;

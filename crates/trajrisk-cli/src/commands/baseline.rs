@@ -2,8 +2,8 @@
 
 use anyhow::Result;
 use serde_json::json;
+use trajrisk::runs::open_cache;
 use trajrisk_cli::report::metrics_table;
-use trajrisk_cli::runs::open_cache;
 use trajrisk_data::Split;
 use trajrisk_data::baseline::score;
 

@@ -2,7 +2,7 @@
 //! batches of the paper's shapes.
 
 use anyhow::Result;
-use trajrisk_cli::runs::with_threads;
+use trajrisk::runs::with_threads;
 use trajrisk_model::bench::{self, BenchOptions};
 use trajrisk_model::config::{ModelConfig, TrainConfig};
 

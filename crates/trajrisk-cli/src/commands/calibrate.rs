@@ -3,7 +3,7 @@
 //! its `calibration.json` (what `train` does after its last epoch).
 
 use anyhow::{Context, Result, bail};
-use trajrisk_cli::runs::{load_predictor, open_cache, sample_arrays, with_threads};
+use trajrisk::runs::{load_predictor, open_cache, sample_arrays, with_threads};
 use trajrisk_data::Split;
 use trajrisk_model::calibration::{CalibrationLaw, ScaleRule};
 

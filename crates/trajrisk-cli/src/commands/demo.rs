@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use trajrisk::progress::Bar;
+use trajrisk::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
 use trajrisk_cli::assessment::assess_to_files;
-use trajrisk_cli::progress::Bar;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table};
-use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::prepare::{Format, prepare};

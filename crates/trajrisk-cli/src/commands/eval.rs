@@ -5,8 +5,8 @@
 
 use anyhow::Result;
 use serde_json::json;
+use trajrisk::runs::{ModelSource, evaluate_run, open_cache};
 use trajrisk_cli::report::{metrics_table, nll_line};
-use trajrisk_cli::runs::{ModelSource, evaluate_run, open_cache};
 use trajrisk_data::Split;
 use trajrisk_model::calibration::{Calibration, CalibrationLaw};
 

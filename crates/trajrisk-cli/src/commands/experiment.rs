@@ -17,11 +17,11 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use trajrisk_cli::config::RunFile;
+use trajrisk::config::RunFile;
+use trajrisk::progress::EpochLog;
+use trajrisk::runs::{self, ModelSource, evaluate, open_cache, sample_arrays, train_data};
 use trajrisk_cli::figures::{write_horizon_plot, write_learning_curve};
-use trajrisk_cli::progress::EpochLog;
 use trajrisk_cli::report::{ExperimentRow, cells, experiment_table, mean_sd};
-use trajrisk_cli::runs::{self, ModelSource, evaluate, open_cache, sample_arrays, train_data};
 use trajrisk_core::HorizonMetrics;
 use trajrisk_data::Split;
 use trajrisk_data::baseline::{Baseline, score};

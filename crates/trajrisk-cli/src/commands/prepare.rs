@@ -3,8 +3,8 @@
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use trajrisk_cli::config::RunFile;
-use trajrisk_cli::progress::Bar;
+use trajrisk::config::RunFile;
+use trajrisk::progress::Bar;
 use trajrisk_cli::report::prepare_table;
 use trajrisk_data::prepare::prepare;
 

@@ -9,8 +9,8 @@ use serde::Serialize;
 use trajrisk_core::scene::Scene;
 use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
 
-use trajrisk_cli::config::RunFile;
-use trajrisk_cli::decision::DecisionJson;
+use trajrisk::config::RunFile;
+use trajrisk::decision::DecisionJson;
 use trajrisk_cli::figures::write_risk_maps;
 use trajrisk_cli::report::risk_summary;
 

@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use serde_json::json;
-use trajrisk_cli::config::RunFile;
+use trajrisk::config::RunFile;
 use trajrisk_cli::report::scenes_table;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::scenes::{SceneConfig, find_scenes};

@@ -1,9 +1,9 @@
 //! `trajrisk train`: train the CSP-GAN-LSTM on a sample cache into a run directory.
 
 use anyhow::Result;
-use trajrisk_cli::config::RunFile;
+use trajrisk::config::RunFile;
+use trajrisk::runs::{open_cache, train_on_cache};
 use trajrisk_cli::figures::write_learning_curve;
-use trajrisk_cli::runs::{open_cache, train_on_cache};
 use trajrisk_model::train;
 
 use crate::cli::TrainArgs;

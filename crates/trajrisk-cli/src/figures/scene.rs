@@ -9,13 +9,13 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use trajrisk::pipeline::{PredictedScene, UncertainAssessment, ground_truth};
 use trajrisk_core::{Gaussian2, Prediction};
 
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_risk::{Assessment, Lateral};
 
 use crate::figures::{OVERLAY_LEGEND, decision_overlay};
-use crate::pipeline::{PredictedScene, UncertainAssessment, ground_truth};
 use crate::plot::{
     DecisionOverlay, FONT, LINE_COLOURS, colour, colour_bar, diverging, draw_overlay, edges,
     register_font, risk_range, symmetric_range,

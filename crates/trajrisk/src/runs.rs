@@ -46,7 +46,7 @@ pub fn sample_arrays(cache: &SampleCache) -> Result<SampleArrays<'_>> {
         .with_context(|| format!("reading sample cache {}", cache.dir().display()))
 }
 
-/// The training and validation splits of a cache, ready for [`train`].
+/// The training and validation splits of a cache, ready for [`train()`].
 pub fn train_data(cache: &SampleCache) -> Result<TrainData<'_>> {
     Ok(TrainData {
         arrays: sample_arrays(cache)?,
@@ -68,7 +68,7 @@ pub fn train(
     train_from(out, config, data, resume, None, threads, progress)
 }
 
-/// [`train`], starting a fresh run from the weights of the finished run `init` when given.
+/// [`train()`], starting a fresh run from the weights of the finished run `init` when given.
 pub fn train_from(
     out: &Path,
     config: &RunConfig,
