@@ -78,7 +78,7 @@ class Assessment:
         """Per lateral behaviour the admissible a_x interval: lateral, accel_min_mps2,
         accel_max_mps2."""
     @property
-    def lowest_peak_risk(self) -> Optional[float]:
+    def criterion_reference(self) -> Optional[float]:
         """The lowest peak risk of a contact-free candidate, or None."""
     @property
     def in_union(self) -> List[int]:

@@ -65,9 +65,9 @@ fn bench_assess(c: &mut Criterion) {
         for _ in 0..n {
             let ps =
                 predict_scene(rec, &index, &proto, ego_id, frame, &mut predictor, options).unwrap();
-            let mean = assess(&ps.scene, &config).unwrap();
+            let mut mean = assess(&ps.scene, &config).unwrap();
             if k100 {
-                std::hint::black_box(assess_uncertain(&ps, &mean, &config, 100, 7).unwrap());
+                std::hint::black_box(assess_uncertain(&ps, &mut mean, &config, 100, 7).unwrap());
             }
             std::hint::black_box(mean);
         }
@@ -87,8 +87,8 @@ fn bench_assess(c: &mut Criterion) {
         b.iter(|| {
             let ps =
                 predict_scene(rec, &index, &proto, ego_id, frame, &mut predictor, options).unwrap();
-            let mean = assess(&ps.scene, &config).unwrap();
-            assess_uncertain(&ps, &mean, &config, 100, 7).unwrap()
+            let mut mean = assess(&ps.scene, &config).unwrap();
+            assess_uncertain(&ps, &mut mean, &config, 100, 7).unwrap()
         })
     });
     group.finish();

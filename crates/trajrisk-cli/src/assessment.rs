@@ -62,11 +62,11 @@ pub fn assess_to_files(
     )?;
     let predict_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
-    let mean = assess(&ps.scene, risk_config).context("assessing the scene")?;
+    let mut mean = assess(&ps.scene, risk_config).context("assessing the scene")?;
     let risk_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let uncertain = (samples > 0)
-        .then(|| assess_uncertain(&ps, &mean, risk_config, samples, seed))
+        .then(|| assess_uncertain(&ps, &mut mean, risk_config, samples, seed))
         .transpose()?;
     let uncertain_ms = t.elapsed().as_secs_f64() * 1e3;
 
@@ -92,24 +92,7 @@ pub fn assess_to_files(
         .collect();
     let recommended = mean.recommended();
     let decision = DecisionJson::new(&mean, risk_config);
-    let candidates: Vec<CandidateJson> = mean
-        .candidates
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            let u = uncertain.as_ref().map(|u| &u.candidates[i]);
-            CandidateJson {
-                lateral: c.lateral,
-                accel_mps2: c.accel_mps2,
-                max_risk: c.max_risk,
-                admissible: c.admissible,
-                first_contact_s: c.first_contact_s,
-                max_expected_risk: u.map(|u| u.max_expected_risk),
-                expected_max_risk: u.map(|u| u.expected_max_risk),
-                collision_probability: u.map(|u| u.collision_probability),
-            }
-        })
-        .collect();
+    let candidates = CandidateJson::all(&mean, uncertain.as_ref());
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let stem = out_dir.join(format!(
         "assess_{}_{}_{}",

@@ -7,7 +7,8 @@ use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
-use trajrisk::pipeline::{PredictedScene, UncertainAssessment, assess_uncertain};
+use trajrisk::risk::{UncertainAssessment, UncertainCandidate, assess_uncertain};
+use trajrisk::view::CandidateJson;
 use trajrisk_core::scene::Scene;
 use trajrisk_core::{Gaussian2, Prediction};
 use trajrisk_risk::{
@@ -231,7 +232,8 @@ fn predictions_from(
 ///     degrees of freedom last (finite, >= 1); each listed vehicle is drawn `samples` times
 ///     around its predicted means (one radius quantile and direction per trajectory: for a
 ///     Gaussian one standard-normal pair), the others keep their predicted or
-///     constant-velocity motion.
+///     constant-velocity motion. A scene's `modes` with a `covariance` are drawn too,
+///     `samples` per vehicle spread over its modes by probability.
 /// samples, seed: number of draws per vehicle and the seed of the draws.
 ///
 /// Returns an Assessment.
@@ -262,19 +264,22 @@ pub fn assess(
         }
     };
     let (mean, uncertain) = compute(py, move || {
-        let mean = rust_assess(&scene, &config).map_err(|e| chain(&e))?;
-        let uncertain = match predictions {
-            None => None,
-            Some(predictions) => {
-                let ps = PredictedScene {
-                    frame: 0,
-                    ego: 0,
-                    others: Vec::new(),
-                    predictions,
-                    scene,
-                };
-                Some(assess_uncertain(&ps, &mean, &config, samples, seed).map_err(|e| chain(&e))?)
-            }
+        let mut mean = rust_assess(&scene, &config).map_err(|e| chain(&e))?;
+        // Draws of the covariances given here, or of the scene's own modes' laws.
+        let drawn_modes = scene.others.iter().any(|v| {
+            v.modes
+                .as_ref()
+                .is_some_and(|m| m.iter().any(|m| m.covariance.is_some()))
+        });
+        let draws = predictions.is_some() || drawn_modes;
+        let uncertain = if draws && samples > 0 {
+            let laws = predictions.unwrap_or_default();
+            Some(
+                assess_uncertain(&scene, &laws, &mut mean, &config, samples, seed)
+                    .map_err(|e| chain(&e))?,
+            )
+        } else {
+            None
         };
         Ok::<_, String>((mean, uncertain))
     })?
@@ -291,40 +296,17 @@ pub struct Assessment {
     uncertain: Option<UncertainAssessment>,
 }
 
+/// A candidate as the command line's JSON views it ([`CandidateJson`]), as a dict.
 fn candidate_dict<'py>(
     py: Python<'py>,
     c: &CandidateRisk,
-    u: Option<&trajrisk::pipeline::UncertainCandidate>,
+    u: Option<&UncertainCandidate>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("lateral", c.lateral.as_str())?;
-    d.set_item("target_y_m", c.target_y_m)?;
-    d.set_item("accel_mps2", c.accel_mps2)?;
-    d.set_item("longitudinal", c.longitudinal.as_str())?;
-    d.set_item("max_risk", c.max_risk)?;
-    d.set_item("risk_rise", c.risk_rise)?;
-    d.set_item("first_contact_s", c.first_contact_s)?;
-    d.set_item("first_contact_id", c.first_contact_id)?;
-    d.set_item("admissible", c.admissible)?;
-    let vehicles = c
-        .vehicles
-        .iter()
-        .map(|v| {
-            let e = PyDict::new(py);
-            e.set_item("id", v.id)?;
-            e.set_item("ttc_s", v.ttc_s)?;
-            e.set_item("collides", v.collides)?;
-            e.set_item("min_distance_m", v.min_distance_m)?;
-            Ok(e)
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    d.set_item("vehicles", vehicles)?;
-    if let Some(u) = u {
-        d.set_item("max_expected_risk", u.max_expected_risk)?;
-        d.set_item("expected_max_risk", u.expected_max_risk)?;
-        d.set_item("collision_probability", u.collision_probability)?;
-    }
-    Ok(d)
+    let view = CandidateJson::new(c, u);
+    pythonize::pythonize(py, &view)
+        .map_err(|e| Error::new_err(format!("candidate: {e}")))?
+        .cast_into::<PyDict>()
+        .map_err(|e| Error::new_err(format!("candidate: {e}")))
 }
 
 fn maps_array<'py, 'a>(
@@ -394,9 +376,11 @@ impl Assessment {
 
     /// One dict per candidate, map-major (all a_x of map 0, then map 1, ...): lateral,
     /// target_y_m, accel_mps2, longitudinal, max_risk, risk_rise, first_contact_s,
-    /// first_contact_id, admissible, vehicles (id, ttc_s, collides, min_distance_m), and in
-    /// the uncertainty-aware mode max_expected_risk (the peak of E[Risk(t)]), expected_max_risk
-    /// (E[max_t Risk(t)]) and collision_probability.
+    /// first_contact_id, admissible, mean_risk, collision_probability (over the modes and, in
+    /// the uncertainty-aware mode, the draws; 0 or 1 without either), collision_probability_ahead
+    /// (the vehicles ahead of the ego at t0 only), vehicles (id, ttc_s, collides,
+    /// min_distance_m), and in the uncertainty-aware mode max_expected_risk (the peak of
+    /// E[Risk(t)]) and expected_max_risk (E[max_t Risk(t)]).
     #[getter]
     fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let u = self.uncertain.as_ref().map(|u| &u.candidates);
@@ -442,8 +426,8 @@ impl Assessment {
 
     /// The lowest peak risk of a contact-free candidate, or None.
     #[getter]
-    fn lowest_peak_risk(&self) -> Option<f64> {
-        self.mean.lowest_peak_risk
+    fn criterion_reference(&self) -> Option<f64> {
+        self.mean.criterion_reference
     }
 
     /// Ids of the vehicles in the union of eq. 21.

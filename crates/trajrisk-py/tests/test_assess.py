@@ -59,7 +59,7 @@ def test_assess_equals_the_command(name, repo, cli, tmp_path):
         compare({"candidates": summary["candidates"]}, {"candidates": r.candidates}, name,
                 missing)
         compare(summary["recommended"], r.recommended, f"{name}.recommended", missing)
-        for key in ("optional", "lowest_peak_risk", "in_union", "out_of_reach"):
+        for key in ("optional", "criterion_reference", "in_union", "out_of_reach"):
             if key in summary:
                 compare({key: summary[key]}, {key: getattr(r, key)}, name, missing)
         # The fields every version of the command has are all there.

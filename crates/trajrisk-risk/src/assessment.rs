@@ -111,9 +111,10 @@ pub struct Assessment {
     pub recommendation: Recommendation,
     /// Per lateral behaviour, the admissible a_x intervals.
     pub optional: Vec<OptionalBehaviour>,
-    /// The lowest peak risk max_t Risk(t) of any contact-free candidate (the reference of
-    /// `admissible_rise`); `None` when every candidate touches a vehicle.
-    pub lowest_peak_risk: Option<f64>,
+    /// The lowest value of the risk criterion among the candidates the rule lets through before
+    /// it (the reference of `admissible_rise`, see [`crate::decision`]); `None` when there is
+    /// none.
+    pub criterion_reference: Option<f64>,
     /// Scene ids of the vehicles in the union of eq. 21: every vehicle in a slot, and every
     /// other one that some candidate could reach (see [`crate::reach`]).
     pub in_union: Vec<u64>,
@@ -199,9 +200,10 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             first_contact_s,
             first_contact_id,
             collision_probability: if first_contact_s.is_some() { 1.0 } else { 0.0 },
-            collision_probability_ahead: if vehicles.iter().any(|v| {
-                v.collides && ahead_ids.contains(&v.id)
-            }) {
+            collision_probability_ahead: if vehicles
+                .iter()
+                .any(|v| v.collides && ahead_ids.contains(&v.id))
+            {
                 1.0
             } else {
                 0.0
@@ -272,7 +274,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             reason: String::new(),
         },
         optional: Vec::new(),
-        lowest_peak_risk: None,
+        criterion_reference: None,
         in_union,
         out_of_reach,
     };
@@ -285,7 +287,7 @@ impl Assessment {
     /// from the candidates' contacts, collision probabilities and risks (see
     /// [`crate::decision`]); `accel_now_mps2` is the ego's current a_x.
     pub fn decide(&mut self, accel_now_mps2: f64, config: &RiskConfig) {
-        self.lowest_peak_risk = mark_admissible(&mut self.candidates, config);
+        self.criterion_reference = mark_admissible(&mut self.candidates, config);
         self.recommendation = recommend(&self.candidates, accel_now_mps2, config);
         self.recommended = self.recommendation.index;
         self.optional = optional_behaviours(&self.maps, &self.candidates);
@@ -596,7 +598,9 @@ pub fn assess_draws(
                 .collect()
         };
     // With one thread the blocks run on the calling thread (see `assess`).
-    let blocks: Vec<Vec<(Vec<f64>, f64, f64, f64)>> = if rayon::current_num_threads() <= 1 {
+    // Per candidate: E[Risk(t)] row, E[max_t Risk(t)], P(contact), P(contact ahead).
+    type CandidateResult = (Vec<f64>, f64, f64, f64);
+    let blocks: Vec<Vec<CandidateResult>> = if rayon::current_num_threads() <= 1 {
         let mut state = init();
         jobs.chunks(BLOCK)
             .map(|block| run_block(&mut state, block))

@@ -2,31 +2,20 @@
 //! vehicle predicted in one batched call, the risk scene, and the risk maps in the paper's mean
 //! mode and in the uncertainty-aware mode.
 //!
-//! Uncertainty-aware mode: K trajectories per vehicle are drawn from the predicted per-step
-//! laws with one radius quantile and one direction per trajectory ([`Prediction::sample`]:
-//! `p_k = mu_k + L_k sqrt(r_k) (cos a, sin a)`, `L_k` the Cholesky factor of step k's scale
-//! matrix, `r_k` the same quantile of step k's radius law; for a Gaussian this is one
-//! standard-normal pair per trajectory, for the calibrated Student t a heavier-tailed radius).
-//! Every step's marginal is exactly the predicted law, and each drawn trajectory is as smooth
-//! as the mean and the spread (prediction errors of one vehicle are strongly correlated over
-//! the horizon: a wrong speed or a missed lane change, not per-step jitter, which would make
-//! the splines and TTC meaningless). Every
-//! draw is assessed with the same risk function; vehicles are drawn independently, so the
-//! expected union risk is `1 - Π_i E[1 - risk_i(t)]` (its peak is not an expected maximum;
-//! E[max_t Risk(t)] is averaged over the sampled scenes) and the collision probability of a
-//! candidate `1 - Π_i (1 - P_i)`, `P_i` the fraction of vehicle i's draws that touch the ego
-//! within the horizon (`trajrisk_risk::assess_expected`). Vehicles without a prediction (less
-//! than a full history) keep their constant-velocity motion.
+//! Uncertainty-aware mode: the predicted per-step laws (and a multimodal predictor's modes)
+//! are drawn and assessed by [`trajrisk_risk::assess_uncertain`] (see there and
+//! ARCHITECTURE.md), which also makes the decision over the draws' probability of contact.
+//! Vehicles without a prediction (less than a full history) keep their constant-velocity
+//! motion.
 
-use rand::{RngExt, SeedableRng};
-use serde::Serialize;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
 use trajrisk_core::{Prediction, Recording, TimeProtocol};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::predictor::Predictor;
-use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess_expected};
+use trajrisk_risk::{Assessment, RiskConfig, RiskError};
+pub use trajrisk_risk::{UncertainAssessment, UncertainCandidate};
 
 /// Which vehicles around the ego a scene holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,84 +151,24 @@ pub fn predict_scene(
     })
 }
 
-/// One candidate under uncertainty.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct UncertainCandidate {
-    pub lateral: Lateral,
-    pub accel_mps2: f64,
-    /// max over t of E[Risk(t)]: the peak of the expected risk (not an expected maximum).
-    pub max_expected_risk: f64,
-    /// E[max over t of Risk(t)]: the mean over the sampled scenes of each scene's peak.
-    pub expected_max_risk: f64,
-    /// P(contact within the horizon) under the sampling model (one rigid draw per vehicle
-    /// trajectory, vehicles independent): `1 - prod_i (1 - P_i)`; near the lower end of what
-    /// the per-step marginals allow (see ARCHITECTURE.md).
-    pub collision_probability: f64,
-}
-
-/// The uncertainty-aware assessment: expected risk maps (same layout as the mean mode's) and
-/// per-candidate summaries, candidates in the mean mode's order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct UncertainAssessment {
-    /// Number of sampled scenes.
-    pub samples: usize,
-    /// Per lateral behaviour, E[Risk(t)] row-major `[accel][time]`, as `Assessment::maps`.
-    pub expected_maps: Vec<Vec<f64>>,
-    pub candidates: Vec<UncertainCandidate>,
-}
-
-/// Draws one trajectory's radius survival in (0, 1) and direction in [0, 2π) (for a
-/// Gaussian, the two uniforms of a Box-Muller pair).
-fn draw(rng: &mut impl rand::Rng) -> (f64, f64) {
-    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.random_range(0.0..1.0);
-    (u1, 2.0 * std::f64::consts::PI * u2)
-}
-
-/// The `k` sampled scenes of `ps` (seeded, so the assessment is reproducible).
-pub fn sampled_scenes(ps: &PredictedScene, k: usize, seed: u64) -> Vec<Scene> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    (0..k)
-        .map(|_| {
-            let mut scene = ps.scene.clone();
-            for (v, p) in scene.others.iter_mut().zip(&ps.predictions) {
-                if let Some(p) = p {
-                    let (survival, angle_rad) = draw(&mut rng);
-                    v.predicted = Some(p.sample(survival, angle_rad));
-                }
-            }
-            scene
-        })
-        .collect()
-}
-
-/// Assesses `k` sampled scenes (see the module docs) in the mean mode's layout.
+/// Assesses `k` draws of every vehicle's predicted law (and modes) in the layout of `mean`
+/// (the mean assessment of `ps.scene`), and decides `mean` again over the draws' probability
+/// of contact ([`trajrisk_risk::assess_uncertain`]).
 pub fn assess_uncertain(
     ps: &PredictedScene,
-    mean: &Assessment,
+    mean: &mut Assessment,
     config: &RiskConfig,
     k: usize,
     seed: u64,
 ) -> Result<UncertainAssessment, PipelineError> {
-    let scenes = sampled_scenes(ps, k, seed);
-    let e = assess_expected(&ps.scene, &scenes, config)?;
-    let candidates = mean
-        .candidates
-        .iter()
-        .enumerate()
-        .map(|(i, c)| UncertainCandidate {
-            lateral: c.lateral,
-            accel_mps2: c.accel_mps2,
-            max_expected_risk: e.max_expected_risk[i],
-            expected_max_risk: e.expected_max_risk[i],
-            collision_probability: e.collision_probability[i],
-        })
-        .collect();
-    Ok(UncertainAssessment {
-        samples: e.samples,
-        expected_maps: e.maps.into_iter().map(|m| m.risk).collect(),
-        candidates,
-    })
+    Ok(trajrisk_risk::assess_uncertain(
+        &ps.scene,
+        &ps.predictions,
+        mean,
+        config,
+        k,
+        seed,
+    )?)
 }
 
 /// Ground truth of a vehicle over the horizon: road-frame positions at t0 + k step, `None`
@@ -290,36 +219,6 @@ mod tests {
                 })
                 .collect(),
         )
-    }
-
-    #[test]
-    fn sampled_trajectories_have_the_predicted_marginals() {
-        let p = prediction();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let n = 20_000;
-        let draws: Vec<Vec<[f64; 2]>> = (0..n)
-            .map(|_| {
-                let (survival, angle_rad) = draw(&mut rng);
-                p.sample(survival, angle_rad)
-            })
-            .collect();
-        for k in [0, 12, 24] {
-            let g = p.steps[k];
-            let mx = draws.iter().map(|d| d[k][0]).sum::<f64>() / n as f64;
-            let my = draws.iter().map(|d| d[k][1]).sum::<f64>() / n as f64;
-            let vx = draws.iter().map(|d| (d[k][0] - mx).powi(2)).sum::<f64>() / n as f64;
-            let vy = draws.iter().map(|d| (d[k][1] - my).powi(2)).sum::<f64>() / n as f64;
-            let cxy = draws
-                .iter()
-                .map(|d| (d[k][0] - mx) * (d[k][1] - my))
-                .sum::<f64>()
-                / n as f64;
-            assert!((mx - g.mu_x_m).abs() < 4.0 * g.sigma_x_m / (n as f64).sqrt());
-            assert!((vx.sqrt() / g.sigma_x_m - 1.0).abs() < 0.03);
-            assert!((vy.sqrt() / g.sigma_y_m - 1.0).abs() < 0.03);
-            let rho = cxy / (vx.sqrt() * vy.sqrt());
-            assert!((rho - g.rho).abs() < 0.03, "{rho}");
-        }
     }
 
     #[test]

@@ -7,10 +7,11 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use trajrisk_core::scene::Scene;
-use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
+use trajrisk_risk::{Assessment, Lateral, RiskConfig, assess};
 
 use trajrisk::config::RunFile;
 use trajrisk::decision::DecisionJson;
+use trajrisk::view::CandidateJson;
 use trajrisk_cli::figures::write_risk_maps;
 use trajrisk_cli::report::risk_summary;
 
@@ -69,49 +70,10 @@ struct Summary {
     decision: DecisionJson,
 }
 
-#[derive(Debug, Serialize)]
-struct CandidateJson {
-    lateral: Lateral,
-    target_y_m: f64,
-    accel_mps2: f64,
-    max_risk: f64,
-    admissible: bool,
-    first_contact_s: Option<f64>,
-    vehicles: Vec<VehicleJson>,
-}
-
-#[derive(Debug, Serialize)]
-struct VehicleJson {
-    id: u64,
-    ttc_s: f64,
-    min_distance_m: f64,
-}
-
 impl Summary {
     fn new(result: &Assessment, config: &RiskConfig) -> Self {
-        let candidates = result
-            .candidates
-            .iter()
-            .map(|c: &CandidateRisk| CandidateJson {
-                lateral: c.lateral,
-                target_y_m: c.target_y_m,
-                accel_mps2: c.accel_mps2,
-                max_risk: c.max_risk,
-                admissible: c.admissible,
-                first_contact_s: c.first_contact_s,
-                vehicles: c
-                    .vehicles
-                    .iter()
-                    .map(|v| VehicleJson {
-                        id: v.id,
-                        ttc_s: v.ttc_s,
-                        min_distance_m: v.min_distance_m,
-                    })
-                    .collect(),
-            })
-            .collect();
         Self {
-            candidates,
+            candidates: CandidateJson::all(result, None),
             decision: DecisionJson::new(result, config),
         }
     }

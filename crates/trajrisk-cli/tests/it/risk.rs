@@ -26,7 +26,7 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
             "admissible_rise",
             "candidates",
             "in_union",
-            "lowest_peak_risk",
+            "criterion_reference",
             "optional",
             "out_of_reach",
             "recommended"

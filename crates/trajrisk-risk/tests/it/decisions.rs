@@ -240,7 +240,7 @@ fn explore() {
 fn dump(name: &str, r: &Assessment) {
     eprintln!(
         "== {name}: in {:?} out {:?} best {:?}",
-        r.in_union, r.out_of_reach, r.lowest_peak_risk
+        r.in_union, r.out_of_reach, r.criterion_reference
     );
     for c in r
         .candidates

@@ -71,7 +71,10 @@ fn cut_in(p: f64) -> Scene {
     let x = |t: f64| 15.0 + 27.0 * t;
     let cut = path(|t| {
         let s = (t / 3.0).min(1.0);
-        [x(t), 10.0 - 4.0 * (1.0 - (std::f64::consts::PI * s).cos()) / 2.0]
+        [
+            x(t),
+            10.0 - 4.0 * (1.0 - (std::f64::consts::PI * s).cos()) / 2.0,
+        ]
     });
     let keep = path(|t| [x(t), 10.0]);
     let mut car = vehicle(1, "lf", 15.0, 10.0, 27.0);
