@@ -8,10 +8,13 @@
 //! ground truth is smoothed on its own ([`future_positions`], zero phase over
 //! `positions[t0 ..= t0 + horizon]`), which never feeds an input.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use trajrisk_core::{RecordedTrack, VehicleState};
 
 use crate::filter::{Butterworth1, derivative};
+use crate::kalman::{self, AxisNoise, KalmanModel, NoiseHistory};
 
 /// How the history states of a window are estimated from past positions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,10 +32,13 @@ pub enum CausalMethod {
     /// As `Poly` with a straight line: position and velocity from the line, acceleration from
     /// the change of that velocity over the history.
     Linear,
+    /// A Kalman filter per axis run forward over the window's past positions (`kalman`), its
+    /// noise levels estimated from the recording's positions at or before t0.
+    Kalman,
 }
 
 /// The causal estimator of one recording, in native frames.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CausalSmoothing {
     /// Estimator.
     pub method: CausalMethod,
@@ -44,10 +50,15 @@ pub struct CausalSmoothing {
     pub lookback_frames: i64,
     /// Frames of the quadratic fit of `Poly`.
     pub fit_frames: i64,
+    /// Motion model of `Kalman`.
+    pub kalman: KalmanModel,
+    /// The recording's noise levels over time for `Kalman` (`None`: each window estimates them
+    /// from its own positions).
+    pub noise: Option<Arc<NoiseHistory>>,
 }
 
 /// How the states of a window's history come about.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub enum HistorySmoothing {
     /// The track's states as read (recorded, or smoothed over the whole track by the reader).
     #[default]
@@ -86,6 +97,33 @@ pub fn history_states(
             c.filter.filtfilt(&mut xs);
             c.filter.filtfilt(&mut ys);
             let s = with_derivatives(&xs, &ys, dt);
+            return Some((lo + skip as i64, s));
+        }
+        CausalMethod::Kalman => {
+            // As the window: the lookback and the history, not the fit frames.
+            let skip = (want_lo - c.lookback_frames - lo).max(0) as usize;
+            let (xs, ys) = (&x[skip..], &y[skip..]);
+            let floor = AxisNoise::floor(c.kalman);
+            let [nx, ny] = c
+                .noise
+                .as_ref()
+                .and_then(|h| h.at(t0))
+                .or_else(|| kalman::noise_of(c.kalman, xs, ys, dt))
+                .unwrap_or([floor; 2]);
+            let fx = kalman::filter(c.kalman, nx, dt, xs);
+            let fy = kalman::filter(c.kalman, ny, dt, ys);
+            let s = fx
+                .iter()
+                .zip(&fy)
+                .map(|(a, b)| VehicleState {
+                    x_m: a[0],
+                    y_m: b[0],
+                    vx_mps: a[1],
+                    vy_mps: b[1],
+                    ax_mps2: a[2],
+                    ay_mps2: b[2],
+                })
+                .collect();
             return Some((lo + skip as i64, s));
         }
         CausalMethod::Forward => {
@@ -310,6 +348,8 @@ mod tests {
             frame_dt_s: 0.1,
             lookback_frames: 10,
             fit_frames: 10,
+            kalman: KalmanModel::ConstantAcceleration,
+            noise: None,
         }
     }
 
@@ -339,6 +379,7 @@ mod tests {
             CausalMethod::Forward,
             CausalMethod::Poly,
             CausalMethod::Linear,
+            CausalMethod::Kalman,
         ] {
             let t = track(|t| 12.0 * t, 80);
             let t0 = 150;
@@ -365,6 +406,7 @@ mod tests {
             CausalMethod::Forward,
             CausalMethod::Poly,
             CausalMethod::Linear,
+            CausalMethod::Kalman,
         ] {
             let a = track(|t| 10.0 * t + (3.0 * t).sin(), 100);
             let mut b = a.clone();
@@ -373,12 +415,21 @@ mod tests {
                 s.x_m += 50.0;
                 s.y_m -= 7.0;
             }
-            let c = smoothing(method);
-            assert_eq!(
-                history_states(&a, t0, 30, &c),
-                history_states(&b, t0, 30, &c),
-                "{method:?}"
-            );
+            for kalman in [
+                KalmanModel::ConstantAcceleration,
+                KalmanModel::ConstantVelocity,
+                KalmanModel::Singer,
+            ] {
+                let c = CausalSmoothing {
+                    kalman,
+                    ..smoothing(method)
+                };
+                assert_eq!(
+                    history_states(&a, t0, 30, &c),
+                    history_states(&b, t0, 30, &c),
+                    "{method:?} {kalman:?}"
+                );
+            }
         }
     }
 }

@@ -1,11 +1,14 @@
 //! Configuration of the data pipeline. `Default` holds the paper's protocol.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
-use trajrisk_core::TimeProtocol;
+use trajrisk_core::{Recording, TimeProtocol};
 
 use crate::causal::{CausalMethod, CausalSmoothing, HistorySmoothing};
 use crate::error::{DataError, Result};
 use crate::filter::Butterworth1;
+use crate::kalman::{KalmanModel, NoiseHistory};
 
 /// How samples are assigned to train / val / test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,7 +84,7 @@ pub enum SmoothingMode {
 }
 
 /// Low-pass smoothing of positions (velocities and accelerations are then derived from the
-/// smoothed positions).
+/// smoothed positions), or in causal mode the history estimator.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SmoothingConfig {
@@ -102,6 +105,10 @@ pub struct SmoothingConfig {
     pub lookback_s: f64,
     /// Length of the quadratic fit of the `poly` estimator, s.
     pub fit_s: f64,
+    /// Motion model of the `kalman` estimator (`constant_velocity`, the best measured for
+    /// constant-velocity prediction on real traffic; `singer` and `constant_acceleration`
+    /// estimate the acceleration too).
+    pub kalman_model: KalmanModel,
 }
 
 impl Default for SmoothingConfig {
@@ -112,9 +119,10 @@ impl Default for SmoothingConfig {
             commonroad: true,
             cutoff_hz: 1.0,
             mode: SmoothingMode::Causal,
-            causal: CausalMethod::Window,
+            causal: CausalMethod::Kalman,
             lookback_s: 0.0,
             fit_s: 1.0,
+            kalman_model: KalmanModel::ConstantVelocity,
         }
     }
 }
@@ -156,7 +164,7 @@ impl Default for DataConfig {
 }
 
 /// The configuration converted to whole native frames of one recording.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FrameProtocol {
     /// Native frames per sample step.
     pub step_frames: i64,
@@ -260,16 +268,22 @@ impl DataConfig {
         })
     }
 
-    /// The causal estimator of a recording read raw at `frame_rate_hz` (the history smoothing
-    /// of [`FrameProtocol::history`] for datasets smoothed in mode `causal`).
-    pub fn causal_history(&self, frame_rate_hz: f64) -> HistorySmoothing {
+    /// The causal estimator of `recording`, read raw (the history smoothing of
+    /// [`FrameProtocol::history`] for datasets smoothed in mode `causal`); for `kalman`, with
+    /// the recording's noise levels over time.
+    pub fn causal_history(&self, recording: &Recording) -> HistorySmoothing {
+        let frame_rate_hz = recording.frame_rate_hz;
         let frames = |s: f64| (s * frame_rate_hz).round().max(0.0) as i64;
+        let s = &self.smoothing;
         HistorySmoothing::Causal(CausalSmoothing {
-            method: self.smoothing.causal,
-            filter: Butterworth1::new(self.smoothing.cutoff_hz, frame_rate_hz),
+            method: s.causal,
+            filter: Butterworth1::new(s.cutoff_hz, frame_rate_hz),
             frame_dt_s: 1.0 / frame_rate_hz,
-            lookback_frames: frames(self.smoothing.lookback_s),
-            fit_frames: frames(self.smoothing.fit_s),
+            lookback_frames: frames(s.lookback_s),
+            fit_frames: frames(s.fit_s),
+            kalman: s.kalman_model,
+            noise: (s.causal == CausalMethod::Kalman)
+                .then(|| Arc::new(NoiseHistory::from_recording(recording, s.kalman_model))),
         })
     }
 

@@ -17,6 +17,7 @@ pub mod error;
 pub mod filter;
 pub mod highd;
 pub mod io;
+pub mod kalman;
 pub mod neighbours;
 pub mod ngsim;
 pub mod prepare;

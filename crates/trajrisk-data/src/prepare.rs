@@ -249,7 +249,7 @@ pub fn cut_with_protocols(
     let mut protos = Vec::with_capacity(recordings.len());
     let mut block_counts = Vec::with_capacity(recordings.len());
     for (rec, p) in recordings.iter().zip(protocols) {
-        let p = *p;
+        let p = p.clone();
         let (first, last) = frame_range(rec);
         if p.block_frames > 0 {
             block_counts.push((rec.recording_id, (last - first) / p.block_frames + 1));

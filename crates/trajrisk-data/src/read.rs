@@ -70,7 +70,7 @@ impl ReadUnit {
     pub fn protocol(&self, config: &DataConfig) -> Result<FrameProtocol> {
         let mut p = config.protocol(self.recording.frame_rate_hz)?;
         if self.causal {
-            p.history = config.causal_history(self.recording.frame_rate_hz);
+            p.history = config.causal_history(&self.recording);
         }
         Ok(p)
     }

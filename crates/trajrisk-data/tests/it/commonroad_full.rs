@@ -19,7 +19,9 @@ fn dir() -> Option<PathBuf> {
 #[test]
 #[ignore = "needs TRAJRISK_COMMONROAD_DIR"]
 fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
-    let Some(dir) = dir() else { return };
+    let Some(dir) = dir() else {
+        panic!("TRAJRISK_COMMONROAD_DIR is not set")
+    };
     let mut inputs: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -33,96 +35,7 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
         .iter()
         .map(|p| trajrisk_data::io::read_maybe_gz(p).unwrap().len() as u64)
         .sum();
-    use trajrisk_data::causal::CausalMethod;
-    use trajrisk_data::config::SmoothingMode;
-    type Variant = (&'static str, Box<dyn Fn(&mut DataConfig)>);
-    let variants: Vec<Variant> = vec![
-        ("causal default", Box::new(|_c: &mut DataConfig| {})),
-        (
-            "whole_track",
-            Box::new(|c: &mut DataConfig| c.smoothing.mode = SmoothingMode::WholeTrack),
-        ),
-        (
-            "recorded (no smoothing)",
-            Box::new(|c: &mut DataConfig| c.smoothing.commonroad = false),
-        ),
-        (
-            "window, lookback 1 s",
-            Box::new(|c: &mut DataConfig| c.smoothing.lookback_s = 1.0),
-        ),
-        (
-            "window, lookback 2 s",
-            Box::new(|c: &mut DataConfig| c.smoothing.lookback_s = 2.0),
-        ),
-        (
-            "forward, lookback 2 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Forward;
-                c.smoothing.lookback_s = 2.0;
-            }),
-        ),
-        (
-            "linear, fit 0.5 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Linear;
-                c.smoothing.fit_s = 0.5;
-            }),
-        ),
-        (
-            "linear, fit 1 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Linear;
-                c.smoothing.fit_s = 1.0;
-            }),
-        ),
-        (
-            "linear, fit 1.5 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Linear;
-                c.smoothing.fit_s = 1.5;
-            }),
-        ),
-        (
-            "window, cut-off 0.5 Hz",
-            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 0.5),
-        ),
-        (
-            "window, cut-off 1.5 Hz",
-            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 1.5),
-        ),
-        (
-            "window, cut-off 2 Hz",
-            Box::new(|c: &mut DataConfig| c.smoothing.cutoff_hz = 2.0),
-        ),
-        (
-            "poly, fit 0.5 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Poly;
-                c.smoothing.fit_s = 0.5;
-            }),
-        ),
-        (
-            "poly, fit 1 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Poly;
-                c.smoothing.fit_s = 1.0;
-            }),
-        ),
-        (
-            "poly, fit 2 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Poly;
-                c.smoothing.fit_s = 2.0;
-            }),
-        ),
-        (
-            "poly, fit 3 s",
-            Box::new(|c: &mut DataConfig| {
-                c.smoothing.causal = CausalMethod::Poly;
-                c.smoothing.fit_s = 3.0;
-            }),
-        ),
-    ];
+    let variants = estimator_variants();
     for (mode, set) in &variants {
         let mut config = DataConfig {
             split: SplitConfig {
@@ -171,4 +84,64 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
         }
         assert!(summary.windows.total() > 400);
     }
+}
+
+/// A setting of the history estimator, by name.
+pub type Variant = (&'static str, Box<dyn Fn(&mut DataConfig)>);
+
+/// Every history estimator with the settings worth comparing (the ranking in the docs).
+pub fn estimator_variants() -> Vec<Variant> {
+    use trajrisk_data::causal::CausalMethod;
+    use trajrisk_data::config::SmoothingMode;
+    use trajrisk_data::kalman::KalmanModel;
+    let method = |m: CausalMethod, lookback_s: f64, fit_s: f64, cutoff_hz: f64| {
+        Box::new(move |c: &mut DataConfig| {
+            c.smoothing.causal = m;
+            c.smoothing.lookback_s = lookback_s;
+            c.smoothing.fit_s = fit_s;
+            c.smoothing.cutoff_hz = cutoff_hz;
+        }) as Box<dyn Fn(&mut DataConfig)>
+    };
+    let kalman = |model: KalmanModel, lookback_s: f64| {
+        Box::new(move |c: &mut DataConfig| {
+            c.smoothing.causal = CausalMethod::Kalman;
+            c.smoothing.kalman_model = model;
+            c.smoothing.lookback_s = lookback_s;
+        }) as Box<dyn Fn(&mut DataConfig)>
+    };
+    use CausalMethod::{Forward, Linear, Poly, Window};
+    use KalmanModel::{ConstantAcceleration as Ca, ConstantVelocity as Cv, Singer};
+    vec![
+        ("causal default", Box::new(|_c: &mut DataConfig| {})),
+        (
+            "whole_track",
+            Box::new(|c: &mut DataConfig| c.smoothing.mode = SmoothingMode::WholeTrack),
+        ),
+        (
+            "recorded (no smoothing)",
+            Box::new(|c: &mut DataConfig| {
+                c.smoothing.commonroad = false;
+                c.smoothing.ngsim = false;
+            }),
+        ),
+        ("kalman, singer", kalman(Singer, 0.0)),
+        ("kalman, singer, lookback 2 s", kalman(Singer, 2.0)),
+        ("kalman, constant acceleration", kalman(Ca, 0.0)),
+        (
+            "kalman, constant acceleration, lookback 2 s",
+            kalman(Ca, 2.0),
+        ),
+        ("kalman, constant velocity", kalman(Cv, 0.0)),
+        ("kalman, constant velocity, lookback 2 s", kalman(Cv, 2.0)),
+        ("window, 1 Hz", method(Window, 0.0, 1.0, 1.0)),
+        ("window, lookback 2 s", method(Window, 2.0, 1.0, 1.0)),
+        ("window, cut-off 0.5 Hz", method(Window, 0.0, 1.0, 0.5)),
+        ("window, cut-off 1.5 Hz", method(Window, 0.0, 1.0, 1.5)),
+        ("forward, lookback 2 s", method(Forward, 2.0, 1.0, 1.0)),
+        ("linear, fit 0.5 s", method(Linear, 0.0, 0.5, 1.0)),
+        ("linear, fit 1 s", method(Linear, 0.0, 1.0, 1.0)),
+        ("poly, fit 1 s", method(Poly, 0.0, 1.0, 1.0)),
+        ("poly, fit 2 s", method(Poly, 0.0, 2.0, 1.0)),
+        ("poly, fit 3 s", method(Poly, 0.0, 3.0, 1.0)),
+    ]
 }

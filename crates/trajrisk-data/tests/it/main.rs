@@ -8,6 +8,7 @@ mod cache_roundtrip;
 mod commonroad;
 mod commonroad_full;
 mod full_dataset;
+mod ngsim_full;
 mod readers;
 mod robustness;
 mod scenes;
