@@ -131,6 +131,7 @@ impl RunFile {
         RunConfig {
             model,
             train: self.tables.train.clone(),
+            data: None,
         }
     }
 

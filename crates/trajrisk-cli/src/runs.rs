@@ -52,6 +52,7 @@ pub fn train_data(cache: &SampleCache) -> Result<TrainData<'_>> {
         arrays: sample_arrays(cache)?,
         train: cache.indices(Some(Split::Train))?,
         val: cache.indices(Some(Split::Val))?,
+        inputs: Some(cache.manifest().config.clone()),
     })
 }
 

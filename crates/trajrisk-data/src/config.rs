@@ -127,6 +127,17 @@ impl Default for SmoothingConfig {
     }
 }
 
+impl SmoothingConfig {
+    /// The defaults before the `kalman` estimator was added (causal `window`): what a run
+    /// that does not record its inputs' smoothing was trained with unless told otherwise.
+    pub fn before_kalman() -> Self {
+        Self {
+            causal: CausalMethod::Window,
+            ..Self::default()
+        }
+    }
+}
+
 /// The data pipeline's configuration (the `[data]` table of a run configuration).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

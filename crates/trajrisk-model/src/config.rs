@@ -404,11 +404,45 @@ pub struct RunConfig {
     pub model: ModelConfig,
     /// The optimisation.
     pub train: TrainConfig,
+    /// The `[data]` of the cache the run was trained on, which says how its inputs were made
+    /// (the history estimator above all); prediction from recordings builds inputs the same
+    /// way. `None` in runs written before it was recorded: see [`RunConfig::input_smoothing`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<trajrisk_data::DataConfig>,
+}
+
+impl RunConfig {
+    /// How the run's inputs were smoothed: the recorded `[data.smoothing]`, or for a run that
+    /// records none (written before the estimator was recorded, so before `kalman` existed)
+    /// the causal `window` estimator that every such run's inputs were made with by default.
+    pub fn input_smoothing(&self) -> trajrisk_data::config::SmoothingConfig {
+        match &self.data {
+            Some(d) => d.smoothing.clone(),
+            None => trajrisk_data::config::SmoothingConfig::before_kalman(),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A run written before its inputs were recorded (no `[data]`, as every run then)
+    /// keeps the estimator its inputs had, `window`, whatever the default is now; one that
+    /// records them keeps what it records.
+    #[test]
+    fn a_run_without_recorded_inputs_keeps_the_window_estimator() {
+        use trajrisk_data::causal::CausalMethod;
+        let old: RunConfig = toml::from_str("[model]\nstep_s = 0.2\n").unwrap();
+        assert_eq!(old.data, None);
+        assert_eq!(old.input_smoothing().causal, CausalMethod::Window);
+        let text = "[data.smoothing]\ncausal = \"poly\"\nfit_s = 3.0\n";
+        let recorded: RunConfig = toml::from_str(text).unwrap();
+        let s = recorded.input_smoothing();
+        assert_eq!((s.causal, s.fit_s), (CausalMethod::Poly, 3.0));
+        let back: RunConfig = toml::from_str(&toml::to_string(&recorded).unwrap()).unwrap();
+        assert_eq!(back, recorded);
+    }
 
     #[test]
     fn toml_round_trip_and_unknown_fields_rejected() {

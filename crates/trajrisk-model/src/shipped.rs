@@ -219,6 +219,26 @@ mod tests {
                 shipped.name
             );
         }
+        // Each model's inputs are made as its training cache's were: the smoothing its
+        // config.toml records is its data-manifest.json's (the `window` estimator for both,
+        // which a change of the default estimator must not change).
+        for shipped in MODELS {
+            let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../../models")
+                .join(shipped.name);
+            let text = std::fs::read_to_string(dir.join("data-manifest.json")).unwrap();
+            let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let trained: trajrisk_data::config::SmoothingConfig =
+                serde_json::from_value(manifest["config"]["smoothing"].clone()).unwrap();
+            let config = shipped.config().unwrap();
+            assert_eq!(config.input_smoothing(), trained, "{}", shipped.name);
+            assert_eq!(
+                trained.causal,
+                trajrisk_data::causal::CausalMethod::Window,
+                "{}",
+                shipped.name
+            );
+        }
         // The default was trained on the paper's protocol (its data-manifest.json: 0.2 s,
         // 16 + 25 points).
         let default = default_model().predictor(8).unwrap();

@@ -117,6 +117,35 @@ pub struct TrainData<'a> {
     pub train: Vec<usize>,
     /// Validation sample indices.
     pub val: Vec<usize>,
+    /// The `[data]` the samples were made with (a cache's manifest), recorded in the run's
+    /// `config.toml` so that prediction from recordings makes its inputs the same way.
+    pub inputs: Option<trajrisk_data::DataConfig>,
+}
+
+/// `config` with the samples' `[data]` recorded: theirs when `config` states none, and a
+/// stated one must smooth as they were smoothed (a fine-tuning or resumed run on samples of
+/// another history estimator would mix two kinds of input).
+fn with_inputs(
+    run: &Path,
+    config: &RunConfig,
+    data: &TrainData<'_>,
+) -> Result<RunConfig, ModelError> {
+    let mut out = config.clone();
+    match (&config.data, &data.inputs) {
+        (None, inputs) => out.data.clone_from(inputs),
+        (Some(stated), Some(samples)) if stated.smoothing != samples.smoothing => {
+            return Err(ModelError::RunDir {
+                path: run.join(files::CONFIG),
+                message: format!(
+                    "the configuration's [data.smoothing] ({:?}) is not the one the samples \
+                     were made with ({:?})",
+                    stated.smoothing, samples.smoothing
+                ),
+            });
+        }
+        (Some(_), _) => {}
+    }
+    Ok(out)
 }
 
 /// Receives progress; the CLI draws a progress bar with it.
@@ -431,6 +460,15 @@ pub fn train(
         path: run.join(files::CONFIG),
         source,
     })?;
+    let mut recorded = with_inputs(run, config, data)?;
+    // A run begun before inputs were recorded continues without the record it started with.
+    if options.resume
+        && run.join(files::CHECKPOINT).exists()
+        && read_config(run).is_ok_and(|saved| saved.data.is_none())
+    {
+        recorded.data = None;
+    }
+    let config = &recorded;
     data.arrays.validate()?;
     data.arrays.check_config(&config.model)?;
     let tc = &config.train;
@@ -758,6 +796,7 @@ mod tests {
                 patience: 5,
                 ..TrainConfig::default()
             },
+            data: None,
         };
         (config, samples)
     }
@@ -767,6 +806,7 @@ mod tests {
             arrays: s.arrays(),
             train: (0..32).collect(),
             val: (32..40).collect(),
+            inputs: None,
         }
     }
 

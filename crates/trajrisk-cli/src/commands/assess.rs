@@ -34,6 +34,19 @@ pub fn run(args: &AssessArgs) -> Result<()> {
         );
     }
     let mut predictor = model.predictor(64)?;
+    // The model's inputs are made as its training inputs were: with the run's history
+    // estimator, whatever the configuration's (a shipped model keeps its own).
+    let mut data = data.clone();
+    let run_smoothing = predictor.config.input_smoothing();
+    if file.path.is_some() && data.smoothing != run_smoothing {
+        eprintln!(
+            "note: inputs made with the run's [data.smoothing] (causal = {:?}), not the \
+             configuration's",
+            run_smoothing.causal
+        );
+    }
+    data.smoothing = run_smoothing;
+    let data = &data;
     let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
     let unit = match choose_recording(&units, args.recording) {

@@ -62,6 +62,7 @@ fn demo_run_config() -> RunConfig {
             patience: 2,
             ..TrainConfig::default()
         },
+        data: None,
     }
 }
 

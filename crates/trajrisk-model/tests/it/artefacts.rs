@@ -26,6 +26,7 @@ fn tiny_config() -> RunConfig {
             patience: 5,
             ..TrainConfig::default()
         },
+        data: None,
     }
 }
 
@@ -40,6 +41,7 @@ fn train_into(dir: &Path, config: &RunConfig, options: &TrainOptions) -> Result<
         arrays: s.arrays(),
         train: (0..16).collect(),
         val: (16..24).collect(),
+        inputs: None,
     };
     train(dir, config, &data, options, &mut Silent)
         .map(|_| ())

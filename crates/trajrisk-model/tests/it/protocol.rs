@@ -18,6 +18,7 @@ fn tiny() -> RunConfig {
             nll_epochs: 1,
             ..TrainConfig::default()
         },
+        data: None,
     }
 }
 
@@ -36,6 +37,7 @@ fn data(s: &OwnedSamples) -> TrainData<'_> {
         arrays: s.arrays(),
         train: (0..16).collect(),
         val: (16..24).collect(),
+        inputs: None,
     }
 }
 

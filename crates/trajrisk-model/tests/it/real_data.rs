@@ -28,6 +28,7 @@ fn short_training_on_a_real_cache_is_finite_and_evaluates() {
         arrays,
         train: cache.indices(Some(Split::Train)).unwrap(),
         val: cache.indices(Some(Split::Val)).unwrap(),
+        inputs: Some(cache.manifest().config.clone()),
     };
     let run = tempfile::tempdir().unwrap();
     let summary = train(
