@@ -623,14 +623,16 @@ fn classify<'a, 'i>(ctx: &Ctx, node: Node<'a, 'i>, old_layout: bool) -> Result<O
 const MAX_OFFSET_SAMPLES: usize = 10_000;
 
 /// Reads one CommonRoad scenario as recording `recording_id`. `step_s` is the protocol's
-/// sampling interval: a file whose `timeStepSize` does not divide it is resampled to it.
+/// sampling interval: a file whose `timeStepSize` does not divide it is resampled to it. A
+/// file of more than `max_input_bytes` (decompressed) is refused.
 pub fn read_file(
     path: &Path,
     recording_id: i64,
     smoothing_cutoff_hz: Option<f64>,
     step_s: f64,
+    max_input_bytes: u64,
 ) -> Result<(Recording, ReadStats)> {
-    let bytes = read_maybe_gz(path)?;
+    let bytes = read_maybe_gz(path, max_input_bytes)?;
     if bytes.iter().all(u8::is_ascii_whitespace) {
         return Err(DataError::Empty {
             path: path.to_owned(),

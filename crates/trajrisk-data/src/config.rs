@@ -158,6 +158,9 @@ pub struct DataConfig {
     pub split: SplitConfig,
     /// Position smoothing per dataset.
     pub smoothing: SmoothingConfig,
+    /// The most bytes one input file may hold once decompressed (plain or gzip), bytes; a
+    /// larger one is refused while it is read, naming the file and this limit.
+    pub max_input_bytes: u64,
 }
 
 impl Default for DataConfig {
@@ -170,6 +173,7 @@ impl Default for DataConfig {
             train_stride_s: None,
             split: SplitConfig::default(),
             smoothing: SmoothingConfig::default(),
+            max_input_bytes: crate::io::DEFAULT_MAX_INPUT_BYTES,
         }
     }
 }
@@ -313,6 +317,12 @@ impl DataConfig {
             ("smoothing.cutoff_hz", self.smoothing.cutoff_hz),
             ("smoothing.fit_s", self.smoothing.fit_s),
         ];
+        if self.max_input_bytes == 0 {
+            return Err(DataError::Config {
+                field: "max_input_bytes".to_owned(),
+                message: "must be at least 1 byte".to_owned(),
+            });
+        }
         if !(self.smoothing.lookback_s.is_finite() && self.smoothing.lookback_s >= 0.0) {
             return Err(DataError::Config {
                 field: "smoothing.lookback_s".to_owned(),

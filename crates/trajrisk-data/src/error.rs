@@ -15,6 +15,11 @@ pub enum DataError {
     /// The file holds no data rows.
     #[error("{path}: the file is empty (no data rows)")]
     Empty { path: PathBuf },
+    /// The file (decompressed) is larger than the configured limit.
+    #[error(
+        "{path}: more than {limit_bytes} bytes (decompressed), the limit `[data] max_input_bytes`"
+    )]
+    InputTooLarge { path: PathBuf, limit_bytes: u64 },
     /// A required column is missing from the header.
     #[error("{path}: line 1: missing column `{column}`")]
     MissingColumn { path: PathBuf, column: String },

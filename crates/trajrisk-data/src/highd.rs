@@ -117,8 +117,8 @@ struct RecordingMeta {
     lower_markings: Vec<f64>,
 }
 
-fn read_recording_meta(path: &Path) -> Result<RecordingMeta> {
-    let bytes = read_maybe_gz(path)?;
+fn read_recording_meta(path: &Path, max_bytes: u64) -> Result<RecordingMeta> {
+    let bytes = read_maybe_gz(path, max_bytes)?;
     let mut table = Table::new(path, &bytes)?;
     let cols = table.require(&["id", "frameRate", "upperLaneMarkings", "lowerLaneMarkings"])?;
     let mut meta = None;
@@ -174,8 +174,11 @@ struct TrackMeta {
     direction: u8,
 }
 
-fn read_tracks_meta(path: &Path) -> Result<std::collections::HashMap<i64, TrackMeta>> {
-    let bytes = read_maybe_gz(path)?;
+fn read_tracks_meta(
+    path: &Path,
+    max_bytes: u64,
+) -> Result<std::collections::HashMap<i64, TrackMeta>> {
+    let bytes = read_maybe_gz(path, max_bytes)?;
     let mut table = Table::new(path, &bytes)?;
     let cols = table.require(&[
         "id",
@@ -262,15 +265,17 @@ pub struct ReadStats {
 }
 
 /// Reads one highD recording into the road frame. `smoothing_cutoff_hz` smooths positions
-/// (and re-derives velocities and accelerations) when set.
+/// (and re-derives velocities and accelerations) when set; a file of more than
+/// `max_input_bytes` (decompressed) is refused.
 pub fn read_recording(
     files: &HighdFiles,
     smoothing_cutoff_hz: Option<f64>,
+    max_input_bytes: u64,
 ) -> Result<(Recording, ReadStats)> {
-    let rec_meta = read_recording_meta(&files.recording_meta)?;
-    let tracks_meta = read_tracks_meta(&files.tracks_meta)?;
+    let rec_meta = read_recording_meta(&files.recording_meta, max_input_bytes)?;
+    let tracks_meta = read_tracks_meta(&files.tracks_meta, max_input_bytes)?;
     let path = files.tracks.as_path();
-    let bytes = read_maybe_gz(path)?;
+    let bytes = read_maybe_gz(path, max_input_bytes)?;
     let mut table = Table::new(path, &bytes)?;
     let cols = table.require(&[
         "frame",

@@ -3,7 +3,9 @@
 //!
 //! Memory: a file is held whole, decompressed (about its uncompressed size, plus about 100
 //! bytes per row once parsed); a line longer than [`MAX_LINE_BYTES`] is refused as soon as it
-//! is read, so a file that is one endless line costs that limit, not its size.
+//! is read, so a file that is one endless line costs that limit, not its size, and a file
+//! larger than `[data] max_input_bytes` (default [`DEFAULT_MAX_INPUT_BYTES`]) is refused as
+//! soon as that much is read, so a small gzip that expands without bound costs the limit.
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -14,8 +16,14 @@ use crate::error::{DataError, Result};
 /// longer line is a broken or hostile file (a binary, a missing newline convention).
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 
-/// Reads a file into memory, decompressing it when it is gzip.
-pub fn read_maybe_gz(path: &Path) -> Result<Vec<u8>> {
+/// Default of `[data] max_input_bytes`: 4 GiB of decompressed input per file, which a 24 GiB
+/// machine holds with its parsed rows (about 100 bytes each) beside it; the largest real
+/// recordings (a highD tracks file, an NGSIM export of one location) are well below 1 GiB.
+pub const DEFAULT_MAX_INPUT_BYTES: u64 = 4 << 30;
+
+/// Reads a file into memory, decompressing it when it is gzip, refusing more than
+/// `max_bytes` (decompressed).
+pub fn read_maybe_gz(path: &Path, max_bytes: u64) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| DataError::io(path, e))?;
     let mut buffered = BufReader::with_capacity(1 << 16, file);
     let gz = buffered
@@ -27,15 +35,21 @@ pub fn read_maybe_gz(path: &Path) -> Result<Vec<u8>> {
             flate2::read::MultiGzDecoder::new(buffered),
             path,
             MAX_LINE_BYTES,
+            max_bytes,
         )
     } else {
-        read_limited(buffered, path, MAX_LINE_BYTES)
+        read_limited(buffered, path, MAX_LINE_BYTES, max_bytes)
     }
 }
 
-/// Reads `reader` to the end, refusing a line longer than `max_line` bytes (the error names
-/// `path`, the line and the limit).
-pub fn read_limited(mut reader: impl Read, path: &Path, max_line: usize) -> Result<Vec<u8>> {
+/// Reads `reader` to the end, refusing a line longer than `max_line` bytes and more than
+/// `max_bytes` in all (the errors name `path` and the limit, and the line).
+pub fn read_limited(
+    mut reader: impl Read,
+    path: &Path,
+    max_line: usize,
+    max_bytes: u64,
+) -> Result<Vec<u8>> {
     let mut out = Vec::new();
     let mut chunk = vec![0u8; 1 << 16];
     let (mut line_len, mut line_no) = (0usize, 1u64);
@@ -46,6 +60,12 @@ pub fn read_limited(mut reader: impl Read, path: &Path, max_line: usize) -> Resu
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e) => return Err(DataError::io(path, e)),
         };
+        if out.len() as u64 + n as u64 > max_bytes {
+            return Err(DataError::InputTooLarge {
+                path: path.to_owned(),
+                limit_bytes: max_bytes,
+            });
+        }
         let mut rest = &chunk[..n];
         loop {
             let (len, newline) = match rest.iter().position(|&b| b == b'\n') {
@@ -122,7 +142,10 @@ mod tests {
         let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
         enc.write_all(b"x,y\n1,2\n").unwrap();
         std::fs::write(&gz, enc.finish().unwrap()).unwrap();
-        assert_eq!(read_maybe_gz(&plain).unwrap(), read_maybe_gz(&gz).unwrap());
+        assert_eq!(
+            read_maybe_gz(&plain, DEFAULT_MAX_INPUT_BYTES).unwrap(),
+            read_maybe_gz(&gz, DEFAULT_MAX_INPUT_BYTES).unwrap()
+        );
     }
 
     #[test]
@@ -130,9 +153,14 @@ mod tests {
         // A generated stream, nothing written to disk: 2 GiB without a newline after one
         // good line. Refused after MAX_LINE_BYTES, so memory stays at the limit.
         let stream = b"a,b\n".chain(std::io::repeat(b'7').take(2 << 30));
-        let err = read_limited(stream, Path::new("big.csv"), MAX_LINE_BYTES)
-            .unwrap_err()
-            .to_string();
+        let err = read_limited(
+            stream,
+            Path::new("big.csv"),
+            MAX_LINE_BYTES,
+            DEFAULT_MAX_INPUT_BYTES,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             err.contains("big.csv: line 2") && err.contains(&MAX_LINE_BYTES.to_string()),
             "{err}"
@@ -143,16 +171,22 @@ mod tests {
             .chain(&b"\n"[..])
             .chain(std::io::repeat(b'2').take(100_000));
         assert_eq!(
-            read_limited(ok, Path::new("x"), 100_000).unwrap().len(),
+            read_limited(ok, Path::new("x"), 100_000, DEFAULT_MAX_INPUT_BYTES)
+                .unwrap()
+                .len(),
             200_001
         );
         let over = std::io::repeat(b'1').take(100_001);
-        assert!(read_limited(over, Path::new("x"), 100_000).is_err());
+        assert!(read_limited(over, Path::new("x"), 100_000, DEFAULT_MAX_INPUT_BYTES).is_err());
     }
 
     #[test]
     fn missing_file_names_the_path() {
-        let err = read_maybe_gz(Path::new("/nonexistent/trajrisk.csv")).unwrap_err();
+        let err = read_maybe_gz(
+            Path::new("/nonexistent/trajrisk.csv"),
+            DEFAULT_MAX_INPUT_BYTES,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("/nonexistent/trajrisk.csv"));
     }
 }

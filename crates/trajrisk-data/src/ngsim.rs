@@ -83,13 +83,15 @@ struct Group {
 }
 
 /// Reads one NGSIM file; the CSV export may hold several recordings. Recording ids are
-/// `first_recording_id`, `first_recording_id + 1`, ... in order of (location, period).
+/// `first_recording_id`, `first_recording_id + 1`, ... in order of (location, period). A file
+/// of more than `max_input_bytes` (decompressed) is refused.
 pub fn read_file(
     path: &Path,
     first_recording_id: i64,
     smoothing_cutoff_hz: Option<f64>,
+    max_input_bytes: u64,
 ) -> Result<Vec<(Recording, ReadStats)>> {
-    let bytes = read_maybe_gz(path)?;
+    let bytes = read_maybe_gz(path, max_input_bytes)?;
     let first_line = bytes
         .split(|&b| b == b'\n')
         .find(|l| !l.iter().all(u8::is_ascii_whitespace))

@@ -157,15 +157,16 @@ fn read_job(format: Format, files: &[PathBuf], config: &DataConfig) -> Result<Ve
                 tracks_meta: files[1].clone(),
                 tracks: files[2].clone(),
             };
-            let (recording, stats) = highd::read_recording(&hf, cutoff)?;
+            let (recording, stats) = highd::read_recording(&hf, cutoff, config.max_input_bytes)?;
             Ok(vec![unit(recording, stats)])
         }
         Format::Ngsim => {
-            let recs = ngsim::read_file(&files[0], 0, cutoff)?;
+            let recs = ngsim::read_file(&files[0], 0, cutoff, config.max_input_bytes)?;
             Ok(recs.into_iter().map(|(r, s)| unit(r, s)).collect())
         }
         Format::Commonroad => {
-            let (recording, stats) = commonroad::read_file(&files[0], 0, cutoff, config.step_s)?;
+            let (recording, stats) =
+                commonroad::read_file(&files[0], 0, cutoff, config.step_s, config.max_input_bytes)?;
             Ok(vec![unit(recording, stats)])
         }
     }

@@ -249,3 +249,58 @@ fn refuses_to_overwrite_a_directory_that_is_not_a_cache() {
         "keep me"
     );
 }
+
+/// A gzip bomb: 96 KB of gzip that expands to 96 MiB of plausible NGSIM-like lines is
+/// refused once 1 MiB (the configured `max_input_bytes`) has been decompressed, naming the
+/// file and the limit, and a plain file over the limit is refused the same way; nothing of
+/// either is written.
+#[test]
+fn input_beyond_max_input_bytes_is_refused_while_reading() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let bomb = dir.path().join("bomb.txt.gz");
+    let line = b"1 1 1 1 0.0 0.0 0.0 0.0 15.0 6.0 2 30.0 0.0 1 0 0 0.0 0.0\n";
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    let mut written = 0usize;
+    while written < 96 << 20 {
+        enc.write_all(line).unwrap();
+        written += line.len();
+    }
+    let gz = enc.finish().unwrap();
+    assert!(gz.len() < 1 << 20, "{} bytes of gzip", gz.len());
+    std::fs::write(&bomb, &gz).unwrap();
+    let plain = dir.path().join("plain.txt");
+    std::fs::write(&plain, line.repeat((2 << 20) / line.len())).unwrap();
+    let mut config = crate::short_protocol();
+    config.max_input_bytes = 1 << 20;
+    for input in [&bomb, &plain] {
+        let out = dir.path().join("cache");
+        let err = prepare(
+            Format::Ngsim,
+            std::slice::from_ref(input),
+            &out,
+            &config,
+            &NoProgress,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains(&input.display().to_string())
+                && err.contains("1048576")
+                && err.contains("max_input_bytes"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    // The default limit reads the plain file (its lines are then judged as data).
+    let err = prepare(
+        Format::Ngsim,
+        std::slice::from_ref(&plain),
+        &dir.path().join("cache"),
+        &crate::short_protocol(),
+        &NoProgress,
+    )
+    .map(|_| String::new())
+    .unwrap_or_else(|e| e.to_string());
+    assert!(!err.contains("max_input_bytes"), "{err}");
+}

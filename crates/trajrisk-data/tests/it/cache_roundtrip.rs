@@ -27,7 +27,8 @@ fn safetensors_round_trip_is_exact() {
         tracks_meta: dir.join("01_tracksMeta.csv"),
         tracks: dir.join("01_tracks.csv"),
     };
-    let (rec, _) = highd::read_recording(&files, None).unwrap();
+    let (rec, _) =
+        highd::read_recording(&files, None, trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES).unwrap();
     let built = cut_samples(&[&rec], &config, &NoProgress)
         .unwrap()
         .remove(0)

@@ -11,7 +11,14 @@ use trajrisk_data::highd::ReadStats;
 use crate::testdata;
 
 fn read(name: &str, smoothing: Option<f64>) -> (Recording, ReadStats) {
-    read_file(&testdata(&format!("commonroad/{name}")), 1, smoothing, 0.2).unwrap()
+    read_file(
+        &testdata(&format!("commonroad/{name}")),
+        1,
+        smoothing,
+        0.2,
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap()
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
@@ -125,7 +132,14 @@ fn smoothing_keeps_straight_constant_speed_tracks() {
 fn a_step_that_does_not_divide_the_protocol_is_resampled() {
     // 0.1 s files read with a 0.25 s step: resampled to 4 Hz, positions interpolated.
     let path = testdata("commonroad/straight_2018a.xml");
-    let (rec, _) = read_file(&path, 1, None, 0.25).unwrap();
+    let (rec, _) = read_file(
+        &path,
+        1,
+        None,
+        0.25,
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     assert!(close(rec.frame_rate_hz, 4.0, 1e-12));
     let v10 = rec.tracks.iter().find(|t| t.track_id == 10).unwrap();
     assert_eq!((v10.first_frame, v10.states.len()), (0, 9));
@@ -142,7 +156,7 @@ fn read_text(text: &str) -> DataError {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.xml");
     std::fs::write(&p, text).unwrap();
-    read_file(&p, 1, None, 0.2).unwrap_err()
+    read_file(&p, 1, None, 0.2, trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES).unwrap_err()
 }
 
 fn fixture(name: &str) -> String {

@@ -33,7 +33,11 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
     inputs.sort();
     let xml_bytes: u64 = inputs
         .iter()
-        .map(|p| trajrisk_data::io::read_maybe_gz(p).unwrap().len() as u64)
+        .map(|p| {
+            trajrisk_data::io::read_maybe_gz(p, trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES)
+                .unwrap()
+                .len() as u64
+        })
         .sum();
     let variants = estimator_variants();
     for (mode, set) in &variants {

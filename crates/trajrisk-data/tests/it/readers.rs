@@ -26,7 +26,12 @@ fn discover_finds_a_recording_from_any_of_its_files() {
 
 #[test]
 fn highd_boxes_become_centres_in_one_road_frame_per_direction() {
-    let (rec, stats) = highd::read_recording(&tiny_highd(), None).unwrap();
+    let (rec, stats) = highd::read_recording(
+        &tiny_highd(),
+        None,
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     assert_eq!(stats.rows, 78);
     assert_eq!(stats.vehicles, 3);
     assert_eq!(rec.recording_id, 1);
@@ -67,7 +72,12 @@ fn highd_boxes_become_centres_in_one_road_frame_per_direction() {
 
 #[test]
 fn highd_smoothing_option_rederives_velocities_from_positions() {
-    let (rec, _) = highd::read_recording(&tiny_highd(), Some(1.0)).unwrap();
+    let (rec, _) = highd::read_recording(
+        &tiny_highd(),
+        Some(1.0),
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     let t1 = rec.tracks.iter().find(|t| t.track_id == 1).unwrap();
     // The velocity is derived from the smoothed positions: close to the recorded 20 m/s, but
     // not equal, since the filter's start-up transients (pole 0.78 at 25 Hz) have not died out
@@ -81,7 +91,13 @@ fn highd_smoothing_option_rederives_velocities_from_positions() {
 #[test]
 fn ngsim_feet_front_and_left_edge_become_metres_centre_and_y_left() {
     // Without smoothing the conversion is exact.
-    let recs = ngsim::read_file(&testdata("ngsim-tiny/trajectories-tiny.txt"), 1, None).unwrap();
+    let recs = ngsim::read_file(
+        &testdata("ngsim-tiny/trajectories-tiny.txt"),
+        1,
+        None,
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     assert_eq!(recs.len(), 1);
     let (rec, stats) = &recs[0];
     assert_eq!(stats.rows, 60);
@@ -105,12 +121,18 @@ fn ngsim_feet_front_and_left_edge_become_metres_centre_and_y_left() {
 
 #[test]
 fn ngsim_csv_export_reads_like_the_raw_file() {
-    let raw =
-        ngsim::read_file(&testdata("ngsim-tiny/trajectories-tiny.txt"), 1, Some(1.0)).unwrap();
+    let raw = ngsim::read_file(
+        &testdata("ngsim-tiny/trajectories-tiny.txt"),
+        1,
+        Some(1.0),
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     let csv = ngsim::read_file(
         &testdata("ngsim-tiny/trajectories-tiny-export.csv.gz"),
         1,
         Some(1.0),
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
     )
     .unwrap();
     assert_eq!(raw.len(), 1);

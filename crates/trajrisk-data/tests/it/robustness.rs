@@ -166,7 +166,11 @@ fn highd_with(which: usize, bytes: &[u8], dir: &Path) -> Result<(), DataError> {
         tracks: dir.join(names[2]),
     };
     for smoothing in [None, Some(1.0)] {
-        read_recording(&files, smoothing)?;
+        read_recording(
+            &files,
+            smoothing,
+            trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+        )?;
     }
     Ok(())
 }
@@ -188,14 +192,22 @@ fn mutated_highd_files_give_results_or_errors_naming_file_and_line() {
 fn mutated_ngsim_files_give_results_or_errors_naming_file_and_line() {
     let d = tempfile::tempdir().unwrap();
     let raw = std::fs::read(testdata("ngsim-tiny/trajectories-tiny.txt")).unwrap();
-    let csv =
-        trajrisk_data::io::read_maybe_gz(&testdata("ngsim-tiny/trajectories-tiny-export.csv.gz"))
-            .unwrap();
+    let csv = trajrisk_data::io::read_maybe_gz(
+        &testdata("ngsim-tiny/trajectories-tiny-export.csv.gz"),
+        trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+    )
+    .unwrap();
     for (name, original) in [("raw.txt", raw), ("export.csv", csv)] {
         let path = d.path().join(name);
         let read = |b: &[u8]| {
             std::fs::write(&path, b).unwrap();
-            read_file(&path, 1, Some(1.0)).map(|_| ())
+            read_file(
+                &path,
+                1,
+                Some(1.0),
+                trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+            )
+            .map(|_| ())
         };
         check_all(name, mutants(&original, 0xabc), read, name);
     }
@@ -218,7 +230,13 @@ fn mutated_gzip_files_give_results_or_errors_naming_the_file() {
     }
     let read = |b: &[u8]| {
         std::fs::write(&path, b).unwrap();
-        read_file(&path, 1, Some(1.0)).map(|_| ())
+        read_file(
+            &path,
+            1,
+            Some(1.0),
+            trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+        )
+        .map(|_| ())
     };
     check_all("gzip", all, read, "export.csv.gz");
 }
@@ -295,7 +313,13 @@ fn fuzz_findings_replay_without_panics() {
         for e in entries {
             let p = e.unwrap().path();
             let r = catch_unwind(AssertUnwindSafe(|| {
-                trajrisk_data::commonroad::read_file(&p, 1, Some(1.0), 0.2)
+                trajrisk_data::commonroad::read_file(
+                    &p,
+                    1,
+                    Some(1.0),
+                    0.2,
+                    trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+                )
             }));
             match r {
                 Err(_) => panic!("{}: panicked", p.display()),
@@ -312,7 +336,14 @@ fn fuzz_findings_replay_without_panics() {
             let p = e.unwrap().path();
             let path = d.path().join("input.txt");
             std::fs::copy(&p, &path).unwrap();
-            match catch_unwind(AssertUnwindSafe(|| read_file(&path, 1, Some(1.0)))) {
+            match catch_unwind(AssertUnwindSafe(|| {
+                read_file(
+                    &path,
+                    1,
+                    Some(1.0),
+                    trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES,
+                )
+            })) {
                 Err(_) => panic!("{}: panicked", p.display()),
                 Ok(Err(e)) => assert!(e.to_string().contains("input.txt"), "{e}"),
                 Ok(Ok(_)) => {}
