@@ -88,7 +88,8 @@ pub struct Summary {
 }
 
 /// Reads `inputs`, cuts the samples and writes the cache to `out` (atomically: into a
-/// temporary directory beside it, renamed at the end).
+/// temporary directory beside it, then exchanged with the previous `out` in one step on
+/// Linux, or renamed in place where there is no exchange; see [`Swap`]).
 pub fn prepare(
     format: Format,
     inputs: &[PathBuf],
@@ -357,17 +358,107 @@ fn publish(out: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
         let _ = f.sync_all();
     }
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-    let had_old = out.exists();
-    if had_old {
-        std::fs::rename(out, &old).map_err(|e| DataError::io(out, e))?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| DataError::io(out, e))?;
-    if had_old {
-        let _ = std::fs::remove_dir_all(&old);
-    }
+    swap_into_place(&tmp, out, &old)?;
     Ok(())
+}
+
+/// How [`swap_into_place`] replaced an existing output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Swap {
+    /// There was none: one rename.
+    Created,
+    /// One atomic exchange of the two directories (Linux `renameat2(RENAME_EXCHANGE)`): at
+    /// every instant `out` is either the old or the new directory.
+    Exchanged,
+    /// The fallback where the file system or kernel has no exchange: `out` renamed aside,
+    /// then the new one renamed in; between the two renames there is no `out` (a reader then
+    /// finds nothing, never a partial directory).
+    TwoRenames,
+}
+
+/// Moves the finished directory `tmp` to `out`, replacing an existing `out` (which ends at
+/// `old` until it is removed).
+pub(crate) fn swap_into_place(tmp: &Path, out: &Path, old: &Path) -> Result<Swap> {
+    if !out.exists() {
+        std::fs::rename(tmp, out).map_err(|e| DataError::io(out, e))?;
+        return Ok(Swap::Created);
+    }
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    {
+        use rustix::fs::{CWD, RenameFlags, renameat_with};
+        match renameat_with(CWD, tmp, CWD, out, RenameFlags::EXCHANGE) {
+            Ok(()) => {
+                // `tmp` now holds the previous output.
+                let _ = std::fs::remove_dir_all(tmp);
+                return Ok(Swap::Exchanged);
+            }
+            // No exchange on this file system or kernel: the fallback below.
+            Err(e)
+                if e == rustix::io::Errno::INVAL
+                    || e == rustix::io::Errno::NOSYS
+                    || e == rustix::io::Errno::OPNOTSUPP => {}
+            Err(e) => return Err(DataError::io(out, e.into())),
+        }
+    }
+    std::fs::rename(out, old).map_err(|e| DataError::io(out, e))?;
+    std::fs::rename(tmp, out).map_err(|e| DataError::io(out, e))?;
+    let _ = std::fs::remove_dir_all(old);
+    Ok(Swap::TwoRenames)
 }
 
 fn cache_samples(dir: &Path) -> PathBuf {
     dir.join(cache::SAMPLES_FILE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Replacing an output many times while another thread looks at it: with the exchange
+    /// the output is never missing; the previous versions are gone afterwards.
+    #[test]
+    fn replacing_the_output_leaves_no_instant_without_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        let write = |d: &Path, v: usize| {
+            std::fs::create_dir(d).unwrap();
+            std::fs::write(d.join("a"), v.to_string()).unwrap();
+        };
+        write(&out, 0);
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let (missing, looks, swaps) = std::thread::scope(|scope| {
+            let watcher = scope.spawn(|| {
+                let (mut missing, mut looks) = (0u64, 0u64);
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    looks += 1;
+                    if std::fs::read_to_string(out.join("a")).is_err() {
+                        missing += 1;
+                    }
+                }
+                (missing, looks)
+            });
+            let mut swaps = Vec::new();
+            for v in 1..=300 {
+                let tmp = dir.path().join(format!(".out.tmp-{v}"));
+                write(&tmp, v);
+                swaps.push(swap_into_place(&tmp, &out, &dir.path().join(".out.old")).unwrap());
+            }
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            let (m, l) = watcher.join().unwrap();
+            (m, l, swaps)
+        });
+        assert!(looks > 0);
+        assert_eq!(std::fs::read_to_string(out.join("a")).unwrap(), "300");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 1, "{left:?}");
+        #[cfg(any(target_os = "linux", target_os = "android"))]
+        {
+            assert!(
+                swaps.iter().all(|s| *s == Swap::Exchanged),
+                "this Linux file system has no RENAME_EXCHANGE: {swaps:?}"
+            );
+            assert_eq!(missing, 0, "missing in {missing} of {looks} looks");
+        }
+        let _ = (missing, swaps);
+    }
 }

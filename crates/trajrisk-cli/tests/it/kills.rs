@@ -1,6 +1,6 @@
 //! Kills and full disks: `prepare` SIGKILLed at random moments never leaves an output that
-//! opens as a cache other than a complete one, and a full disk ends in a clear error with the
-//! previous cache intact.
+//! opens as a cache other than a complete one (and on Linux always leaves one), and a full
+//! disk ends in a clear error with the previous cache intact.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -101,7 +101,13 @@ fn prepare_killed_at_random_moments_never_leaves_a_cache_that_is_not_complete() 
                     saw_new += 1;
                 }
             }
-            // Only in the instant between the two renames of the swap is there no cache.
+            // Linux exchanges the two directories in one step, so there is always a cache;
+            // elsewhere only the instant between the two renames of the fallback has none.
+            #[cfg(target_os = "linux")]
+            Err(e) => panic!(
+                "kill {k} after {delay:?}: no cache at {out:?} ({e}), though the swap is one exchange"
+            ),
+            #[cfg(not(target_os = "linux"))]
             Err(e) => assert!(
                 !out.exists(),
                 "kill {k} after {delay:?}: {out:?} exists but does not open: {e}"
