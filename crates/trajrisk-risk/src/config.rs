@@ -126,6 +126,56 @@ pub enum ConfigError {
     /// The default lanes are empty or not finite.
     #[error("lanes_y_m must list finite lane centres, got {lanes:?}")]
     Lanes { lanes: Vec<f64> },
+    /// A grid of the assessment would be larger than its limit (its keys named first).
+    #[error("{keys} give {size} {what}, more than the limit {limit} ({constant})")]
+    GridTooLarge {
+        keys: &'static str,
+        what: &'static str,
+        size: f64,
+        limit: usize,
+        constant: &'static str,
+    },
+}
+
+/// Most a_x values of the candidate grid (`accel_min_mps2` to `accel_max_mps2` in steps of
+/// `accel_step_mps2`; the default has 101). Each a_x value makes up to three candidates (keep,
+/// left, right), each a track sampled on the whole time grid.
+pub const MAX_ACCEL_VALUES: usize = 2_001;
+
+/// Most steps of the time grid over the longest horizon a scene may have
+/// (`trajrisk_core::scene::MAX_HORIZON_S`, 60 s): `time_step_s` at least 6 ms (the default
+/// 0.1 s gives 600; the paper's 5 s horizon 50).
+pub const MAX_TIME_STEPS: usize = 10_000;
+
+impl RiskConfig {
+    /// Refuses grids beyond [`MAX_ACCEL_VALUES`] and [`MAX_TIME_STEPS`], so that a tiny
+    /// `accel_step_mps2` or `time_step_s` is an error naming it rather than an assessment
+    /// that never ends (each candidate's track and each pair pass is as long as the time
+    /// grid, and there are up to three candidates per a_x value).
+    fn check_grid_sizes(&self) -> Result<(), ConfigError> {
+        let span = self.accel_max_mps2 - self.accel_min_mps2;
+        let values = (span / self.accel_step_mps2 - 1e-9).ceil().max(0.0) + 1.0;
+        if values.is_nan() || values > MAX_ACCEL_VALUES as f64 {
+            return Err(ConfigError::GridTooLarge {
+                keys: "accel_step_mps2 (with accel_min_mps2, accel_max_mps2)",
+                what: "a_x values",
+                size: values,
+                limit: MAX_ACCEL_VALUES,
+                constant: "MAX_ACCEL_VALUES",
+            });
+        }
+        let steps = (trajrisk_core::scene::MAX_HORIZON_S / self.time_step_s).ceil();
+        if steps.is_nan() || steps > MAX_TIME_STEPS as f64 {
+            return Err(ConfigError::GridTooLarge {
+                keys: "time_step_s",
+                what: "time steps over the longest scene horizon (60 s)",
+                size: steps,
+                limit: MAX_TIME_STEPS,
+                constant: "MAX_TIME_STEPS",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl RiskConfig {
@@ -186,7 +236,7 @@ impl RiskConfig {
                 lanes: self.lanes_y_m.clone(),
             });
         }
-        Ok(())
+        self.check_grid_sizes()
     }
 
     /// The a_x grid: `accel_min_mps2` to `accel_max_mps2` in (about) `accel_step_mps2` steps,
@@ -230,6 +280,40 @@ mod tests {
             let reading: f64 = format!("{:.1}", -5.0 + 0.1 * k as f64).parse().unwrap();
             assert_eq!(*a, reading, "{k}");
         }
+    }
+
+    /// A grid beyond its limit is refused naming its key; the largest allowed passes. The
+    /// counts are worked out by hand: [-5, 5] in 0.005 steps is 2001 values, in 0.004 steps
+    /// 2501; 60 s in 0.006 s steps is 10 000 steps, in 0.005 s steps 12 000.
+    #[test]
+    fn grids_beyond_their_limits_are_refused_by_key() {
+        let at = |accel_step_mps2, time_step_s| RiskConfig {
+            accel_step_mps2,
+            time_step_s,
+            ..RiskConfig::default()
+        };
+        assert_eq!(at(0.005, 0.006).validate(), Ok(()));
+        let e = at(0.004, 0.1).validate().unwrap_err();
+        assert!(
+            matches!(e, ConfigError::GridTooLarge { size, .. } if size == 2501.0),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("accel_step_mps2 "), "{e}");
+        let e = at(0.1, 0.005).validate().unwrap_err();
+        assert!(
+            matches!(e, ConfigError::GridTooLarge { size, .. } if size == 12000.0),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("time_step_s "), "{e}");
+        // Tiny steps that would overflow any count are refused the same way.
+        assert!(matches!(
+            at(1e-300, 0.1).validate(),
+            Err(ConfigError::GridTooLarge { .. })
+        ));
+        assert!(matches!(
+            at(0.1, 1e-300).validate(),
+            Err(ConfigError::GridTooLarge { .. })
+        ));
     }
 
     #[test]
