@@ -19,7 +19,9 @@ fn dir() -> Option<PathBuf> {
 #[test]
 #[ignore = "needs TRAJRISK_HIGHD_DIR"]
 fn constant_velocity_matches_the_independent_figure() {
-    let Some(dir) = dir() else { return };
+    let Some(dir) = dir() else {
+        panic!("TRAJRISK_HIGHD_DIR is not set")
+    };
     let config = DataConfig {
         split: SplitConfig {
             kind: SplitKind::Legacy,
@@ -57,7 +59,7 @@ fn constant_velocity_matches_the_independent_figure() {
 #[ignore = "needs TRAJRISK_NGSIM_FILE"]
 fn ngsim_smoothing_matches_the_independent_figures() {
     let Some(file) = std::env::var_os("TRAJRISK_NGSIM_FILE").map(PathBuf::from) else {
-        return;
+        panic!("TRAJRISK_NGSIM_FILE is not set")
     };
     for (smooth, expected_rmse5) in [(true, 3.48), (false, 8.21)] {
         let mut config = DataConfig {

@@ -7,14 +7,14 @@ use std::path::PathBuf;
 
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::cache::SampleCache;
-use trajrisk_data::config::DataConfig;
+use trajrisk_data::config::{DataConfig, SplitConfig, SplitKind};
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
 use crate::commonroad_full::estimator_variants;
 
-/// Prepares every recording of the directory with each estimator (the default split, as
-/// `trajrisk prepare`) and prints constant velocity and acceleration from the state at t0
-/// over all windows.
+/// Prepares every recording of the directory with each estimator and prints constant
+/// velocity and acceleration from the state at t0 over all windows (legacy split: no window
+/// dropped at a time-block border).
 #[test]
 #[ignore = "needs TRAJRISK_NGSIM_DIR"]
 fn every_estimator_on_ngsim_recordings() {
@@ -22,7 +22,13 @@ fn every_estimator_on_ngsim_recordings() {
         panic!("TRAJRISK_NGSIM_DIR is not set");
     };
     for (name, set) in &estimator_variants() {
-        let mut config = DataConfig::default();
+        let mut config = DataConfig {
+            split: SplitConfig {
+                kind: SplitKind::Legacy,
+                ..SplitConfig::default()
+            },
+            ..DataConfig::default()
+        };
         set(&mut config);
         let out = tempfile::tempdir().unwrap();
         let cache_dir = out.path().join("cache");
