@@ -41,6 +41,9 @@ pub enum Command {
     Experiment(ExperimentArgs),
     /// Predict every vehicle around an ego at one frame of a recording and assess the risk.
     Assess(AssessArgs),
+    /// Check the decisions against what really happened: every ego every few seconds assessed,
+    /// then its recommendation replayed against the other vehicles' recorded futures.
+    Replay(ReplayArgs),
 }
 
 /// Dataset format of the input files.
@@ -291,6 +294,37 @@ pub struct AssessArgs {
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
     /// Print the result as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Dataset format of the inputs.
+    #[arg(long, value_enum)]
+    pub format: DatasetFormat,
+    /// Recording files or directories (every recording in a directory is read).
+    #[arg(long, required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// Trained run directory (default: the shipped model for the input's kind of traffic).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Seconds between two assessed instants of one ego.
+    #[arg(long, default_value_t = 3.0)]
+    pub every_s: f64,
+    /// Sampled trajectories per vehicle (0: the modes' paths only).
+    #[arg(long, default_value_t = 100)]
+    pub samples: usize,
+    /// Seed of the trajectory sampling.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// TOML file with `[data]` and `[risk]` tables.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Directory for `replay.json`, the reliability table and diagram (PNG, SVG).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the summary and per-scene rows as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
 }

@@ -495,3 +495,80 @@ mod tests {
         assert_eq!(lines[4], "| Constant acceleration | 1.500 | 4.000 | 2.00 |");
     }
 }
+
+/// The Markdown report of a replay: the outcome rows (with the predictions, with constant
+/// velocity) and the reliability table of P(contact).
+pub fn replay_report(s: &trajrisk::replay::ReplaySummary, model: &str) -> String {
+    let mut out = String::new();
+    let skipped: usize = s.skipped.values().sum();
+    let _ = writeln!(
+        out,
+        "{} scenes replayed with {model} ({skipped} instants not assessed{}; {} futures extended at constant velocity after their recording ends; a contact-free candidate existed in {} scenes)\n",
+        s.scenes,
+        if s.skipped.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ": {}",
+                s.skipped
+                    .iter()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        },
+        s.truncated_futures,
+        s.contact_free_exists
+    );
+    let _ = writeln!(
+        out,
+        "| engine fed | touches a vehicle ahead | touches one behind | nothing admissible | median abs(a_x - current a_x) |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|");
+    for (name, r) in [
+        ("the predictions", &s.predicted),
+        ("constant velocity", &s.constant_velocity),
+    ] {
+        let _ = writeln!(
+            out,
+            "| {name} | {} ({:.1} %) | {} ({:.1} %) | {} | {:.2} m/s² |",
+            r.touches_ahead,
+            100.0 * r.ahead_fraction,
+            r.touches_behind,
+            100.0 * r.behind_fraction,
+            r.not_admissible,
+            r.median_accel_change_mps2
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nReliability of P(contact): every candidate's predicted probability against contact with the recorded futures\n"
+    );
+    let _ = writeln!(
+        out,
+        "| predicted P | candidates | touching | mean predicted | observed |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|");
+    for b in &s.reliability {
+        let _ = writeln!(
+            out,
+            "| {} {:.3} - {:.3} | {} | {} | {:.3} | {} |",
+            if b.p_min == 0.0 { "[" } else { "(" },
+            b.p_min,
+            b.p_max,
+            b.candidates,
+            b.touching,
+            b.mean_predicted,
+            b.observed.map_or("-".to_owned(), |o| format!("{o:.3}"))
+        );
+    }
+    if let Some(f) = s.low_p_touching_fraction {
+        let _ = writeln!(
+            out,
+            "\nCandidates with P <= 0.01: {}, of which {:.2} % touch the recorded futures.",
+            s.low_p_candidates,
+            100.0 * f
+        );
+    }
+    out
+}

@@ -26,6 +26,7 @@ pub mod config;
 pub mod decision;
 pub mod pipeline;
 pub mod progress;
+pub mod replay;
 pub mod runs;
 pub mod view;
 

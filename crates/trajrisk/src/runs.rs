@@ -206,3 +206,15 @@ pub fn evaluate_run(
     let indices = cache.indices(split)?;
     evaluate(model, &arrays, &indices, threads)
 }
+
+/// `data` with the history estimator of the run behind `predictor` (`[data.smoothing]`): a
+/// model's inputs are made as its training inputs were, whatever the configuration says (a
+/// shipped model keeps its own).
+pub fn data_for_model(
+    data: &trajrisk_data::DataConfig,
+    predictor: &Predictor,
+) -> trajrisk_data::DataConfig {
+    let mut data = data.clone();
+    data.smoothing = predictor.config.input_smoothing();
+    data
+}

@@ -6,7 +6,7 @@ use std::io::Write;
 
 use anyhow::{Context, Result, bail};
 use trajrisk::config::RunFile;
-use trajrisk::runs::ModelSource;
+use trajrisk::runs::{ModelSource, data_for_model};
 use trajrisk_cli::assessment::assess_to_files;
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::read::{RecordingChoice, choose_recording};
@@ -36,17 +36,15 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let mut predictor = model.predictor(64)?;
     // The model's inputs are made as its training inputs were: with the run's history
     // estimator, whatever the configuration's (a shipped model keeps its own).
-    let mut data = data.clone();
-    let run_smoothing = predictor.config.input_smoothing();
-    if file.path.is_some() && data.smoothing != run_smoothing {
+    let model_data = data_for_model(data, &predictor);
+    if file.path.is_some() && data.smoothing != model_data.smoothing {
         eprintln!(
             "note: inputs made with the run's [data.smoothing] (causal = {:?}), not the \
              configuration's",
-            run_smoothing.causal
+            model_data.smoothing.causal
         );
     }
-    data.smoothing = run_smoothing;
-    let data = &data;
+    let data = &model_data;
     let (units, _) = read_recordings(args.format.format(), &args.input, data, &NoProgress, false)
         .context("reading the recording")?;
     let unit = match choose_recording(&units, args.recording) {

@@ -8,6 +8,7 @@ mod demo;
 mod eval;
 mod experiment;
 mod prepare;
+mod replay;
 mod risk;
 mod scenes;
 mod train;
@@ -28,5 +29,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Scenes(args) => scenes::run(&args),
         Command::Experiment(args) => experiment::run(&args),
         Command::Assess(args) => assess::run(&args),
+        Command::Replay(args) => replay::run(&args),
     }
 }

@@ -221,3 +221,44 @@ fn lateral_title(lateral: Lateral) -> &'static str {
         Lateral::Right => "Right lane change",
     }
 }
+
+/// Writes `reliability.{png,svg}` into `dir`: per bin of predicted P(contact), the fraction of
+/// the candidates that touch the recorded futures, against the diagonal of a calibrated
+/// probability.
+pub fn write_reliability_diagram(
+    dir: &Path,
+    summary: &trajrisk::replay::ReplaySummary,
+) -> Result<()> {
+    let observed: Vec<(f64, f64)> = summary
+        .reliability
+        .iter()
+        .filter_map(|b| b.observed.map(|o| (b.mean_predicted, o)))
+        .collect();
+    let diagonal = [(0.0, 0.0), (1.0, 1.0)];
+    let figure = LineFigure {
+        title: format!(
+            "Reliability of P(contact) over {} replayed scenes",
+            summary.scenes
+        ),
+        panels: vec![LinePanel {
+            title: "observed against predicted probability of contact".to_owned(),
+            x_label: "predicted P(contact), bin mean".to_owned(),
+            y_label: "fraction touching the recorded futures".to_owned(),
+            curves: vec![
+                Curve {
+                    label: "replayed candidates".to_owned(),
+                    points: &observed,
+                    reference: false,
+                },
+                Curve {
+                    label: "calibrated".to_owned(),
+                    points: &diagonal,
+                    reference: true,
+                },
+            ],
+        }],
+        panel_px: (640, 560),
+    };
+    line_plots_png(&dir.join("reliability.png"), &figure)?;
+    line_plots_svg(&dir.join("reliability.svg"), &figure)
+}
