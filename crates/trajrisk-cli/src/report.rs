@@ -439,63 +439,6 @@ pub fn html(markdown: &str, dir: &Path) -> String {
     out
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn metrics(rmse: &[f64]) -> HorizonMetrics {
-        HorizonMetrics {
-            samples: 1,
-            horizons_s: (1..=rmse.len()).map(|h| h as f64).collect(),
-            rmse_m: rmse.to_vec(),
-            nll: None,
-            coverage_1sigma: None,
-            coverage_2sigma: None,
-            coverage_1sigma_x: None,
-            coverage_1sigma_y: None,
-            ade_m: 0.0,
-            fde_m: 0.0,
-        }
-    }
-
-    #[test]
-    fn mean_and_sample_sd_per_horizon() {
-        let (a, b) = (metrics(&[1.0, 2.0]), metrics(&[3.0, 2.0]));
-        let (mean, sd) = mean_sd(&[&a, &b]);
-        assert_eq!(mean, vec![2.0, 2.0]);
-        assert!((sd[0] - 2.0f64.sqrt()).abs() < 1e-12 && sd[1] == 0.0);
-        let (_, sd_one) = mean_sd(&[&a]);
-        assert_eq!(sd_one, vec![0.0, 0.0]);
-    }
-
-    #[test]
-    fn table_rows_and_ratio_to_cv() {
-        let run = metrics(&[0.5, 1.0]);
-        let rows = [
-            ExperimentRow {
-                label: "Channel 1".to_owned(),
-                features: None,
-                runs: Vec::new(),
-            },
-            ExperimentRow {
-                label: "Channel 1 + Channel 2 + Channel 3".to_owned(),
-                features: None,
-                runs: vec![&run],
-            },
-        ];
-        let t = experiment_table(false, &rows, &metrics(&[1.0, 2.0]), &metrics(&[1.5, 4.0]));
-        let lines: Vec<&str> = t.lines().collect();
-        // Header, rule, the one variant with runs, CV, CA.
-        assert_eq!(lines.len(), 5, "{t}");
-        assert_eq!(
-            lines[2],
-            "| Channel 1 + Channel 2 + Channel 3 | 0.500 | 1.000 | 0.50 |"
-        );
-        assert_eq!(lines[3], "| Constant velocity | 1.000 | 2.000 | 1.00 |");
-        assert_eq!(lines[4], "| Constant acceleration | 1.500 | 4.000 | 2.00 |");
-    }
-}
-
 /// The Markdown report of a replay: the outcome rows (with the predictions, with constant
 /// velocity) and the reliability table of P(contact).
 pub fn replay_report(s: &trajrisk::replay::ReplaySummary, model: &str) -> String {
@@ -571,4 +514,61 @@ pub fn replay_report(s: &trajrisk::replay::ReplaySummary, model: &str) -> String
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(rmse: &[f64]) -> HorizonMetrics {
+        HorizonMetrics {
+            samples: 1,
+            horizons_s: (1..=rmse.len()).map(|h| h as f64).collect(),
+            rmse_m: rmse.to_vec(),
+            nll: None,
+            coverage_1sigma: None,
+            coverage_2sigma: None,
+            coverage_1sigma_x: None,
+            coverage_1sigma_y: None,
+            ade_m: 0.0,
+            fde_m: 0.0,
+        }
+    }
+
+    #[test]
+    fn mean_and_sample_sd_per_horizon() {
+        let (a, b) = (metrics(&[1.0, 2.0]), metrics(&[3.0, 2.0]));
+        let (mean, sd) = mean_sd(&[&a, &b]);
+        assert_eq!(mean, vec![2.0, 2.0]);
+        assert!((sd[0] - 2.0f64.sqrt()).abs() < 1e-12 && sd[1] == 0.0);
+        let (_, sd_one) = mean_sd(&[&a]);
+        assert_eq!(sd_one, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn table_rows_and_ratio_to_cv() {
+        let run = metrics(&[0.5, 1.0]);
+        let rows = [
+            ExperimentRow {
+                label: "Channel 1".to_owned(),
+                features: None,
+                runs: Vec::new(),
+            },
+            ExperimentRow {
+                label: "Channel 1 + Channel 2 + Channel 3".to_owned(),
+                features: None,
+                runs: vec![&run],
+            },
+        ];
+        let t = experiment_table(false, &rows, &metrics(&[1.0, 2.0]), &metrics(&[1.5, 4.0]));
+        let lines: Vec<&str> = t.lines().collect();
+        // Header, rule, the one variant with runs, CV, CA.
+        assert_eq!(lines.len(), 5, "{t}");
+        assert_eq!(
+            lines[2],
+            "| Channel 1 + Channel 2 + Channel 3 | 0.500 | 1.000 | 0.50 |"
+        );
+        assert_eq!(lines[3], "| Constant velocity | 1.000 | 2.000 | 1.00 |");
+        assert_eq!(lines[4], "| Constant acceleration | 1.500 | 4.000 | 2.00 |");
+    }
 }
