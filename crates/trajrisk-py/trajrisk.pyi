@@ -108,7 +108,27 @@ def assess(
     of the [risk] table, or a path to a TOML run configuration. covariances: {vehicle id:
     [S, 3] (sigma_x_m, sigma_y_m, rho) per predicted point, or [S, 4] with a Student t's
     degrees of freedom last (finite, >= 1)} for the uncertainty-aware mode,
-    ``samples`` draws per listed vehicle, seeded by ``seed``."""
+    ``samples`` draws per listed vehicle, seeded by ``seed``. A scene's ``others[].modes``
+    (probability, predicted path, optional per-point covariance) are weighed by their
+    probabilities, and drawn ``samples`` times per vehicle when they carry a covariance. Every
+    candidate dict carries ``collision_probability`` (over modes and draws; 0 or 1 without
+    either) and ``collision_probability_ahead``."""
+
+def replay(
+    inputs: Union["PathLike", List["PathLike"]],
+    format: str = "commonroad",
+    *,
+    run: Optional["PathLike"] = None,
+    config: Optional["PathLike"] = None,
+    every_s: float = 3.0,
+    samples: int = 100,
+    seed: int = 7,
+    progress: bool = True,
+) -> Dict[str, Any]:
+    """Replays recordings as ``trajrisk replay`` does: every ego every ``every_s`` seconds is
+    assessed with the model's predictions and draws, and the recommended candidate is checked
+    against the other vehicles' recorded futures, beside the engine fed constant velocity.
+    Returns {"summary": {...}, "scenes": [...]}, the command's --json object."""
 
 PathLike = Union[str, "os.PathLike[str]"]
 

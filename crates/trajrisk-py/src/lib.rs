@@ -18,6 +18,7 @@ mod arrays;
 mod data;
 mod geometry;
 mod model;
+mod replay;
 mod risk;
 
 pyo3::create_exception!(
@@ -217,6 +218,7 @@ fn trajrisk_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::ttc, m)?)?;
     m.add_function(wrap_pyfunction!(risk::assess, m)?)?;
+    m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     m.add_class::<risk::Assessment>()?;
     m.add_function(wrap_pyfunction!(data::read_recording, m)?)?;
     m.add_function(wrap_pyfunction!(data::prepare, m)?)?;

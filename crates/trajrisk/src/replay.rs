@@ -537,3 +537,76 @@ impl Replay {
             (!low.is_empty()).then(|| low.iter().filter(|t| **t).count() as f64 / low.len() as f64);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use trajrisk_core::scene::{SceneEgo, SceneVehicle};
+
+    #[test]
+    fn reliability_bins_partition_the_pairs_at_their_edges() {
+        let pairs = [
+            (0.0, false),
+            (0.001, true),
+            (0.01 + 1e-15, false), // a sum of weights a rounding above 0.01 is 0.01
+            (0.03, true),
+            (0.5, true),
+            (1.0, true),
+        ];
+        let bins = reliability(&pairs);
+        let counts: Vec<usize> = bins.iter().map(|b| b.candidates).collect();
+        assert_eq!(counts, [2, 1, 1, 0, 0, 0, 1, 0, 1]);
+        assert_eq!(bins[0].observed, Some(0.5));
+        assert_eq!(bins[3].observed, None);
+        assert_eq!(counts.iter().sum::<usize>(), pairs.len());
+    }
+
+    fn vehicle(id: u64, x_m: f64, vx_mps: f64) -> SceneVehicle {
+        SceneVehicle {
+            id,
+            x_m,
+            y_m: 6.0,
+            vx_mps,
+            vy_mps: 0.0,
+            ax_mps2: 0.0,
+            ay_mps2: 0.0,
+            length_m: Some(5.0),
+            width_m: Some(2.0),
+            slot: None,
+            predicted: None,
+            modes: None,
+        }
+    }
+
+    #[test]
+    fn touches_are_told_apart_by_where_the_vehicle_was_at_t0() {
+        // The ego at 30 m/s between a stopped car 40 m ahead and a car 20 m behind at 40 m/s,
+        // all in one lane: at constant speed (a_x = 0) it reaches the stopped car after
+        // (40 - 5) / 30 = 1.17 s and is caught from behind after (20 - 5) / 10 = 1.5 s.
+        let scene = Scene {
+            horizon_s: 5.0,
+            dt_s: 0.2,
+            lanes_y_m: Some(vec![6.0]),
+            ego: SceneEgo {
+                x_m: 0.0,
+                y_m: 6.0,
+                vx_mps: 30.0,
+                vy_mps: 0.0,
+                ax_mps2: 0.0,
+                ay_mps2: 0.0,
+                length_m: Some(5.0),
+                width_m: Some(2.0),
+            },
+            others: vec![vehicle(1, 40.0, 0.0), vehicle(2, -20.0, 40.0)],
+        };
+        let a = assess(&scene, &RiskConfig::default()).unwrap();
+        let i = a
+            .candidates
+            .iter()
+            .position(|c| c.accel_mps2 == 0.0)
+            .unwrap();
+        let d = check(&scene, &a, i, &a);
+        assert_eq!((d.touches_ahead, d.touches_behind), (Some(1), Some(2)));
+        assert!((d.first_contact_s.unwrap() - 35.0 / 30.0).abs() < 2e-3);
+    }
+}

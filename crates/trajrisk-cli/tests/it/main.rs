@@ -8,6 +8,7 @@ mod installed;
 mod kills;
 mod model;
 mod protocol;
+mod replay;
 mod risk;
 
 use std::path::PathBuf;

@@ -1,0 +1,85 @@
+//! `trajrisk replay` on one real US-101 scenario: what the summary must add up to, its
+//! independence from the thread count, and the error on input without a complete window.
+
+use std::process::Command;
+
+use crate::{json_of, testdata, trajrisk};
+
+fn replay_json(threads: &str) -> serde_json::Value {
+    let input = testdata("real-us101/USA_US101-4_1_T-1.xml.gz");
+    let out = Command::new(env!("CARGO_BIN_EXE_trajrisk"))
+        .env("RAYON_NUM_THREADS", threads)
+        .args([
+            "replay",
+            "--format",
+            "commonroad",
+            "--samples",
+            "4",
+            "--json",
+            "--input",
+        ])
+        .arg(&input)
+        .output()
+        .unwrap();
+    json_of(&out)
+}
+
+#[test]
+fn the_summary_adds_up_and_does_not_depend_on_the_thread_count() {
+    let v = replay_json("2");
+    let s = &v["summary"];
+    let scenes = v["scenes"].as_array().unwrap();
+    assert_eq!(s["scenes"].as_u64().unwrap() as usize, scenes.len());
+    assert!(scenes.len() >= 3, "{}", scenes.len());
+    // Every scene is an ego with 3 s of history and 5 s of future at t0.
+    for row in scenes {
+        assert_eq!(row["frame"].as_i64().unwrap() % 30, 0, "{row}");
+    }
+    // Each row touches counted once per engine, and the fractions are the counts over scenes.
+    for engine in ["predicted", "constant_velocity"] {
+        let ahead = scenes
+            .iter()
+            .filter(|r| !r[engine]["touches_ahead"].is_null())
+            .count();
+        assert_eq!(s[engine]["touches_ahead"].as_u64().unwrap() as usize, ahead);
+        let fraction = s[engine]["ahead_fraction"].as_f64().unwrap();
+        assert!((fraction - ahead as f64 / scenes.len() as f64).abs() < 1e-12);
+    }
+    // The reliability bins partition every candidate of every scene (3 lateral behaviours at
+    // most, 101 a_x each), and an observed fraction is touching / candidates.
+    let bins = s["reliability"].as_array().unwrap();
+    let total: u64 = bins.iter().map(|b| b["candidates"].as_u64().unwrap()).sum();
+    assert!(total as usize >= scenes.len() * 101 && total as usize <= scenes.len() * 303);
+    for b in bins {
+        let (n, t) = (
+            b["candidates"].as_u64().unwrap(),
+            b["touching"].as_u64().unwrap(),
+        );
+        assert!(t <= n);
+        if n > 0 {
+            assert!((b["observed"].as_f64().unwrap() - t as f64 / n as f64).abs() < 1e-12);
+            let mean = b["mean_predicted"].as_f64().unwrap();
+            assert!(
+                mean >= b["p_min"].as_f64().unwrap() - 1e-9
+                    && mean <= b["p_max"].as_f64().unwrap() + 1e-9
+            );
+        }
+    }
+    assert_eq!(v, replay_json("1"));
+}
+
+#[test]
+fn input_without_a_complete_window_is_an_error() {
+    // The hand-made scenario lasts less than the 8 s a window needs.
+    let input = testdata("commonroad/straight_2018a.xml");
+    let out = trajrisk(&[
+        "replay",
+        "--format",
+        "commonroad",
+        "--input",
+        input.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no scene to replay"), "{err}");
+}
