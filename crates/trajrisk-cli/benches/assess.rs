@@ -91,7 +91,50 @@ fn bench_assess(c: &mut Criterion) {
             assess_uncertain(&ps, &mut mean, &config, 100, 7).unwrap()
         })
     });
+    // Six manoeuvre modes per vehicle (three lateral x two longitudinal, as a multimodal
+    // predictor gives them): the predicted law around paths shifted by a lane and slowed, with
+    // 100 draws per vehicle spread over them by probability.
+    let ps = predict_scene(rec, &index, &proto, ego_id, frame, &mut predictor, options).unwrap();
+    let modal = six_modes(&ps);
+    group.bench_function("assess_scene_12_modes6_k100", |b| {
+        b.iter(|| {
+            let mut mean = assess(&modal, &config).unwrap();
+            trajrisk_risk::assess_uncertain(&modal, &[], &mut mean, &config, 100, 7).unwrap()
+        })
+    });
     group.finish();
+}
+
+/// The scene of `ps` with each predicted vehicle's law split into six modes: keep / left /
+/// right (a 3.5 m lateral shift growing over the horizon) x normal / braking (2 m/s² slower),
+/// probabilities 0.6, 0.1, 0.1, 0.1, 0.05, 0.05.
+fn six_modes(ps: &trajrisk::pipeline::PredictedScene) -> trajrisk_core::scene::Scene {
+    let mut scene = ps.scene.clone();
+    let probabilities = [0.6, 0.1, 0.1, 0.1, 0.05, 0.05];
+    for (v, p) in scene.others.iter_mut().zip(&ps.predictions) {
+        let Some(p) = p else { continue };
+        let modes = probabilities
+            .iter()
+            .enumerate()
+            .map(|(m, &probability)| {
+                let lateral = [0.0, 3.5, -3.5][m % 3];
+                let braking = if m >= 3 { 2.0 } else { 0.0 };
+                let mut law = p.clone();
+                let (step_s, horizon_s) = (law.step_s, law.horizon_s());
+                for (k, g) in law.steps.iter_mut().enumerate() {
+                    let t = (k + 1) as f64 * step_s;
+                    let share = (t / horizon_s).min(1.0);
+                    g.mu_y_m += lateral * share;
+                    g.mu_x_m -= braking * t * t / 2.0;
+                }
+                trajrisk_core::scene::SceneMode::from_prediction(probability, &law)
+            })
+            .collect();
+        v.predicted = None;
+        v.modes = Some(modes);
+    }
+    scene.validate().unwrap();
+    scene
 }
 
 criterion_group!(benches, bench_assess);
