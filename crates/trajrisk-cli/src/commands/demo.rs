@@ -10,7 +10,9 @@ use anyhow::{Context, Result};
 use trajrisk::progress::Bar;
 use trajrisk::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
 use trajrisk_cli::assessment::assess_to_files;
-use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table};
+use trajrisk::replay::{ReplayOptions, replay};
+use trajrisk_cli::figures::write_reliability_diagram;
+use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table, replay_report};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::prepare::{Format, prepare};
@@ -278,6 +280,32 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             errors.join("; ")
         ));
     }
+    // 5. The decisions replayed against the sample's recorded traffic.
+    let options = ReplayOptions {
+        every_s: 10.0,
+        ..ReplayOptions::default()
+    };
+    let bar = Bar::new(false);
+    let t = Instant::now();
+    let replayed = replay(
+        &units,
+        &DataConfig::default(),
+        &mut predictor,
+        &risk_config,
+        &options,
+        &bar,
+    );
+    bar.finish();
+    let replayed = replayed.context("replaying the embedded sample")?;
+    write_reliability_diagram(out, &replayed.summary)?;
+    let report = replay_report(&replayed.summary, &shipped.label());
+    print!("\n{report}");
+    md.push_str(&format!(
+        "## Decisions replayed against the recorded traffic\n\nEvery ego every {:.0} s with a full history and future ({:.0} s): assessed with {model_note} and {} draws per vehicle, then its recommended candidate checked against the other vehicles' recorded futures (`trajrisk replay`; open loop: the others react to the ego that really drove, so contacts from behind are partly artefacts of replaying).\n\n{report}\n![reliability](reliability.png)\n\n",
+        options.every_s,
+        t.elapsed().as_secs_f64(),
+        options.samples,
+    ));
     md.push_str(&format!(
         "Demo finished in {:.0} s.\n",
         started.elapsed().as_secs_f64()
