@@ -109,7 +109,7 @@ pub struct BaselineArgs {
 
 #[derive(Debug, Args)]
 pub struct RiskArgs {
-    /// Scene file (JSON; schema in the README).
+    /// Scene file (JSON; schema in docs/risk.md).
     #[arg(long)]
     pub scene: PathBuf,
     /// TOML file overriding the risk configuration.

@@ -1,16 +1,21 @@
-"""The README's Python example runs as written (from the repository root)."""
+"""The Python examples of the README and of docs/python.md run as written (from the repository
+root)."""
 
 import os
 import re
 import subprocess
 import sys
 
+import pytest
 
-def test_readme_example_runs_as_written(repo):
-    text = (repo / "README.md").read_text()
-    section = text[text.index("## From Python"):]
+
+@pytest.mark.parametrize("page, heading", [("README.md", "## From Python"),
+                                           ("docs/python.md", "## Example")])
+def test_example_runs_as_written(repo, page, heading):
+    text = (repo / page).read_text()
+    section = text[text.index(heading):]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
-    assert blocks, "no ```python block in the README's 'From Python' section"
+    assert blocks, f"no ```python block in the '{heading}' section of {page}"
     example = blocks[0]
     assert len(example.strip().splitlines()) <= 10
     run = subprocess.run([sys.executable, "-c", example], cwd=repo, capture_output=True,

@@ -19,7 +19,7 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let (data, risk_config) = (file.data(), file.risk());
     // Real traffic (CommonRoad scenarios, NGSIM trajectories) gets the model fine-tuned on
     // real US-101 files; the simulated-traffic model scores 1.13 x constant velocity at 5 s
-    // there (README, "Real traffic").
+    // there (docs/model.md, "Real traffic").
     let real = matches!(
         args.format,
         crate::cli::DatasetFormat::Commonroad | crate::cli::DatasetFormat::Ngsim
