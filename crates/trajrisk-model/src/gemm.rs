@@ -1,11 +1,12 @@
 //! Safe, shape-checked matrix products over the `gemm` crate.
 //!
-//! This is the only module with `unsafe`: `gemm::gemm` takes raw pointers and strides. The
-//! wrappers check that every index the product touches lies inside its slice, so that the safe
-//! API cannot reach outside the buffers whatever the arguments.
+//! `unsafe` here because `gemm::gemm` takes raw pointers and strides (the crate's only other
+//! `unsafe` is the CPU-feature dispatch of the LSTM cell kernels in `lstm.rs`). The wrappers
+//! check that every index the product touches lies inside its slice, so that the safe API
+//! cannot reach outside the buffers whatever the arguments.
 //!
 //! `gemm` was picked over `matrixmultiply` on this model's shapes (see `benches/gemm_crates.rs`
-//! and the crate's STATUS.md for the figures).
+//! and docs/model.md for the figures).
 #![allow(unsafe_code)]
 
 /// A read-only strided matrix view: element `(r, c)` is `data[r * row_stride + c * col_stride]`.

@@ -113,9 +113,10 @@ fn prepare_killed_at_random_moments_never_leaves_a_cache_that_is_not_complete() 
     );
 }
 
-/// A full disk (a 1 MiB tmpfs; needs root, skipped otherwise): `prepare` fails with a clear
-/// error and the previous cache still opens, unchanged.
+/// A full disk (a 1 MiB tmpfs, so it needs root; `.ci/run` runs it when it is root): `prepare`
+/// fails with a clear error and the previous cache still opens, unchanged.
 #[test]
+#[ignore = "needs root to mount a 1 MiB tmpfs: cargo test -p trajrisk-cli --test it full_disk -- --ignored"]
 fn prepare_on_a_full_disk_fails_clearly_and_keeps_the_previous_cache() {
     let d = tempfile::tempdir().unwrap();
     let mnt = d.path().join("tiny");
@@ -125,10 +126,12 @@ fn prepare_on_a_full_disk_fails_clearly_and_keeps_the_previous_cache() {
         .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|st| st.success());
-    if !mounted {
-        eprintln!("skipped: cannot mount a tmpfs (not root?)");
-        return;
-    }
+    // Run on purpose (it is ignored otherwise): a disk that cannot be filled is a failure.
+    assert!(
+        mounted,
+        "cannot mount a tmpfs at {} (not root?)",
+        mnt.display()
+    );
     struct Unmount<'a>(&'a Path);
     impl Drop for Unmount<'_> {
         fn drop(&mut self) {

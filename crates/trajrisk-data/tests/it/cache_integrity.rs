@@ -194,36 +194,3 @@ fn the_same_inputs_give_the_same_bytes() {
     );
     assert_eq!(n % 8, 0);
 }
-
-/// What checking costs on open, on a real cache:
-/// `TRAJRISK_CACHE_DIR=DIR cargo test --release -p trajrisk-data --test it open_cost -- --ignored --nocapture`
-#[test]
-#[ignore = "a measurement: needs TRAJRISK_CACHE_DIR"]
-fn open_cost() {
-    let dir = std::path::PathBuf::from(std::env::var("TRAJRISK_CACHE_DIR").unwrap());
-    let bytes = std::fs::read(dir.join(SAMPLES_FILE)).unwrap();
-    let mb = bytes.len() as f64 / 1e6;
-    let median = |f: &dyn Fn()| {
-        let mut t: Vec<f64> = (0..7)
-            .map(|_| {
-                let s = std::time::Instant::now();
-                f();
-                s.elapsed().as_secs_f64()
-            })
-            .collect();
-        t.sort_by(f64::total_cmp);
-        t[3]
-    };
-    let hash = median(&|| {
-        std::hint::black_box(trajrisk_data::artefact::checksum(&bytes));
-    });
-    let open = median(&|| {
-        std::hint::black_box(SampleCache::open(&dir).unwrap());
-    });
-    println!(
-        "{mb:.1} MB: xxh3-128 {:.1} ms ({:.1} GB/s); open with checksum and value checks {:.1} ms (page cache warm)",
-        hash * 1e3,
-        mb / 1e3 / hash,
-        open * 1e3
-    );
-}

@@ -366,26 +366,6 @@ fn the_same_inputs_give_the_same_bytes() {
     assert!(loaded.metadata().unwrap().contains_key("train_state"));
 }
 
-/// Records `checksums.json` for a run directory assembled by hand (a shipped model whose files
-/// were copied or regenerated):
-/// `TRAJRISK_RECORD_RUN=models/NAME cargo test -p trajrisk-model --test it record_run -- --ignored`
-#[test]
-#[ignore = "a tool: needs TRAJRISK_RECORD_RUN"]
-fn record_run_checksums() {
-    let run = PathBuf::from(std::env::var("TRAJRISK_RECORD_RUN").expect("TRAJRISK_RECORD_RUN"));
-    let names: Vec<&str> = [
-        files::CONFIG,
-        files::NORMALIZATION,
-        files::WEIGHTS,
-        files::CHECKPOINT,
-    ]
-    .into_iter()
-    .filter(|n| run.join(n).is_file())
-    .collect();
-    record_files(&run, &names).unwrap();
-    Predictor::load(&run, 4).unwrap();
-}
-
 /// Replays the inputs the fuzzers found (`testdata/fuzz/run_dir/`, `testdata/fuzz/checkpoint/`):
 /// each is split into the run's files as the fuzz target does; loading and predicting must
 /// give an error or finite results, never a panic.
@@ -448,10 +428,11 @@ fn fuzz_findings_replay_without_panics() {
     );
 }
 
-/// A full disk during training (a 1 MiB tmpfs filled up after the first epoch; needs root,
-/// skipped otherwise): the resume fails with an error naming the file and the full disk, the
-/// last good checkpoint and weights still load, and no temporary file is left.
+/// A full disk during training (a 1 MiB tmpfs filled up after the first epoch, so it needs
+/// root; `.ci/run` runs it when it is root): the resume fails with an error naming the file and
+/// the full disk, the last good checkpoint and weights still load, and no temporary file is left.
 #[test]
+#[ignore = "needs root to mount a 1 MiB tmpfs: cargo test -p trajrisk-model --test it full_disk -- --ignored"]
 fn training_on_a_full_disk_fails_clearly_and_keeps_the_last_good_files() {
     let d = tempfile::tempdir().unwrap();
     let mnt = d.path().join("tiny");
@@ -468,10 +449,12 @@ fn training_on_a_full_disk_fails_clearly_and_keeps_the_last_good_files() {
         .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|st| st.success());
-    if !mounted {
-        eprintln!("skipped: cannot mount a tmpfs (not root?)");
-        return;
-    }
+    // Run on purpose (it is ignored otherwise): a disk that cannot be filled is a failure.
+    assert!(
+        mounted,
+        "cannot mount a tmpfs at {} (not root?)",
+        mnt.display()
+    );
     struct Unmount<'a>(&'a Path);
     impl Drop for Unmount<'_> {
         fn drop(&mut self) {

@@ -311,28 +311,6 @@ fn min_distances_match_a_scan_of_every_sample() {
     );
 }
 
-/// Not a check: repeats the benchmark map `N` times (default 200) on one thread, for CPU-time
-/// measurements that preemption by other processes does not distort, e.g.
-/// `N=400 perf stat -e task-clock target/release/deps/it-<hash> --ignored --exact
-/// maps::repeat_busy_map_for_timing`.
-#[test]
-#[ignore]
-fn repeat_busy_map_for_timing() {
-    let scene = scene12();
-    let config = RiskConfig::default();
-    let n: usize = std::env::var("N").map_or(200, |s| s.parse().unwrap());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    let total: f64 = pool.install(|| {
-        (0..n)
-            .map(|_| assess(&scene, &config).unwrap().recommended().max_risk)
-            .sum()
-    });
-    assert!(total.is_finite());
-}
-
 proptest! {
     #![proptest_config(Config { cases: 40, rng_seed: RngSeed::Fixed(0x5A7_0010), ..Config::default() })]
 
