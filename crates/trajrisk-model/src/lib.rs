@@ -8,7 +8,8 @@
 //! [`model`] wires the layers into the network (eqs. 5-13) with every buffer in one workspace;
 //! [`engine`] runs batches in fixed-size shards over rayon threads (results independent of the
 //! thread count); [`train`] is the schedule (RMSE then NLL epochs, early stopping, atomic
-//! checkpoints, bit-identical resume); [`predictor`] loads a run and predicts many targets in
+//! checkpoints, bit-identical resume), over `run_dir` (the run directory's files) and `scoring`
+//! (a split scored, the law fitted); [`predictor`] loads a run and predicts many targets in
 //! one call, applying the per-step law of [`calibration`] (a Student t or scaled
 //! Gaussian, fitted on the validation split after training); [`checkpoint`] reads and writes safetensors; [`bench`](mod@bench) measures the engine.
 //!
@@ -37,6 +38,8 @@ pub mod model;
 pub mod optim;
 pub mod params;
 pub mod predictor;
+mod run_dir;
+mod scoring;
 pub mod shipped;
 pub mod synthetic;
 pub mod train;

@@ -28,40 +28,31 @@
 //! function of the checkpoint before it, so the final weights equal those of a run that was
 //! never interrupted.
 
-use std::collections::HashMap;
 use std::fs;
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use trajrisk_core::{HorizonMetrics, MetricsAccumulator};
 
-use crate::artefact::{read_verified, write_recorded};
-use crate::calibration::{Calibration, CalibrationFit, ScaleRule};
-use crate::checkpoint::{Loaded, NamedBuffer, serialize, write_atomic};
-use crate::config::{ModelConfig, RunConfig};
+use crate::artefact::write_recorded;
+use crate::calibration::{Calibration, ScaleRule};
+use crate::config::{RunConfig, TrainConfig};
 use crate::engine::Engine;
 use crate::error::ModelError;
 use crate::inputs::{Normalization, SampleArrays};
-use crate::model::{CspGanLstm, LossKind};
+use crate::model::LossKind;
 use crate::optim::Adam;
-
-/// File names inside a run directory.
-pub mod files {
-    /// Resolved configuration.
-    pub const CONFIG: &str = "config.toml";
-    /// Input and target normalisation.
-    pub const NORMALIZATION: &str = "normalization.json";
-    /// Best weights.
-    pub const WEIGHTS: &str = "model.safetensors";
-    /// Resumable state.
-    pub const CHECKPOINT: &str = "checkpoint.safetensors";
-    /// Per-epoch metrics.
-    pub const METRICS: &str = "metrics.jsonl";
-}
+pub use crate::run_dir::{
+    Resumed, files, read_checkpoint, read_config, read_init, read_normalization, read_weights,
+};
+use crate::run_dir::{
+    SHUFFLE_STREAM, TrainState, append_metrics, format_err, truncate_metrics, write_checkpoint,
+    write_weights,
+};
+pub(crate) use crate::scoring::gaussian_is_finite;
+pub use crate::scoring::{evaluate, fit_calibration};
 
 /// One line of `metrics.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -89,24 +80,6 @@ pub struct EpochMetrics {
     /// Training samples per second over the epoch (wall clock).
     pub samples_per_s: f64,
 }
-
-/// Training state saved in the checkpoint's metadata.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct TrainState {
-    next_epoch: usize,
-    adam_step: u64,
-    /// ChaCha word position of the shuffling RNG, as a decimal string (u128).
-    rng_word_pos: String,
-    best_val: f64,
-    epochs_since_best: usize,
-    /// Phase the next epoch belongs to (0 RMSE, 1 NLL, 2 done).
-    phase: usize,
-    /// Epochs finished in the current phase.
-    phase_epochs_done: usize,
-}
-
-/// Seed offset of the shuffling stream, so that it differs from the initialisation stream.
-const SHUFFLE_STREAM: u64 = 0x5eed_5eed_5eed_5eed;
 
 /// Samples and their split indices.
 #[derive(Debug, Clone)]
@@ -159,256 +132,11 @@ pub struct TrainSummary {
     pub calibration: Calibration,
 }
 
-fn format_err(path: &Path, e: impl std::fmt::Display) -> ModelError {
-    ModelError::Format {
-        path: path.to_owned(),
-        message: e.to_string(),
-    }
-}
-
-/// Reads a run's resolved configuration (checksum checked, sizes within the limits).
-pub fn read_config(run: &Path) -> Result<RunConfig, ModelError> {
-    let path = run.join(files::CONFIG);
-    let bytes = read_verified(run, files::CONFIG)?;
-    let text = String::from_utf8(bytes).map_err(|e| format_err(&path, e))?;
-    let config: RunConfig = toml::from_str(&text).map_err(|e| format_err(&path, e))?;
-    config
-        .validate()
-        .map_err(|source| ModelError::Config { path, source })?;
-    Ok(config)
-}
-
-/// Reads a run's normalisation (checksum checked) and checks it against the model's
-/// configuration: a zero, negative or non-finite scale is refused here rather than turning
-/// into NaN predictions.
-pub fn read_normalization(run: &Path, config: &ModelConfig) -> Result<Normalization, ModelError> {
-    let path = run.join(files::NORMALIZATION);
-    let bytes = read_verified(run, files::NORMALIZATION)?;
-    let norm: Normalization = serde_json::from_slice(&bytes).map_err(|e| format_err(&path, e))?;
-    norm.validate(config)
-        .map_err(|message| ModelError::Invalid { path, message })?;
-    Ok(norm)
-}
-
-/// Reads weights (`model.safetensors` or a checkpoint of a run directory) into a fresh flat
-/// buffer: checksum checked, every tensor present with its shape, no tensor the model does not
-/// have, every weight finite.
-pub fn read_weights(path: &Path, model: &CspGanLstm) -> Result<Vec<f32>, ModelError> {
-    let loaded = read_loaded(path)?;
-    let mut params = vec![0.0; model.num_params()];
-    loaded.fill(model.tensor_specs(), "", &mut params)?;
-    if path.file_name().is_some_and(|n| n == files::WEIGHTS) {
-        loaded.check_no_extra(model.tensor_specs(), &[""])?;
-    }
-    Ok(params)
-}
-
-/// Reads a safetensors file of a run directory, checking it against the run's checksums.
-fn read_loaded(path: &Path) -> Result<Loaded, ModelError> {
-    let (run, name) = match (path.parent(), path.file_name()) {
-        (Some(run), Some(name)) => (run, name.to_string_lossy()),
-        _ => {
-            return Err(ModelError::RunDir {
-                path: path.to_owned(),
-                message: "not a file in a run directory".to_owned(),
-            });
-        }
-    };
-    let run = if run.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        run
-    };
-    Loaded::from_bytes(read_verified(run, &name)?, path)
-}
-
-/// Reads the weights and normalisation a fine-tuning run starts from (`train --init DIR`):
-/// the finished run `init` must have the same model configuration as `config`, time protocol
-/// included; the error names both runs and what differs.
-pub fn read_init(
-    init: &Path,
-    run: &Path,
-    config: &ModelConfig,
-) -> Result<(Normalization, Vec<f32>), ModelError> {
-    let saved = read_config(init)?;
-    let theirs = saved.model.protocol();
-    let ours = config.protocol();
-    if !theirs.same_as(&ours) {
-        return Err(ModelError::RunDir {
-            path: init.to_owned(),
-            message: format!(
-                "cannot initialise {} from it: its time protocol is {theirs}, this run's is {ours}",
-                run.display()
-            ),
-        });
-    }
-    if &saved.model != config {
-        return Err(ModelError::RunDir {
-            path: init.to_owned(),
-            message: format!(
-                "cannot initialise {} from it: its [model] configuration differs from this run's",
-                run.display()
-            ),
-        });
-    }
-    let norm = read_normalization(init, config)?;
-    let params = read_weights(&init.join(files::WEIGHTS), &CspGanLstm::new(config))?;
-    Ok((norm, params))
-}
-
-/// The state a resumed run continues from.
-#[derive(Debug, Clone)]
-pub struct Resumed {
-    /// The normalisation the run was started with.
-    pub norm: Normalization,
-    /// Weights after the last finished epoch.
-    pub params: Vec<f32>,
-    /// Adam's state.
-    pub adam: Adam,
-    /// The shuffling RNG, positioned after the last finished epoch.
-    rng: ChaCha8Rng,
-    state: TrainState,
-}
-
-/// Reads and checks everything `train --resume` continues from: the saved configuration
-/// (which must equal `config`), the normalisation and `checkpoint.safetensors` (checksums,
-/// every tensor with its shape and nothing else, finite weights and moments, a consistent
-/// training state). Nothing is written, so a bad checkpoint leaves the run as it was.
-pub fn read_checkpoint(run: &Path, config: &RunConfig) -> Result<Resumed, ModelError> {
-    let saved = read_config(run)?;
-    if &saved != config {
-        return Err(ModelError::RunDir {
-            path: run.to_owned(),
-            message: "the configuration differs from the one the run was started with".to_owned(),
-        });
-    }
-    let norm = read_normalization(run, &config.model)?;
-    let ckpt_path = run.join(files::CHECKPOINT);
-    let model = CspGanLstm::new(&config.model);
-    let specs = model.tensor_specs();
-    let n_params = model.num_params();
-    let loaded = read_loaded(&ckpt_path)?;
-    let prefixes = ["", "adam.exp_avg.", "adam.exp_avg_sq."];
-    loaded.check_no_extra(specs, &prefixes)?;
-    let meta = loaded.metadata()?;
-    let state: TrainState =
-        serde_json::from_str(meta.get("train_state").map(String::as_str).unwrap_or(""))
-            .map_err(|e| format_err(&ckpt_path, format!("train_state: {e}")))?;
-    if state.phase > 2 || state.best_val.is_nan() {
-        return Err(ModelError::Invalid {
-            path: ckpt_path,
-            message: format!("train_state: impossible state {state:?}"),
-        });
-    }
-    let mut params = vec![0.0; n_params];
-    loaded.fill(specs, prefixes[0], &mut params)?;
-    let tc = &config.train;
-    let mut adam = Adam::new(tc.adam, n_params);
-    loaded.fill(specs, prefixes[1], &mut adam.m)?;
-    loaded.fill(specs, prefixes[2], &mut adam.v)?;
-    if let Some(k) = adam.v.iter().position(|&v| v < 0.0) {
-        return Err(ModelError::Invalid {
-            path: ckpt_path,
-            message: format!("adam.exp_avg_sq: element {k} is negative"),
-        });
-    }
-    adam.step = state.adam_step;
-    let mut rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
-    let pos: u128 = state
-        .rng_word_pos
-        .parse()
-        .map_err(|e| format_err(&ckpt_path, format!("train_state.rng_word_pos: {e}")))?;
-    rng.set_word_pos(pos);
-    Ok(Resumed {
-        norm,
-        params,
-        adam,
-        rng,
-        state,
-    })
-}
-
-fn weights_metadata(config: &RunConfig) -> HashMap<String, String> {
-    HashMap::from([
-        ("format".to_owned(), "trajrisk-model".to_owned()),
-        ("architecture".to_owned(), "csp-gan-lstm".to_owned()),
-        (
-            "config".to_owned(),
-            serde_json::to_string(config).unwrap_or_default(),
-        ),
-    ])
-}
-
 fn shuffle(indices: &mut [usize], rng: &mut ChaCha8Rng) {
     for i in (1..indices.len()).rev() {
         let j = rng.random_range(0..=i);
         indices.swap(i, j);
     }
-}
-
-/// Scores `indices` with the shared metrics (RMSE, NLL and coverage per horizon, ADE, FDE),
-/// with the Gaussians scaled by `calibration` when given.
-pub fn evaluate(
-    engine: &mut Engine,
-    params: &[f32],
-    norm: &Normalization,
-    arrays: &SampleArrays<'_>,
-    indices: &[usize],
-    calibration: Option<&Calibration>,
-) -> Result<HorizonMetrics, ModelError> {
-    let config = engine.model.config.clone();
-    let f = config.future_len;
-    let horizons: Vec<f64> = [1.0, 2.0, 3.0, 4.0, 5.0]
-        .into_iter()
-        .filter(|h| *h <= f as f64 * config.step_s + 1e-9)
-        .collect();
-    let mut acc = MetricsAccumulator::new(config.step_s, f, &horizons)?;
-    let fut = arrays.fut.ok_or(ModelError::NoSamples {
-        split: "labelled",
-        purpose: "evaluate",
-    })?;
-    let mut truth = vec![[0.0f64; 2]; f];
-    let mut gaussians = Vec::with_capacity(f);
-    let tails: Vec<trajrisk_core::Tail> = match calibration {
-        Some(c) => (0..f).map(|k| c.tail(k)).collect(),
-        None => Vec::new(),
-    };
-    let mut failure = None;
-    for batch in indices.chunks(engine.max_batch()) {
-        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
-            for (row, &i) in idx.iter().enumerate() {
-                gaussians.clear();
-                for (k, t) in truth.iter_mut().enumerate() {
-                    *t = [fut[(i * f + k) * 2] as f64, fut[(i * f + k) * 2 + 1] as f64];
-                    let g = model.gaussian(ws, row, k);
-                    gaussians.push(match calibration {
-                        Some(c) => c.apply(k, g),
-                        None => g,
-                    });
-                }
-                if !gaussians.iter().all(gaussian_is_finite) {
-                    // The caller knows which file the weights came from and fills it in.
-                    failure.get_or_insert(ModelError::NonFinitePrediction {
-                        path: std::path::PathBuf::new(),
-                        sample: i,
-                    });
-                } else if let Err(e) = acc.add_law(&gaussians, &tails, &truth) {
-                    failure.get_or_insert(e.into());
-                }
-            }
-        });
-    }
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    Ok(acc.finish())
-}
-
-/// True when every parameter of a predicted Gaussian is a finite number.
-pub(crate) fn gaussian_is_finite(g: &trajrisk_core::Gaussian2) -> bool {
-    [g.mu_x_m, g.mu_y_m, g.sigma_x_m, g.sigma_y_m, g.rho]
-        .iter()
-        .all(|v| v.is_finite())
 }
 
 fn phase_kind(phase: usize) -> LossKind {
@@ -434,6 +162,95 @@ pub fn train(
     data.arrays.validate()?;
     data.arrays.check_config(&config.model)?;
     let tc = &config.train;
+    let (train_idx, val_idx) = split_indices(tc, data)?;
+    fs::create_dir_all(run).map_err(|e| ModelError::io(run, e))?;
+    let ckpt_path = run.join(files::CHECKPOINT);
+    let weights_path = run.join(files::WEIGHTS);
+    let metrics_path = run.join(files::METRICS);
+
+    let mut engine = Engine::new(&config.model, tc.batch_size, tc.shard_size);
+    let specs = engine.model.tensor_specs().to_vec();
+    let mut t = if options.resume && ckpt_path.exists() {
+        Trainer::resume(run, config, data, &metrics_path)?
+    } else {
+        Trainer::start(
+            run,
+            config,
+            data,
+            options,
+            &engine,
+            &train_idx,
+            &metrics_path,
+        )?
+    };
+    let phase_epochs = [tc.rmse_epochs, tc.nll_epochs];
+    let mut last_phase_best = t.state.best_val;
+    while t.state.phase < 2 {
+        if t.state.phase_epochs_done >= phase_epochs[t.state.phase]
+            || t.state.epochs_since_best >= tc.patience.max(1)
+        {
+            // Phase finished (budget spent or early stop): move to the next one.
+            if t.state.best_val.is_finite() {
+                last_phase_best = t.state.best_val;
+            }
+            t.next_phase(&weights_path, &mut engine, data, &val_idx)?;
+            continue;
+        }
+        let kind = phase_kind(t.state.phase);
+        let (train_loss, samples_per_s) =
+            t.train_epoch(&mut engine, data, &train_idx, tc, options, progress)?;
+        let val_loss = engine.mean_loss(&t.params, &t.norm, &data.arrays, &val_idx, kind);
+        let val = evaluate(
+            &mut engine,
+            &t.params,
+            &t.norm,
+            &data.arrays,
+            &val_idx,
+            None,
+        )?;
+        let improved = val_loss < t.state.best_val;
+        if improved {
+            t.state.best_val = val_loss;
+            t.state.epochs_since_best = 0;
+            write_weights(run, config, &specs, &t.params)?;
+        } else {
+            t.state.epochs_since_best += 1;
+        }
+        let epoch = t.state.next_epoch;
+        let metrics = EpochMetrics {
+            epoch,
+            phase: kind,
+            train_loss,
+            val_loss,
+            val_rmse_m: val.rmse_m.clone(),
+            val_nll: val.nll.clone().unwrap_or_default(),
+            val_coverage_1sigma: val.coverage_1sigma.clone().unwrap_or_default(),
+            val_coverage_2sigma: val.coverage_2sigma.clone().unwrap_or_default(),
+            improved,
+            samples_per_s,
+        };
+        append_metrics(&metrics_path, &metrics)?;
+        progress.epoch_end(&metrics);
+        t.state.next_epoch = epoch + 1;
+        t.state.phase_epochs_done += 1;
+        t.state.adam_step = t.adam.step;
+        t.state.rng_word_pos = t.rng.get_word_pos().to_string();
+        write_checkpoint(run, config, &specs, &t.params, &t.adam, &t.state)?;
+    }
+    let calibration = calibrate_kept(run, config, &mut engine, &t.norm, data)?;
+    Ok(TrainSummary {
+        epochs: t.state.next_epoch,
+        best_val: last_phase_best,
+        calibration,
+    })
+}
+
+/// The training and validation indices one invocation uses: every `train_stride`-th training
+/// sample, each list capped by its `max_*_samples`; neither may be empty.
+fn split_indices(
+    tc: &TrainConfig,
+    data: &TrainData<'_>,
+) -> Result<(Vec<usize>, Vec<usize>), ModelError> {
     let stride = tc.train_stride.max(1);
     let mut train_idx: Vec<usize> = data.train.iter().copied().step_by(stride).collect();
     if let Some(cap) = tc.max_train_samples {
@@ -455,15 +272,30 @@ pub fn train(
             purpose: "stop early on",
         });
     }
-    fs::create_dir_all(run).map_err(|e| ModelError::io(run, e))?;
-    let ckpt_path = run.join(files::CHECKPOINT);
-    let weights_path = run.join(files::WEIGHTS);
-    let metrics_path = run.join(files::METRICS);
+    Ok((train_idx, val_idx))
+}
 
-    let mut engine = Engine::new(&config.model, tc.batch_size, tc.shard_size);
-    let specs = engine.model.tensor_specs().to_vec();
-    let n_params = engine.model.num_params();
-    let (norm, mut params, mut adam, mut rng, mut state) = if options.resume && ckpt_path.exists() {
+/// What training carries from one epoch to the next: the normalisation, the weights, Adam's
+/// state, the shuffling RNG and the bookkeeping each checkpoint saves.
+struct Trainer {
+    norm: Normalization,
+    params: Vec<f32>,
+    adam: Adam,
+    rng: ChaCha8Rng,
+    state: TrainState,
+    /// Optimiser steps taken by this invocation (for [`TrainOptions::abort_after_steps`]).
+    steps_this_call: usize,
+}
+
+impl Trainer {
+    /// Continues from the run's checkpoint (`--resume`), dropping the metric lines of epochs
+    /// after it.
+    fn resume(
+        run: &Path,
+        config: &RunConfig,
+        data: &TrainData<'_>,
+        metrics_path: &Path,
+    ) -> Result<Self, ModelError> {
         let saved = read_config(run)?;
         // A cache of another time protocol is named as such, not as a changed configuration.
         saved
@@ -472,10 +304,30 @@ pub fn train(
             .check_data(&data.arrays.protocol())
             .map_err(crate::inputs::InputError::from)?;
         let r = read_checkpoint(run, config)?;
-        truncate_metrics(&metrics_path, r.state.next_epoch)?;
-        (r.norm, r.params, r.adam, r.rng, r.state)
-    } else {
-        if ckpt_path.exists() {
+        truncate_metrics(metrics_path, r.state.next_epoch)?;
+        Ok(Self {
+            norm: r.norm,
+            params: r.params,
+            adam: r.adam,
+            rng: r.rng,
+            state: r.state,
+            steps_this_call: 0,
+        })
+    }
+
+    /// Starts a run: random weights (or those of `options.init`, a fine-tuning run, with the
+    /// normalisation they were trained with), the configuration and normalisation written.
+    fn start(
+        run: &Path,
+        config: &RunConfig,
+        data: &TrainData<'_>,
+        options: &TrainOptions,
+        engine: &Engine,
+        train_idx: &[usize],
+        metrics_path: &Path,
+    ) -> Result<Self, ModelError> {
+        let tc = &config.train;
+        if run.join(files::CHECKPOINT).exists() {
             return Err(ModelError::RunDir {
                 path: run.to_owned(),
                 message: "already holds a checkpoint: pass --resume or choose a new directory"
@@ -490,7 +342,7 @@ pub fn train(
         let (norm, params) = match init {
             Some((norm, params)) => (norm, params),
             None => (
-                Normalization::fit(&data.arrays, &train_idx, &config.model),
+                Normalization::fit(&data.arrays, train_idx, &config.model),
                 engine.model.init_params(tc.seed),
             ),
         };
@@ -501,67 +353,78 @@ pub fn train(
             .map_err(|e| format_err(&run.join(files::NORMALIZATION), e))?;
         write_recorded(run, files::NORMALIZATION, norm_text.as_bytes())?;
         if metrics_path.exists() {
-            fs::remove_file(&metrics_path).map_err(|e| ModelError::io(&metrics_path, e))?;
+            fs::remove_file(metrics_path).map_err(|e| ModelError::io(metrics_path, e))?;
         }
-        let adam = Adam::new(tc.adam, n_params);
-        // The shuffling stream is separate from the initialisation stream.
-        let rng = ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM);
-        let state = TrainState {
-            next_epoch: 0,
-            adam_step: 0,
-            rng_word_pos: "0".to_owned(),
-            best_val: f64::INFINITY,
-            epochs_since_best: 0,
-            phase: 0,
-            phase_epochs_done: 0,
+        Ok(Self {
+            norm,
+            params,
+            adam: Adam::new(tc.adam, engine.model.num_params()),
+            // The shuffling stream is separate from the initialisation stream.
+            rng: ChaCha8Rng::seed_from_u64(tc.seed ^ SHUFFLE_STREAM),
+            state: TrainState {
+                next_epoch: 0,
+                adam_step: 0,
+                rng_word_pos: "0".to_owned(),
+                best_val: f64::INFINITY,
+                epochs_since_best: 0,
+                phase: 0,
+                phase_epochs_done: 0,
+            },
+            steps_this_call: 0,
+        })
+    }
+
+    /// Moves to the next phase. The NLL phase has to beat the validation NLL of the weights
+    /// kept so far (the RMSE phase's best, whose sigmas are the untrained head's): an NLL
+    /// epoch that makes the sigmas worse is never kept.
+    fn next_phase(
+        &mut self,
+        weights_path: &Path,
+        engine: &mut Engine,
+        data: &TrainData<'_>,
+        val_idx: &[usize],
+    ) -> Result<(), ModelError> {
+        let state = &mut self.state;
+        state.phase += 1;
+        state.phase_epochs_done = 0;
+        state.epochs_since_best = 0;
+        state.best_val = if state.phase == 1 && weights_path.exists() {
+            let kept = read_weights(weights_path, &engine.model)?;
+            engine.mean_loss(&kept, &self.norm, &data.arrays, val_idx, LossKind::Nll)
+        } else {
+            f64::INFINITY
         };
-        (norm, params, adam, rng, state)
-    };
-    let phase_epochs = [tc.rmse_epochs, tc.nll_epochs];
-    let mut steps_this_call = 0usize;
-    let mut last_phase_best = state.best_val;
-    loop {
-        if state.phase >= 2 {
-            break;
-        }
-        if state.phase_epochs_done >= phase_epochs[state.phase]
-            || state.epochs_since_best >= tc.patience.max(1)
-        {
-            // Phase finished (budget spent or early stop): move to the next one.
-            if state.best_val.is_finite() {
-                last_phase_best = state.best_val;
-            }
-            state.phase += 1;
-            state.phase_epochs_done = 0;
-            state.epochs_since_best = 0;
-            // The NLL phase has to beat the validation NLL of the weights kept so far (the
-            // RMSE phase's best, whose sigmas are the untrained head's): an NLL epoch that
-            // makes the sigmas worse is never kept.
-            state.best_val = if state.phase == 1 && weights_path.exists() {
-                let kept = read_weights(&weights_path, &engine.model)?;
-                engine.mean_loss(&kept, &norm, &data.arrays, &val_idx, LossKind::Nll)
-            } else {
-                f64::INFINITY
-            };
-            continue;
-        }
-        let kind = phase_kind(state.phase);
-        adam.config.lr = match (kind, tc.nll_lr) {
+        Ok(())
+    }
+
+    /// One epoch of the current phase's optimiser steps over the shuffled training samples;
+    /// returns the mean training loss and the samples per second.
+    fn train_epoch(
+        &mut self,
+        engine: &mut Engine,
+        data: &TrainData<'_>,
+        train_idx: &[usize],
+        tc: &TrainConfig,
+        options: &TrainOptions,
+        progress: &mut dyn Progress,
+    ) -> Result<(f64, f64), ModelError> {
+        let kind = phase_kind(self.state.phase);
+        self.adam.config.lr = match (kind, tc.nll_lr) {
             (LossKind::Nll, Some(lr)) => lr,
             _ => tc.adam.lr,
         };
-        let epoch = state.next_epoch;
-        let mut order = train_idx.clone();
-        shuffle(&mut order, &mut rng);
+        let epoch = self.state.next_epoch;
+        let mut order = train_idx.to_vec();
+        shuffle(&mut order, &mut self.rng);
         let batches = order.len().div_ceil(tc.batch_size);
         progress.epoch_start(epoch, kind, batches);
         let start = Instant::now();
         let mut loss_sum = 0.0;
         for (b, batch) in order.chunks(tc.batch_size).enumerate() {
             let report = engine.train_step(
-                &mut params,
-                &mut adam,
-                &norm,
+                &mut self.params,
+                &mut self.adam,
+                &self.norm,
                 &data.arrays,
                 batch,
                 kind,
@@ -571,90 +434,39 @@ pub fn train(
                 return Err(ModelError::NonFinite { epoch, step: b });
             }
             loss_sum += report.loss * batch.len() as f64;
-            steps_this_call += 1;
+            self.steps_this_call += 1;
             let done = ((b + 1) * tc.batch_size).min(order.len());
             progress.batch(
                 b + 1,
                 done as f64 / start.elapsed().as_secs_f64().max(1e-9),
                 loss_sum / done as f64,
             );
-            if options.abort_after_steps == Some(steps_this_call) {
+            if options.abort_after_steps == Some(self.steps_this_call) {
                 return Err(ModelError::Aborted {
-                    steps: steps_this_call,
+                    steps: self.steps_this_call,
                 });
             }
         }
         let samples_per_s = order.len() as f64 / start.elapsed().as_secs_f64().max(1e-9);
-        let val_loss = engine.mean_loss(&params, &norm, &data.arrays, &val_idx, kind);
-        let val = evaluate(&mut engine, &params, &norm, &data.arrays, &val_idx, None)?;
-        let improved = val_loss < state.best_val;
-        if improved {
-            state.best_val = val_loss;
-            state.epochs_since_best = 0;
-            let bytes = serialize(
-                &weights_path,
-                &specs,
-                &[NamedBuffer {
-                    prefix: "",
-                    flat: &params,
-                }],
-                weights_metadata(config),
-            )?;
-            write_recorded(run, files::WEIGHTS, &bytes)?;
-        } else {
-            state.epochs_since_best += 1;
-        }
-        let metrics = EpochMetrics {
-            epoch,
-            phase: kind,
-            train_loss: loss_sum / order.len() as f64,
-            val_loss,
-            val_rmse_m: val.rmse_m.clone(),
-            val_nll: val.nll.clone().unwrap_or_default(),
-            val_coverage_1sigma: val.coverage_1sigma.clone().unwrap_or_default(),
-            val_coverage_2sigma: val.coverage_2sigma.clone().unwrap_or_default(),
-            improved,
-            samples_per_s,
-        };
-        append_metrics(&metrics_path, &metrics)?;
-        progress.epoch_end(&metrics);
-        state.next_epoch = epoch + 1;
-        state.phase_epochs_done += 1;
-        state.adam_step = adam.step;
-        state.rng_word_pos = rng.get_word_pos().to_string();
-        let mut meta = weights_metadata(config);
-        meta.insert(
-            "train_state".to_owned(),
-            serde_json::to_string(&state).map_err(|e| format_err(&ckpt_path, e))?,
-        );
-        let bytes = serialize(
-            &ckpt_path,
-            &specs,
-            &[
-                NamedBuffer {
-                    prefix: "",
-                    flat: &params,
-                },
-                NamedBuffer {
-                    prefix: "adam.exp_avg.",
-                    flat: &adam.m,
-                },
-                NamedBuffer {
-                    prefix: "adam.exp_avg_sq.",
-                    flat: &adam.v,
-                },
-            ],
-            meta,
-        )?;
-        write_recorded(run, files::CHECKPOINT, &bytes)?;
+        Ok((loss_sum / order.len() as f64, samples_per_s))
     }
-    // Variance calibration of the kept weights on the whole validation split (one forward
-    // pass; `max_val_samples` only caps the per-epoch validation).
-    let kept = read_weights(&weights_path, &engine.model)?;
+}
+
+/// The law of the kept weights, fitted on the whole validation split (one forward pass;
+/// `max_val_samples` only caps the per-epoch validation) and written to `calibration.json`.
+fn calibrate_kept(
+    run: &Path,
+    config: &RunConfig,
+    engine: &mut Engine,
+    norm: &Normalization,
+    data: &TrainData<'_>,
+) -> Result<Calibration, ModelError> {
+    let tc = &config.train;
+    let kept = read_weights(&run.join(files::WEIGHTS), &engine.model)?;
     let calibration = fit_calibration(
-        &mut engine,
+        engine,
         &kept,
-        &norm,
+        norm,
         &data.arrays,
         &data.val,
         ScaleRule {
@@ -664,85 +476,14 @@ pub fn train(
         },
     )?;
     calibration.write(run)?;
-    Ok(TrainSummary {
-        epochs: state.next_epoch,
-        best_val: last_phase_best,
-        calibration,
-    })
-}
-
-/// Fits the per-step law of `params` on `indices` by `rule` (see
-/// [`crate::calibration`]).
-pub fn fit_calibration(
-    engine: &mut Engine,
-    params: &[f32],
-    norm: &Normalization,
-    arrays: &SampleArrays<'_>,
-    indices: &[usize],
-    rule: ScaleRule,
-) -> Result<Calibration, ModelError> {
-    let f = engine.model.config.future_len;
-    let step_s = engine.model.config.step_s;
-    let fut = arrays.fut.ok_or(ModelError::NoSamples {
-        split: "labelled",
-        purpose: "calibrate on",
-    })?;
-    let mut fit = CalibrationFit::new(f);
-    let mut truth = vec![[0.0f64; 2]; f];
-    let mut gaussians = Vec::with_capacity(f);
-    for batch in indices.chunks(engine.max_batch()) {
-        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
-            for (row, &i) in idx.iter().enumerate() {
-                gaussians.clear();
-                for (k, t) in truth.iter_mut().enumerate() {
-                    *t = [fut[(i * f + k) * 2] as f64, fut[(i * f + k) * 2 + 1] as f64];
-                    gaussians.push(model.gaussian(ws, row, k));
-                }
-                fit.add(&gaussians, &truth);
-            }
-        });
-    }
-    fit.finish("val", step_s, rule)
-        .ok_or(ModelError::NoSamples {
-            split: "val",
-            purpose: "calibrate on (or their errors are not finite)",
-        })
-}
-
-fn append_metrics(path: &Path, m: &EpochMetrics) -> Result<(), ModelError> {
-    let line = serde_json::to_string(m).map_err(|e| format_err(path, e))?;
-    let mut f = fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(path)
-        .map_err(|e| ModelError::io(path, e))?;
-    writeln!(f, "{line}").map_err(|e| ModelError::io(path, e))?;
-    f.sync_all().map_err(|e| ModelError::io(path, e))
-}
-
-/// Drops metric lines of epochs at or after `next_epoch` (written before a kill that came
-/// before their checkpoint).
-fn truncate_metrics(path: &Path, next_epoch: usize) -> Result<(), ModelError> {
-    if !path.exists() {
-        return Ok(());
-    }
-    let text = fs::read_to_string(path).map_err(|e| ModelError::io(path, e))?;
-    let kept: String = text
-        .lines()
-        .filter(|l| {
-            serde_json::from_str::<EpochMetrics>(l)
-                .map(|m| m.epoch < next_epoch)
-                .unwrap_or(false)
-        })
-        .map(|l| format!("{l}\n"))
-        .collect();
-    write_atomic(path, kept.as_bytes())
+    Ok(calibration)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::config::{ModelConfig, TrainConfig};
+    use crate::model::CspGanLstm;
     use crate::synthetic::OwnedSamples;
 
     fn tiny_run() -> (RunConfig, OwnedSamples) {
