@@ -1,0 +1,185 @@
+//! Gradient checks of the whole network, the inference path against the training forward,
+//! parameter names, degenerate batches.
+
+use super::*;
+use crate::config::{Channels, TargetMode};
+use crate::synthetic::OwnedSamples;
+
+fn setup(channels: Channels, target: TargetMode) -> (CspGanLstm, OwnedSamples, Normalization) {
+    let config = ModelConfig {
+        channels,
+        target,
+        ..ModelConfig::tiny()
+    };
+    let model = CspGanLstm::new(&config);
+    let mut samples = OwnedSamples::highway(3, config.history_len, config.future_len, 4);
+    // Sample 2 has no SVs at all (a degenerate neighbourhood).
+    for s in 0..SV_SLOTS {
+        samples.sv_mask[2 * SV_SLOTS + s] = 0.0;
+        for step in 0..config.history_len {
+            samples.sv_hist_valid[(2 * SV_SLOTS + s) * config.history_len + step] = 0.0;
+        }
+    }
+    let mut norm = Normalization::fit(&samples.arrays(), &[0, 1, 2], &config);
+    // Metre-sized target scales keep the NLL well conditioned for finite differences in
+    // f32 (the synthetic lateral motion is a few centimetres).
+    norm.target_scale_m = vec![[2.0, 0.5]; config.future_len];
+    (model, samples, norm)
+}
+
+fn loss_of(
+    model: &CspGanLstm,
+    p: &[f32],
+    norm: &Normalization,
+    s: &OwnedSamples,
+    kind: LossKind,
+    ws: &mut Workspace,
+) -> f64 {
+    model.forward(p, norm, &s.arrays(), &[0, 1, 2], ws);
+    let mut g = vec![0.0; model.num_params()];
+    model.backward(p, &mut g, kind, 3, ws)
+}
+
+const SEED: u64 = 2;
+
+fn gradient_check(channels: Channels, target: TargetMode, kind: LossKind) {
+    let (model, samples, norm) = setup(channels, target);
+    // The seed is one whose LeakyReLU and max-pool inputs sit clear of their kinks (finite
+    // differences across a kink disagree with any gradient; seeds 1 and 5 have one, with
+    // numerics that swing with the step size; 2 and 3 have none).
+    let mut params = model.init_params(SEED);
+    let mut ws = model.workspace(3);
+    model.forward(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut ws);
+    let mut grads = vec![0.0; model.num_params()];
+    let value = model.backward(&params, &mut grads, kind, 3, &mut ws);
+    assert!(value.is_finite());
+    let mut ws2 = model.workspace(3);
+    // Every tensor, a few coordinates each.
+    for spec in model.tensor_specs().to_vec() {
+        let stride = (spec.len() / 5).max(1);
+        for i in (spec.offset..spec.offset + spec.len()).step_by(stride) {
+            // f32 rounding favours a large step, LeakyReLU and max-pool kinks a small one:
+            // accept the coordinate when any of the steps agrees with the analytic value.
+            let a = grads[i] as f64;
+            let orig = params[i];
+            let mut numerics = Vec::new();
+            for eps in [3e-3f32, 1e-2, 1e-3, 3e-4] {
+                params[i] = orig + eps;
+                let plus = loss_of(&model, &params, &norm, &samples, kind, &mut ws2);
+                params[i] = orig - eps;
+                let minus = loss_of(&model, &params, &norm, &samples, kind, &mut ws2);
+                params[i] = orig;
+                let numeric = (plus - minus) / (2.0 * eps as f64);
+                numerics.push(numeric);
+                if (a - numeric).abs() <= 2e-2 * a.abs().max(numeric.abs()) + 1e-3 {
+                    break;
+                }
+            }
+            let last = numerics.last().copied().unwrap_or(f64::NAN);
+            assert!(
+                (a - last).abs() <= 2e-2 * a.abs().max(last.abs()) + 1e-3,
+                "{channels:?} {kind:?} {}[{}]: analytic {a:.5e} numeric {numerics:?}",
+                spec.name,
+                i - spec.offset
+            );
+        }
+    }
+}
+
+#[test]
+fn full_model_gradients_nll() {
+    gradient_check(Channels::All, TargetMode::CvResidual, LossKind::Nll);
+}
+
+#[test]
+fn full_model_gradients_rmse() {
+    gradient_check(Channels::All, TargetMode::Position, LossKind::Rmse);
+}
+
+#[test]
+fn channel_subsets_gradients() {
+    gradient_check(Channels::One, TargetMode::Position, LossKind::Nll);
+    gradient_check(Channels::OneTwo, TargetMode::Position, LossKind::Nll);
+    gradient_check(Channels::OneThree, TargetMode::CvResidual, LossKind::Nll);
+}
+
+#[test]
+fn inference_over_present_slots_only_gives_the_training_forward_outputs() {
+    // The oracle is the training forward, which encodes all eleven slots. Sample 0 keeps
+    // its neighbours, sample 1 loses every other slot, sample 2 has none.
+    for channels in [Channels::All, Channels::OneTwo, Channels::OneThree] {
+        let (model, mut samples, norm) = setup(channels, TargetMode::CvResidual);
+        for slot in (0..SV_SLOTS).step_by(2) {
+            samples.sv_mask[SV_SLOTS + slot] = 0.0;
+        }
+        let params = model.init_params(9);
+        let mut full = model.workspace(3);
+        let mut compact = model.workspace(3);
+        model.forward(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut full);
+        model.forward_inference(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut compact);
+        let n = model.config.future_len * 3 * OUT_COLS;
+        for (a, b) in full.out[..n].iter().zip(&compact.out[..n]) {
+            assert!(
+                (a - b).abs() <= 1e-6 * a.abs().max(1.0),
+                "{channels:?}: {a} vs {b}"
+            );
+        }
+        // The compact pass encoded the occupied slots, some but not all of the 33.
+        let occupied = samples.sv_mask[..3 * SV_SLOTS]
+            .iter()
+            .filter(|&&m| m > 0.5)
+            .count();
+        assert_eq!(compact.present.len(), occupied);
+        assert!(occupied > 0 && occupied < 3 * SV_SLOTS, "{occupied}");
+    }
+}
+
+#[test]
+fn parameter_names_mirror_a_state_dict() {
+    let model = CspGanLstm::new(&ModelConfig::default());
+    let names: Vec<&str> = model
+        .tensor_specs()
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    for want in [
+        "ov_emb.weight",
+        "sv_enc.weight_hh_l0",
+        "soc_conv1.weight",
+        "gat_proj.weight",
+        "dec.bias_ih_l0",
+        "op.weight",
+    ] {
+        assert!(names.contains(&want), "missing {want}");
+    }
+    let conv1 = model
+        .tensor_specs()
+        .iter()
+        .find(|s| s.name == "soc_conv1.weight")
+        .unwrap();
+    assert_eq!(conv1.shape, vec![64, 64, 2, 2]);
+    // ch1 32 + ch2 16 channels x 2 pooled rows + ch3 32.
+    assert_eq!(model.context_size(), 96);
+}
+
+#[test]
+fn degenerate_batch_stays_finite() {
+    // No SVs anywhere and zero motion.
+    let config = ModelConfig::tiny();
+    let model = CspGanLstm::new(&config);
+    let mut s = OwnedSamples::highway(4, config.history_len, config.future_len, 9);
+    s.ov_hist.fill(0.0);
+    s.sv_hist.fill(0.0);
+    s.sv_mask.fill(0.0);
+    s.sv_hist_valid.fill(0.0);
+    s.fut.fill(0.0);
+    let norm = Normalization::fit(&s.arrays(), &[0, 1, 2, 3], &config);
+    let params = model.init_params(3);
+    let mut ws = model.workspace(4);
+    for kind in [LossKind::Rmse, LossKind::Nll] {
+        model.forward(&params, &norm, &s.arrays(), &[0, 1, 2, 3], &mut ws);
+        let mut g = vec![0.0; model.num_params()];
+        let v = model.backward(&params, &mut g, kind, 4, &mut ws);
+        assert!(v.is_finite() && g.iter().all(|x| x.is_finite()), "{kind:?}");
+    }
+}
