@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 fn print_table(name: &str, r: &Assessment) {
     println!(
         "== {name}: in {:?} out {:?} best {:?}",
-        r.in_union, r.out_of_reach, r.lowest_peak_risk
+        r.in_union, r.out_of_reach, r.criterion_reference
     );
     for c in r
         .candidates

@@ -57,9 +57,70 @@ pub struct RiskConfig {
     /// gives every such pair a bump of w_TTC exp(-t_f²/(2σ1²)) peaking at t_f, however far
     /// away the vehicle is).
     pub no_contact_ttc: NoContactTtc,
-    /// A candidate is admissible when it touches nobody within the horizon and its union risk
-    /// never rises more than this above Risk(t0) (dimensionless, in [0, 1]).
+    /// The risk criterion's tolerance: a candidate's criterion value (`risk_criterion`) may be
+    /// at most this above the lowest among the candidates otherwise admissible
+    /// (dimensionless, in [0, 1]; see [`crate::decision`]).
     pub admissible_rise: f64,
+    /// The decision rule: `"collision_probability"` (the default: admissible only with a
+    /// probability of contact of at most `max_collision_probability`) or `"mean_contact"`
+    /// (contacts under the prediction alone, with the peak criterion).
+    pub decision: DecisionRule,
+    /// Highest probability of contact within the horizon an admissible candidate may have
+    /// (in [0, 1]).
+    pub max_collision_probability: f64,
+    /// What `admissible_rise` compares under the probability rule: `"rise"` (max_t Risk(t) -
+    /// Risk(t0), the default), `"peak"` (max_t Risk(t)), `"mean"` (the union risk averaged
+    /// over the horizon) or `"none"`.
+    pub risk_criterion: RiskCriterion,
+    /// When no candidate is admissible under the probability rule: the candidates within this
+    /// of the lowest probability of contact are pooled, and of them the one with the lowest
+    /// probability of touching a vehicle ahead of the ego is taken (the contacts the ego is
+    /// answerable for); 0 takes the lowest probability alone (in [0, 1]).
+    pub fallback_probability_margin: f64,
+}
+
+/// Default of [`RiskConfig::fallback_probability_margin`].
+pub const DEFAULT_FALLBACK_PROBABILITY_MARGIN: f64 = 0.2;
+
+/// Default of [`RiskConfig::max_collision_probability`].
+pub const DEFAULT_MAX_COLLISION_PROBABILITY: f64 = 0.01;
+
+/// How the decision admits candidates (see [`crate::decision`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionRule {
+    /// The probability of contact decides, over modes and draws.
+    #[default]
+    CollisionProbability,
+    /// Contacts under the prediction alone, with the peak criterion.
+    MeanContact,
+}
+
+/// The risk criterion of the probability rule (see [`crate::decision`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RiskCriterion {
+    /// How far the union risk rises above Risk(t0): max_t Risk(t) - Risk(t0).
+    #[default]
+    Rise,
+    /// The peak of the union risk over the horizon (the paper's reading).
+    Peak,
+    /// The union risk averaged over the time grid.
+    Mean,
+    /// No risk criterion.
+    None,
+}
+
+impl RiskCriterion {
+    /// Its name in a configuration.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Mean => "mean",
+            Self::Peak => "peak",
+            Self::Rise => "rise",
+            Self::None => "no",
+        }
+    }
 }
 
 /// What eq. 17's TTC is for a pair that does not touch within the horizon.
@@ -96,6 +157,10 @@ impl Default for RiskConfig {
             tie_tolerance: 1e-3,
             no_contact_ttc: NoContactTtc::None,
             admissible_rise: DEFAULT_ADMISSIBLE_RISE,
+            decision: DecisionRule::default(),
+            max_collision_probability: DEFAULT_MAX_COLLISION_PROBABILITY,
+            risk_criterion: RiskCriterion::default(),
+            fallback_probability_margin: DEFAULT_FALLBACK_PROBABILITY_MARGIN,
         }
     }
 }
@@ -126,6 +191,56 @@ pub enum ConfigError {
     /// The default lanes are empty or not finite.
     #[error("lanes_y_m must list finite lane centres, got {lanes:?}")]
     Lanes { lanes: Vec<f64> },
+    /// A grid of the assessment would be larger than its limit (its keys named first).
+    #[error("{keys} give {size} {what}, more than the limit {limit} ({constant})")]
+    GridTooLarge {
+        keys: &'static str,
+        what: &'static str,
+        size: f64,
+        limit: usize,
+        constant: &'static str,
+    },
+}
+
+/// Most a_x values of the candidate grid (`accel_min_mps2` to `accel_max_mps2` in steps of
+/// `accel_step_mps2`; the default has 101). Each a_x value makes up to three candidates (keep,
+/// left, right), each a track sampled on the whole time grid.
+pub const MAX_ACCEL_VALUES: usize = 2_001;
+
+/// Most steps of the time grid over the longest horizon a scene may have
+/// (`trajrisk_core::scene::MAX_HORIZON_S`, 60 s): `time_step_s` at least 6 ms (the default
+/// 0.1 s gives 600; the paper's 5 s horizon 50).
+pub const MAX_TIME_STEPS: usize = 10_000;
+
+impl RiskConfig {
+    /// Refuses grids beyond [`MAX_ACCEL_VALUES`] and [`MAX_TIME_STEPS`], so that a tiny
+    /// `accel_step_mps2` or `time_step_s` is an error naming it rather than an assessment
+    /// that never ends (each candidate's track and each pair pass is as long as the time
+    /// grid, and there are up to three candidates per a_x value).
+    fn check_grid_sizes(&self) -> Result<(), ConfigError> {
+        let span = self.accel_max_mps2 - self.accel_min_mps2;
+        let values = (span / self.accel_step_mps2 - 1e-9).ceil().max(0.0) + 1.0;
+        if values.is_nan() || values > MAX_ACCEL_VALUES as f64 {
+            return Err(ConfigError::GridTooLarge {
+                keys: "accel_step_mps2 (with accel_min_mps2, accel_max_mps2)",
+                what: "a_x values",
+                size: values,
+                limit: MAX_ACCEL_VALUES,
+                constant: "MAX_ACCEL_VALUES",
+            });
+        }
+        let steps = (trajrisk_core::scene::MAX_HORIZON_S / self.time_step_s).ceil();
+        if steps.is_nan() || steps > MAX_TIME_STEPS as f64 {
+            return Err(ConfigError::GridTooLarge {
+                keys: "time_step_s",
+                what: "time steps over the longest scene horizon (60 s)",
+                size: steps,
+                limit: MAX_TIME_STEPS,
+                constant: "MAX_TIME_STEPS",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl RiskConfig {
@@ -164,14 +279,22 @@ impl RiskConfig {
                 return Err(ConfigError::Negative { field, value });
             }
         }
-        let rise = self.admissible_rise;
-        if !(rise.is_finite() && (0.0..=1.0).contains(&rise)) {
-            return Err(ConfigError::OutOfRange {
-                field: "admissible_rise",
-                value: rise,
-                min: 0.0,
-                max: 1.0,
-            });
+        for (field, value) in [
+            ("admissible_rise", self.admissible_rise),
+            ("max_collision_probability", self.max_collision_probability),
+            (
+                "fallback_probability_margin",
+                self.fallback_probability_margin,
+            ),
+        ] {
+            if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+                return Err(ConfigError::OutOfRange {
+                    field,
+                    value,
+                    min: 0.0,
+                    max: 1.0,
+                });
+            }
         }
         let (min, max) = (self.accel_min_mps2, self.accel_max_mps2);
         if !(min.is_finite() && max.is_finite() && min <= max) {
@@ -186,7 +309,7 @@ impl RiskConfig {
                 lanes: self.lanes_y_m.clone(),
             });
         }
-        Ok(())
+        self.check_grid_sizes()
     }
 
     /// The a_x grid: `accel_min_mps2` to `accel_max_mps2` in (about) `accel_step_mps2` steps,
@@ -230,6 +353,40 @@ mod tests {
             let reading: f64 = format!("{:.1}", -5.0 + 0.1 * k as f64).parse().unwrap();
             assert_eq!(*a, reading, "{k}");
         }
+    }
+
+    /// A grid beyond its limit is refused naming its key; the largest allowed passes. The
+    /// counts are worked out by hand: [-5, 5] in 0.005 steps is 2001 values, in 0.004 steps
+    /// 2501; 60 s in 0.006 s steps is 10 000 steps, in 0.005 s steps 12 000.
+    #[test]
+    fn grids_beyond_their_limits_are_refused_by_key() {
+        let at = |accel_step_mps2, time_step_s| RiskConfig {
+            accel_step_mps2,
+            time_step_s,
+            ..RiskConfig::default()
+        };
+        assert_eq!(at(0.005, 0.006).validate(), Ok(()));
+        let e = at(0.004, 0.1).validate().unwrap_err();
+        assert!(
+            matches!(e, ConfigError::GridTooLarge { size, .. } if size == 2501.0),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("accel_step_mps2 "), "{e}");
+        let e = at(0.1, 0.005).validate().unwrap_err();
+        assert!(
+            matches!(e, ConfigError::GridTooLarge { size, .. } if size == 12000.0),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("time_step_s "), "{e}");
+        // Tiny steps that would overflow any count are refused the same way.
+        assert!(matches!(
+            at(1e-300, 0.1).validate(),
+            Err(ConfigError::GridTooLarge { .. })
+        ));
+        assert!(matches!(
+            at(0.1, 1e-300).validate(),
+            Err(ConfigError::GridTooLarge { .. })
+        ));
     }
 
     #[test]
