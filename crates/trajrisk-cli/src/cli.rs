@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use trajrisk_data::Split;
 use trajrisk_data::baseline::Baseline;
+use trajrisk_data::events::EventKind;
 use trajrisk_data::prepare::Format;
-use trajrisk_data::scenes::SceneKind;
 
 /// Trajectory prediction and predictive collision risk for highway driving.
 #[derive(Debug, Parser)]
@@ -373,10 +373,10 @@ impl BaselineModel {
 
 impl SceneKindArg {
     /// The data crate's scene kind.
-    pub fn kind(self) -> SceneKind {
+    pub fn kind(self) -> EventKind {
         match self {
-            Self::CarFollowing => SceneKind::CarFollowing,
-            Self::CutIn => SceneKind::CutIn,
+            Self::CarFollowing => EventKind::CarFollowing,
+            Self::CutIn => EventKind::CutIn,
         }
     }
 }

@@ -9,9 +9,9 @@ use anyhow::Result;
 use base64::Engine as _;
 use trajrisk_core::HorizonMetrics;
 use trajrisk_core::scene::Scene;
+use trajrisk_data::events::Event;
 use trajrisk_data::prepare::{SkippedTracks, SplitCounts, Summary};
 use trajrisk_data::samples::DropCounts;
-use trajrisk_data::scenes::SceneRef;
 use trajrisk_risk::{Assessment, CandidateRisk};
 
 /// The summary of `prepare` as a plain-text table: one row per recording and a total.
@@ -258,7 +258,7 @@ pub fn experiment_table(
 }
 
 /// The plain-text table of `scenes`.
-pub fn scenes_table(scenes: &[SceneRef]) -> Result<String> {
+pub fn scenes_table(scenes: &[Event]) -> Result<String> {
     let mut out = String::new();
     let _ = writeln!(
         out,

@@ -14,6 +14,7 @@ pub mod commonroad;
 pub mod config;
 pub mod context;
 pub mod error;
+pub mod events;
 pub mod filter;
 pub mod highd;
 pub mod io;
@@ -24,7 +25,6 @@ pub mod prepare;
 pub mod read;
 pub mod roadframe;
 pub mod samples;
-pub mod scenes;
 pub mod split;
 mod table;
 

@@ -13,9 +13,9 @@ use trajrisk_cli::assessment::assess_to_files;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
+use trajrisk_data::events::{EventConfig, EventKind, find_events};
 use trajrisk_data::prepare::{Format, prepare};
 use trajrisk_data::samples::FrameIndex;
-use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
 use trajrisk_model::config::{ModelConfig, RunConfig, TargetMode, TrainConfig};
 use trajrisk_risk::RiskConfig;
 
@@ -200,12 +200,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
          the third row of each figure is the uncertainty-aware expected risk (100 trajectories \
          per vehicle drawn from the predicted Gaussians) minus the mean-prediction risk.\n\n"
     ));
-    for kind in [SceneKind::CarFollowing, SceneKind::CutIn] {
+    for kind in [EventKind::CarFollowing, EventKind::CutIn] {
         let name = match kind {
-            SceneKind::CarFollowing => "car-following",
-            SceneKind::CutIn => "cut-in",
+            EventKind::CarFollowing => "car-following",
+            EventKind::CutIn => "cut-in",
         };
-        let Some(scene) = find_scenes(rec, &proto, kind, &SceneConfig::default())
+        let Some(scene) = find_events(rec, &proto, kind, &EventConfig::default())
             .into_iter()
             .next()
         else {
@@ -253,7 +253,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             "### {name}: ego {} at frame {}\n\nThe {} vehicle is {} ({:.1} m gap). Recommended: {} at a_x = {:+.1} m/s² (max risk {:.3}; {}). Admissible (outlined on the maps): {}. Largest longitudinal / lateral prediction errors over the horizon per predicted vehicle (m): {}.\n\n![{name}]({file})\n\n",
             scene.ego_id,
             scene.frame,
-            if kind == SceneKind::CutIn { "cutting-in" } else { "leading" },
+            if kind == EventKind::CutIn { "cutting-in" } else { "leading" },
             scene.other_id,
             scene.gap_m,
             o.recommended.lateral.as_str(),

@@ -4,8 +4,8 @@ use anyhow::{Context, Result};
 use serde_json::json;
 use trajrisk::config::RunFile;
 use trajrisk_cli::report::scenes_table;
+use trajrisk_data::events::{EventConfig, find_events};
 use trajrisk_data::prepare::{NoProgress, read_recordings};
-use trajrisk_data::scenes::{SceneConfig, find_scenes};
 
 use crate::cli::ScenesArgs;
 
@@ -23,7 +23,7 @@ pub fn run(args: &ScenesArgs) -> Result<()> {
     let mut scenes = Vec::new();
     for u in &units {
         let proto = u.protocol(&config)?;
-        let mut found = find_scenes(&u.recording, &proto, kind, &SceneConfig::default());
+        let mut found = find_events(&u.recording, &proto, kind, &EventConfig::default());
         found.truncate(args.max);
         scenes.extend(found);
     }

@@ -7,11 +7,11 @@ mod cache_integrity;
 mod cache_roundtrip;
 mod commonroad;
 mod commonroad_full;
+mod events;
 mod full_dataset;
 mod ngsim_full;
 mod readers;
 mod robustness;
-mod scenes;
 mod split_leak;
 
 use std::path::PathBuf;

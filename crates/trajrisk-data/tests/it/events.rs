@@ -2,7 +2,7 @@
 
 use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize, VehicleState};
 use trajrisk_data::DataConfig;
-use trajrisk_data::scenes::{SceneConfig, SceneKind, find_scenes};
+use trajrisk_data::events::{EventConfig, EventKind, find_events};
 
 /// A 25 Hz track from frame 0 with x(f), lane(f), at constant speed `v`.
 fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -> RecordedTrack {
@@ -44,18 +44,18 @@ fn finds_a_cut_in_and_places_t0_before_it() {
     let cutter = track(2, 600, 29.0, 40.0, |f| if f < 400 { 0 } else { 1 });
     let rec = recording(vec![ego, cutter]);
     let proto = DataConfig::default().protocol(25.0).unwrap();
-    let found = find_scenes(&rec, &proto, SceneKind::CutIn, &SceneConfig::default());
+    let found = find_events(&rec, &proto, EventKind::CutIn, &EventConfig::default());
     assert_eq!(found.len(), 1, "{found:?}");
     let s = &found[0];
     assert_eq!((s.recording, s.ego_id, s.other_id), (9, 1, 2));
     assert_eq!(s.frame, 400 - 50, "t0 is lead_s = 2 s before the cut-in");
     assert!((s.gap_m - 18.79).abs() < 1e-9, "{}", s.gap_m);
     // The same traffic is not car-following: the leader changes within every window.
-    let follow = find_scenes(
+    let follow = find_events(
         &rec,
         &proto,
-        SceneKind::CarFollowing,
-        &SceneConfig::default(),
+        EventKind::CarFollowing,
+        &EventConfig::default(),
     );
     assert!(follow.iter().all(|s| s.frame + 125 < 400), "{follow:?}");
 }
@@ -66,11 +66,11 @@ fn finds_car_following_only_at_similar_speed() {
     let leader = track(2, 400, 30.2, 30.0, |_| 1);
     let rec = recording(vec![ego, leader]);
     let proto = DataConfig::default().protocol(25.0).unwrap();
-    let found = find_scenes(
+    let found = find_events(
         &rec,
         &proto,
-        SceneKind::CarFollowing,
-        &SceneConfig::default(),
+        EventKind::CarFollowing,
+        &EventConfig::default(),
     );
     assert_eq!(found.len(), 1);
     assert_eq!(
@@ -82,11 +82,11 @@ fn finds_car_following_only_at_similar_speed() {
     let fast = track(2, 400, 35.0, 30.0, |_| 1);
     let rec = recording(vec![track(1, 400, 30.0, 0.0, |_| 1), fast]);
     assert!(
-        find_scenes(
+        find_events(
             &rec,
             &proto,
-            SceneKind::CarFollowing,
-            &SceneConfig::default()
+            EventKind::CarFollowing,
+            &EventConfig::default()
         )
         .is_empty()
     );

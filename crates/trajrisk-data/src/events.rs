@@ -1,5 +1,6 @@
-//! Finding typical scenes in a recording for risk assessment (the paper's Figs. 8-11):
-//! car-following and cut-in.
+//! Finding typical traffic events in a recording, the scenes worth assessing (the paper's
+//! Figs. 8-11): car-following and cut-in. An event names an ego and the frame of t0; the risk
+//! input built from it is `trajrisk_core::scene::Scene`.
 //!
 //! - **Car-following**: over the whole window around t0 (history and horizon) the ego keeps its
 //!   lane behind the same leader (`ef` slot), at a similar speed and a moderate gap.
@@ -17,18 +18,18 @@ use crate::config::FrameProtocol;
 use crate::neighbours::{self, Placed, Slot};
 use crate::samples::FrameIndex;
 
-/// Kind of scene.
+/// Kind of event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum SceneKind {
+pub enum EventKind {
     CarFollowing,
     CutIn,
 }
 
-/// Thresholds of the scene finder.
+/// Thresholds of the event finder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SceneConfig {
+pub struct EventConfig {
     /// Car-following: largest mean speed difference to the leader, m/s.
     pub follow_max_dv_mps: f64,
     /// Car-following: largest bumper-to-bumper gap at t0, m.
@@ -41,7 +42,7 @@ pub struct SceneConfig {
     pub lead_s: f64,
 }
 
-impl Default for SceneConfig {
+impl Default for EventConfig {
     fn default() -> Self {
         Self {
             follow_max_dv_mps: 1.5,
@@ -53,14 +54,14 @@ impl Default for SceneConfig {
     }
 }
 
-/// A scene found in a recording.
+/// An event found in a recording: the ego, t0 and the other vehicle it is about.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SceneRef {
+pub struct Event {
     pub recording: i64,
     pub ego_id: i64,
     /// Native frame of t0.
     pub frame: i64,
-    pub kind: SceneKind,
+    pub kind: EventKind,
     /// The leader (car-following) or the cutting-in vehicle.
     pub other_id: i64,
     /// Bumper-to-bumper gap to that vehicle (at t0 for car-following, when it becomes the
@@ -109,14 +110,14 @@ fn covers(t: &RecordedTrack, first: i64, last: i64) -> bool {
     t.first_frame <= first && t.last_frame() >= last
 }
 
-/// Finds the scenes of `kind` in `rec`, at most one per ego vehicle, best first (car-following:
+/// Finds the events of `kind` in `rec`, at most one per ego vehicle, best first (car-following:
 /// smallest speed difference; cut-in: smallest gap).
-pub fn find_scenes(
+pub fn find_events(
     rec: &Recording,
     proto: &FrameProtocol,
-    kind: SceneKind,
-    cfg: &SceneConfig,
-) -> Vec<SceneRef> {
+    kind: EventKind,
+    cfg: &EventConfig,
+) -> Vec<Event> {
     let finder = Finder {
         rec,
         index: FrameIndex::new(rec),
@@ -132,11 +133,11 @@ pub fn find_scenes(
         let (first_t0, last_t0) = (ego.first_frame + hist, ego.last_frame() - fut);
         let scene = match kind {
             // t0 on the stride grid, as the samples.
-            SceneKind::CarFollowing => (first_t0..=last_t0)
+            EventKind::CarFollowing => (first_t0..=last_t0)
                 .step_by(proto.stride_frames.max(1) as usize)
                 .find_map(|t0| car_following(&finder, ei, t0, hist, fut, step, cfg)),
             // Every frame: the moment a vehicle becomes the leader is not on any grid.
-            SceneKind::CutIn => {
+            EventKind::CutIn => {
                 let mut previous = finder.leader(ei, first_t0 + lead - 1);
                 (first_t0 + lead..=last_t0 + lead).find_map(|tc| {
                     let leader = finder.leader(ei, tc);
@@ -153,8 +154,8 @@ pub fn find_scenes(
         found.extend(scene);
     }
     match kind {
-        SceneKind::CarFollowing => found.sort_by(|a, b| a.dv_mps.abs().total_cmp(&b.dv_mps.abs())),
-        SceneKind::CutIn => found.sort_by(|a, b| a.gap_m.total_cmp(&b.gap_m)),
+        EventKind::CarFollowing => found.sort_by(|a, b| a.dv_mps.abs().total_cmp(&b.dv_mps.abs())),
+        EventKind::CutIn => found.sort_by(|a, b| a.gap_m.total_cmp(&b.gap_m)),
     }
     found
 }
@@ -166,8 +167,8 @@ fn car_following(
     hist: i64,
     fut: i64,
     step: i64,
-    cfg: &SceneConfig,
-) -> Option<SceneRef> {
+    cfg: &EventConfig,
+) -> Option<Event> {
     let ego = &f.rec.tracks[ego_i as usize];
     let lane = ego.lane_at(t0)?;
     let leader_i = f.leader(ego_i, t0)?;
@@ -189,11 +190,11 @@ fn car_following(
     let gap_m = f.gap_m(ego, leader, t0)?;
     let mean_dv = dv_sum / n;
     (mean_dv.abs() <= cfg.follow_max_dv_mps && gap_m > 0.0 && gap_m <= cfg.follow_max_gap_m)
-        .then_some(SceneRef {
+        .then_some(Event {
             recording: f.rec.recording_id,
             ego_id: ego.track_id,
             frame: t0,
-            kind: SceneKind::CarFollowing,
+            kind: EventKind::CarFollowing,
             other_id: leader.track_id,
             gap_m,
             dv_mps: mean_dv,
@@ -210,8 +211,8 @@ fn cut_in(
     hist: i64,
     fut: i64,
     fps: f64,
-    cfg: &SceneConfig,
-) -> Option<SceneRef> {
+    cfg: &EventConfig,
+) -> Option<Event> {
     let ego = &f.rec.tracks[ego_i as usize];
     let lane = ego.lane_at(t0)?;
     let before = tc - (cfg.cut_in_from_lane_s * fps).round() as i64;
@@ -228,11 +229,11 @@ fn cut_in(
         return None;
     }
     let gap_m = f.gap_m(ego, c, tc)?;
-    (gap_m > 0.0 && gap_m <= cfg.cut_in_max_gap_m).then(|| SceneRef {
+    (gap_m > 0.0 && gap_m <= cfg.cut_in_max_gap_m).then(|| Event {
         recording: f.rec.recording_id,
         ego_id: ego.track_id,
         frame: t0,
-        kind: SceneKind::CutIn,
+        kind: EventKind::CutIn,
         other_id: c.track_id,
         gap_m,
         dv_mps: ego.state_at(t0).map_or(0.0, |s| s.vx_mps)
