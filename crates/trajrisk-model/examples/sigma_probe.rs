@@ -62,11 +62,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         predictor = predictor.with_calibration(None);
     }
     let indices = cache.indices(split)?;
-    let f = arrays.future_len;
+    let f = arrays.protocol.future_len;
     let step_s = predictor.config.model.step_s;
     let preds = predictor.predict_indices(&arrays, &indices)?;
     if let Some(out) = &npy {
-        let t = arrays.history_len;
+        let t = arrays.protocol.history_len;
         let mut g = Vec::with_capacity(indices.len() * f * 7);
         let mut s = Vec::with_capacity(indices.len() * 6);
         for (p, &i) in preds.iter().zip(&indices) {

@@ -17,18 +17,14 @@ use crate::error::ModelError;
 ///
 /// Shapes for `n` samples, `T` history points and `F` future points: `ov_hist [n, T, 6]`,
 /// `sv_hist [n, 11, T, 12]`, `sv_mask [n, 11]`, `sv_hist_valid [n, 11, T]`, and, when known,
-/// `fut [n, F, 2]`. Frame: OV-centred road frame at t0, metres, m/s, m/s². `step_s`, `T` and
-/// `F` are the samples' time protocol ([`Self::protocol`]).
+/// `fut [n, F, 2]`. Frame: OV-centred road frame at t0, metres, m/s, m/s². `T`, `F` and the
+/// step between points are the samples' time protocol ([`Self::protocol`]).
 #[derive(Debug, Clone, Copy)]
 pub struct SampleArrays<'a> {
     /// Number of samples.
     pub n: usize,
-    /// History points per sample, t0 included.
-    pub history_len: usize,
-    /// Future points per sample.
-    pub future_len: usize,
-    /// Time between points, s.
-    pub step_s: f64,
+    /// The time protocol: step between points, history points (t0 included), future points.
+    pub protocol: TimeProtocol,
     /// OV history.
     pub ov_hist: &'a [f32],
     /// SV histories.
@@ -68,9 +64,11 @@ impl<'a> SampleArrays<'a> {
     pub fn from_buffers(buffers: &'a trajrisk_data::samples::SampleBuffers, step_s: f64) -> Self {
         Self {
             n: buffers.len(),
-            history_len: buffers.history_len,
-            future_len: buffers.future_len,
-            step_s,
+            protocol: TimeProtocol {
+                step_s,
+                history_len: buffers.history_len,
+                future_len: buffers.future_len,
+            },
             ov_hist: &buffers.ov_hist,
             sv_hist: &buffers.sv_hist,
             sv_mask: &buffers.sv_mask,
@@ -98,12 +96,9 @@ impl<'a> SampleArrays<'a> {
         layout("slots", &m.slots, &SLOT_NAMES)?;
         layout("ov_features", &m.ov_features, &OV_FEATURES)?;
         layout("sv_features", &m.sv_features, &SV_FEATURES)?;
-        let p = cache.protocol();
         let arrays = Self {
             n: cache.len(),
-            history_len: p.history_len,
-            future_len: p.future_len,
-            step_s: p.step_s,
+            protocol: cache.protocol(),
             ov_hist: cache.ov_hist()?,
             sv_hist: cache.sv_hist()?,
             sv_mask: cache.sv_mask()?,
@@ -116,16 +111,12 @@ impl<'a> SampleArrays<'a> {
 
     /// The samples' time protocol.
     pub fn protocol(&self) -> TimeProtocol {
-        TimeProtocol {
-            step_s: self.step_s,
-            history_len: self.history_len,
-            future_len: self.future_len,
-        }
+        self.protocol
     }
 
     /// Checks every array's length against `n` and the step counts.
     pub fn validate(&self) -> Result<(), InputError> {
-        let (n, t) = (self.n, self.history_len);
+        let (n, t) = (self.n, self.protocol.history_len);
         let check = |name, got: usize, expected: usize| {
             if got == expected {
                 Ok(())
@@ -146,7 +137,7 @@ impl<'a> SampleArrays<'a> {
         check("sv_mask", self.sv_mask.len(), n * SV_SLOTS)?;
         check("sv_hist_valid", self.sv_hist_valid.len(), n * SV_SLOTS * t)?;
         if let Some(fut) = self.fut {
-            check("fut", fut.len(), n * self.future_len * 2)?;
+            check("fut", fut.len(), n * self.protocol.future_len * 2)?;
         }
         Ok(())
     }
@@ -159,7 +150,7 @@ impl<'a> SampleArrays<'a> {
 
     /// The OV's state at t0: `[x, y, vx, vy]`.
     pub fn ov_state_t0(&self, sample: usize) -> [f32; 4] {
-        let t = self.history_len;
+        let t = self.protocol.history_len;
         let s = &self.ov_hist[(sample * t + t - 1) * OV_RAW_FEATURES..];
         [s[0], s[1], s[2], s[3]]
     }
@@ -265,7 +256,7 @@ impl Normalization {
 
     /// Fits on the samples `indices` of `arrays` (which must carry `fut`).
     pub fn fit(arrays: &SampleArrays<'_>, indices: &[usize], config: &ModelConfig) -> Self {
-        let t = arrays.history_len;
+        let t = arrays.protocol.history_len;
         let mut ov = Moments::new(OV_RAW_FEATURES);
         let mut sv = Moments::new(SV_RAW_FEATURES);
         for &i in indices {
@@ -281,7 +272,7 @@ impl Normalization {
                 }
             }
         }
-        let f = arrays.future_len;
+        let f = arrays.protocol.future_len;
         let mut sq = vec![[0.0f64; 2]; f];
         let mut base = vec![0.0f32; f * 2];
         if let Some(fut) = arrays.fut {

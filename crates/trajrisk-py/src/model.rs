@@ -157,9 +157,7 @@ impl Predictor {
         let predictions = compute(py, || {
             let arrays = SampleArrays {
                 n,
-                history_len: protocol.history_len,
-                future_len: protocol.future_len,
-                step_s: protocol.step_s,
+                protocol,
                 ov_hist: &ov.data,
                 sv_hist: &sv.data,
                 sv_mask: &mask.data,

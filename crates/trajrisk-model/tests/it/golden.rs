@@ -58,9 +58,7 @@ fn forward_and_losses_match_pytorch() {
     let n = mask.len() / SV_SLOTS;
     let arrays = SampleArrays {
         n,
-        history_len: config.history_len,
-        future_len: config.future_len,
-        step_s: config.step_s,
+        protocol: config.protocol(),
         ov_hist: &ov,
         sv_hist: &sv,
         sv_mask: &mask,
