@@ -25,11 +25,14 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         [
             "admissible_rise",
             "candidates",
-            "in_union",
             "criterion_reference",
+            "decision",
+            "in_union",
+            "max_collision_probability",
             "optional",
             "out_of_reach",
-            "recommended"
+            "recommended",
+            "risk_criterion"
         ]
     );
     let candidates = v["candidates"].as_array().unwrap();
@@ -43,9 +46,17 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
             [
                 "accel_mps2",
                 "admissible",
+                "collision_probability",
+                "collision_probability_ahead",
+                "expected_max_risk",
+                "first_contact_id",
                 "first_contact_s",
                 "lateral",
+                "longitudinal",
+                "max_expected_risk",
                 "max_risk",
+                "mean_risk",
+                "risk_rise",
                 "target_y_m",
                 "vehicles"
             ]
@@ -63,7 +74,7 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
                 .map(String::as_str)
                 .collect();
             keys.sort_unstable();
-            assert_eq!(keys, ["id", "min_distance_m", "ttc_s"]);
+            assert_eq!(keys, ["collides", "id", "min_distance_m", "ttc_s"]);
             assert_eq!(veh["id"].as_u64().unwrap(), k as u64 + 1);
             let ttc = veh["ttc_s"].as_f64().unwrap();
             assert!((0.0..=5.0).contains(&ttc));
@@ -85,6 +96,8 @@ fn cut_in_prints_one_json_object_of_the_documented_shape() {
         [
             "accel_mps2",
             "admissible",
+            "collision_probability",
+            "collision_probability_ahead",
             "first_contact_s",
             "lateral",
             "max_risk",
