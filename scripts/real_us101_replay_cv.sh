@@ -1,0 +1,38 @@
+#!/bin/bash
+# Replay by file with models that never saw the file: each real-us101 scenario (the 2018a
+# files) is the test file in turn (configs/real-us101.toml: every file sharing a vehicle with it
+# left out of training), the simulated-traffic model BASE is fine-tuned on the remaining files
+# with FT_CONFIG (as scripts/real_us101_finetune_cv.sh does), and `trajrisk replay` replays the
+# test file with that fold's model. One JSON line per file on stdout ({"file", "replay"}):
+#   scripts/real_us101_replay_cv.sh ../shared/data/real-us101 > replay_cv.jsonl
+#   python3 scripts/replay_table.py replay_cv.jsonl
+set -euo pipefail
+R=${1:-../shared/data/real-us101}
+BASE=${2:-models/csp-gan-lstm-highd-sim}
+FT=${3:-configs/model-real-us101-finetune.toml}
+B=${4:-target/release/trajrisk}
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+INPUTS=$(ls "$R"/*.xml.gz | grep -v 2020a)
+for f in $INPUTS; do
+  n=$(basename "$f" .xml.gz)
+  cp configs/real-us101.toml "$TMP/f.toml"
+  v=$(python3 - "$n" $INPUTS <<'PY'
+import sys, os, tomllib
+test, files = sys.argv[1], sorted(os.path.basename(f)[:-7] for f in sys.argv[2:])
+groups = tomllib.load(open("configs/real-us101.toml", "rb"))["data"]["split"]["groups"]
+linked = {b for g in groups if test in g for b in g}
+print(next(f for f in files if f not in (test, "USA_US101-14_1_T-1") and f not in linked))
+PY
+)
+  printf 'test_files = ["%s"]\nval_files = ["%s"]\nisolate_val = false\n\n[data]\ntrain_stride_s = 0.2\n' "$n" "$v" >> "$TMP/f.toml"
+  rm -rf "$TMP/cache" "$TMP/run"
+  "$B" prepare --format commonroad --input $INPUTS --out "$TMP/cache" --config "$TMP/f.toml" --json > "$TMP/p.json"
+  "$B" train --data "$TMP/cache" --out "$TMP/run" --config "$FT" --init "$BASE" --quiet 2> "$TMP/train.log" \
+    || { cat "$TMP/train.log" >&2; exit 1; }
+  if "$B" replay --format commonroad --input "$f" --run "$TMP/run" --json > "$TMP/r.json" 2> "$TMP/r.err"; then
+    printf '{"file": "%s", "replay": %s}\n' "$n" "$(cat "$TMP/r.json")"
+  else
+    printf '{"file": "%s", "error": "%s"}\n' "$n" "$(tr -d '"\n' < "$TMP/r.err")"
+  fi
+done
