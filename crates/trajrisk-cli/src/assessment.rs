@@ -98,7 +98,15 @@ pub fn assess_to_files(
         "assess_{}_{}_{}",
         rec.recording_id, ego_id, ps.frame
     ));
-    let figure = scene_figure(rec, proto, &ps, &mean, uncertain.as_ref(), model_label);
+    let figure = scene_figure(
+        rec,
+        proto,
+        &ps,
+        &mean,
+        uncertain.as_ref(),
+        model_label,
+        risk_config,
+    );
     write_scene_figure(&stem, &figure)?;
     let result = AssessJson {
         recording: rec.recording_id,

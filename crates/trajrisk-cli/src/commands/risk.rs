@@ -132,5 +132,5 @@ fn write_outputs(
     let name = scene_path
         .file_stem()
         .map_or_else(|| "scene".to_owned(), |s| s.to_string_lossy().into_owned());
-    write_risk_maps(dir, &name, scene, result)
+    write_risk_maps(dir, &name, scene, result, config)
 }

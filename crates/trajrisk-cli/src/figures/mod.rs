@@ -12,7 +12,7 @@ use trajrisk_core::HorizonMetrics;
 use trajrisk_core::scene::Scene;
 use trajrisk_model::model::LossKind;
 use trajrisk_model::train::{self, EpochMetrics};
-use trajrisk_risk::{Assessment, Lateral};
+use trajrisk_risk::{Assessment, DecisionRule, Lateral, RiskConfig};
 
 use crate::plot::{
     Curve, DecisionOverlay, HeatFigure, HeatPanel, LineFigure, LinePanel, heat_maps_png,
@@ -40,8 +40,30 @@ pub fn decision_overlay(result: &Assessment, m: usize) -> DecisionOverlay {
     }
 }
 
-/// The legend line of the decision overlay.
-pub const OVERLAY_LEGEND: &str = "outlined: admissible a_x (the optional behaviours); hatched: not admissible; ×: first contact; ◀: recommended";
+/// The legend line of the decision overlay, naming the rule that made the admissible set
+/// (`samples`: draws per vehicle, 0 without).
+pub fn overlay_legend(config: &RiskConfig, samples: usize) -> String {
+    let rule = match config.decision {
+        DecisionRule::CollisionProbability => format!(
+            "P(contact) <= {} over modes{}, no contact under the most probable prediction, {} risk within {} of the lowest",
+            config.max_collision_probability,
+            if samples > 0 {
+                format!(" and {samples} draws")
+            } else {
+                String::new()
+            },
+            config.risk_criterion.name(),
+            config.admissible_rise
+        ),
+        DecisionRule::MeanContact => format!(
+            "no contact under the prediction, peak risk within {} of the lowest",
+            config.admissible_rise
+        ),
+    };
+    format!(
+        "outlined: admissible a_x ({rule}); hatched: not admissible; ×: first contact; ◀: recommended"
+    )
+}
 
 /// Writes `learning_curve.{png,svg}` into `run` from its `metrics.jsonl`: train and validation
 /// loss per epoch, one panel per loss (RMSE pre-training, then NLL). Returns the PNG's path.
@@ -165,7 +187,13 @@ pub fn write_horizon_plot(
 
 /// Writes `risk_maps.{png,svg}` into `dir`: one heat map of Risk(t) over (time, a_x) per
 /// lateral behaviour of the assessment of the scene called `name`.
-pub fn write_risk_maps(dir: &Path, name: &str, scene: &Scene, result: &Assessment) -> Result<()> {
+pub fn write_risk_maps(
+    dir: &Path,
+    name: &str,
+    scene: &Scene,
+    result: &Assessment,
+    config: &RiskConfig,
+) -> Result<()> {
     let n_times = result.time_s.len();
     let panels = result
         .maps
@@ -208,7 +236,7 @@ pub fn write_risk_maps(dir: &Path, name: &str, scene: &Scene, result: &Assessmen
         value_label: "collision risk Risk(t) (-)".into(),
         value_range,
         panel_px: (480, 460),
-        legend: Some(OVERLAY_LEGEND.to_owned()),
+        legend: Some(overlay_legend(config, 0)),
     };
     heat_maps_png(&dir.join("risk_maps.png"), &figure)?;
     heat_maps_svg(&dir.join("risk_maps.svg"), &figure)

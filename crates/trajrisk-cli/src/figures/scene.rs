@@ -15,7 +15,7 @@ use trajrisk_core::{Gaussian2, Prediction};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_risk::{Assessment, Lateral};
 
-use crate::figures::{OVERLAY_LEGEND, decision_overlay};
+use crate::figures::{decision_overlay, overlay_legend};
 use crate::plot::{
     DecisionOverlay, FONT, LINE_COLOURS, colour, colour_bar, diverging, draw_overlay, edges,
     register_font, risk_range, symmetric_range,
@@ -46,6 +46,8 @@ pub struct MapPanel {
 #[derive(Debug, Clone)]
 pub struct SceneFigure<'a> {
     pub title: String,
+    /// The decision overlay's legend (which rule made the admissible set).
+    pub legend: String,
     /// Times of the history points, s relative to t0.
     pub history_t_s: Vec<f64>,
     pub ego: VehicleSeries,
@@ -95,7 +97,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &SceneFigure) ->
     let body = root
         .titled(&fig.title, (FONT, 22).into_font())
         .map_err(err)?
-        .titled(OVERLAY_LEGEND, (FONT, 15).into_font())
+        .titled(&fig.legend, (FONT, 15).into_font())
         .map_err(err)?;
     let rows = body.split_evenly((if fig.difference.is_some() { 3 } else { 2 }, 1));
     let split = |row: &DrawingArea<DB, Shift>| {
@@ -407,6 +409,7 @@ pub fn scene_figure<'a>(
     mean: &'a Assessment,
     uncertain: Option<&'a UncertainAssessment>,
     model_label: &str,
+    config: &trajrisk_risk::RiskConfig,
 ) -> SceneFigure<'a> {
     let ego_track = &rec.tracks[ps.ego];
     let x0 = ego_track.state_at(ps.frame).map_or(0.0, |s| s.x_m);
@@ -518,6 +521,7 @@ pub fn scene_figure<'a>(
     });
     let carriageway = rec.carriageways.get(ego_track.carriageway);
     SceneFigure {
+        legend: overlay_legend(config, uncertain.map_or(0, |u| u.samples)),
         title: format!(
             "Recording {}, ego {}, t0 = frame {} ({} s step; model: {}); recommended: {} at {:+.1} m/s²{}",
             rec.recording_id,
