@@ -16,16 +16,7 @@ trap 'rm -rf "$TMP"' EXIT
 INPUTS=$(ls "$R"/*.xml.gz | grep -v 2020a)
 for f in $INPUTS; do
   n=$(basename "$f" .xml.gz)
-  cp configs/real-us101.toml "$TMP/f.toml"
-  v=$(python3 - "$n" $INPUTS <<'PY'
-import sys, os, tomllib
-test, files = sys.argv[1], sorted(os.path.basename(f)[:-7] for f in sys.argv[2:])
-groups = tomllib.load(open("configs/real-us101.toml", "rb"))["data"]["split"]["groups"]
-linked = {b for g in groups if test in g for b in g}
-print(next(f for f in files if f not in (test, "USA_US101-14_1_T-1") and f not in linked))
-PY
-)
-  printf 'test_files = ["%s"]\nval_files = ["%s"]\nisolate_val = false\n\n[data]\ntrain_stride_s = 0.2\n' "$n" "$v" >> "$TMP/f.toml"
+  python3 scripts/real_us101_fold.py "$n" $INPUTS > "$TMP/f.toml"
   rm -rf "$TMP/cache" "$TMP/run"
   "$B" prepare --format commonroad --input $INPUTS --out "$TMP/cache" --config "$TMP/f.toml" --json > "$TMP/p.json"
   "$B" train --data "$TMP/cache" --out "$TMP/run" --config "$FT" --init "$BASE" --quiet 2> "$TMP/train.log" \
