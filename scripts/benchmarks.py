@@ -31,9 +31,9 @@ CRITERION = "--warm-up-time 1 --measurement-time 4"
 
 # (criterion id, what it measures, environment, the command that produces it)
 CRITERION_ROWS = [
-    ("sat_obb_pair", "one separating-axis test of two oriented boxes", "",
+    ("sat_obb_pair", "one separating-axis test of two oriented boxes", "RAYON_NUM_THREADS=1",
      f"cargo bench -p trajrisk-risk --bench risk -- {CRITERION}"),
-    ("distance_obb_pair", "one distance between two oriented boxes", "",
+    ("distance_obb_pair", "one distance between two oriented boxes", "RAYON_NUM_THREADS=1",
      f"cargo bench -p trajrisk-risk --bench risk -- {CRITERION}"),
     ("risk_map_12_vehicles",
      "full risk map: 12 vehicles, 3 x 101 candidates, 5 s, TTC to 1 ms, 1 thread",
