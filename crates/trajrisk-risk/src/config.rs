@@ -1,10 +1,11 @@
-//! The risk engine's configuration; `Default` holds the paper's Table IV values.
+//! The risk engine's configuration; `Default` holds the paper's Table IV values for the risk
+//! function and the decision over the probability of contact (`configs/paper.toml` has the
+//! paper's reading, `decision = "mean_contact"`).
 
 use serde::{Deserialize, Serialize};
 use trajrisk_core::VehicleSize;
 
-/// Default of [`RiskConfig::admissible_rise`]; see the README's risk section for how it was
-/// chosen.
+/// Default of [`RiskConfig::admissible_rise`]; `docs/risk.md` says how it was chosen.
 pub const DEFAULT_ADMISSIBLE_RISE: f64 = 0.03;
 
 /// Configuration of [`crate::assess`]. Every field has a default, so a TOML file only needs the
