@@ -188,11 +188,18 @@ impl Predictor {
         frame: i64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let ps = compute(py, || {
+            let mut p = self.inner.lock().map_err(|_| (false, poisoned()))?;
+            // The model's inputs are made with its run's history estimator, as `assess` does,
+            // where the recording was read raw for a causal estimate and the run's is one.
+            let run = trajrisk::runs::data_for_model(&recording.config, &p);
+            let mut data = recording.config.clone();
+            if recording.unit.causal && run.smoothing.mode == data.smoothing.mode {
+                data.smoothing = run.smoothing;
+            }
             let proto = recording
                 .unit
-                .protocol(&recording.config)
+                .protocol(&data)
                 .map_err(|e| (crate::is_not_found(&e), chain(&e)))?;
-            let mut p = self.inner.lock().map_err(|_| (false, poisoned()))?;
             predict_scene(
                 &recording.unit.recording,
                 recording.index(),
