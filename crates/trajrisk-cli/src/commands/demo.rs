@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use trajrisk::progress::Bar;
+use trajrisk::replay::{ReplayOptions, replay};
 use trajrisk::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
 use trajrisk_cli::assessment::assess_to_files;
-use trajrisk::replay::{ReplayOptions, replay};
 use trajrisk_cli::figures::write_reliability_diagram;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table, replay_report};
 use trajrisk_data::DataConfig;
