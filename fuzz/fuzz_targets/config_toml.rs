@@ -5,33 +5,7 @@
 
 mod common;
 
-// The binary's `config::load_table`, copied: the CLI's library half does not export it yet
-// (h11's library layer will); keep the two in step.
-fn load_table<T: serde::de::DeserializeOwned + Default>(
-    path: Option<&std::path::Path>,
-    name: &str,
-) -> Result<T, String> {
-    const TABLES: [&str; 4] = ["data", "model", "train", "risk"];
-    let Some(path) = path else {
-        return Ok(T::default());
-    };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("reading configuration {}: {e}", path.display()))?;
-    let doc: toml::Table =
-        toml::from_str(&text).map_err(|e| format!("{}: not valid TOML: {e}", path.display()))?;
-    for key in doc.keys() {
-        if !TABLES.contains(&key.as_str()) {
-            return Err(format!("{}: unknown table `[{key}]`", path.display()));
-        }
-    }
-    match doc.get(name) {
-        None => Ok(T::default()),
-        Some(value) => value
-            .clone()
-            .try_into()
-            .map_err(|e| format!("{}: in table `[{name}]`: {e}", path.display())),
-    }
-}
+use trajrisk::config::load_table;
 
 const SCENE: &str = include_str!("../../testdata/scenes/car_following.json");
 
