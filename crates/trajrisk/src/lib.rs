@@ -9,7 +9,9 @@
 //!   the one scoring call, which model a caller uses (a run directory or a shipped one);
 //! - [`config`]: run configurations (one TOML file, a table per crate);
 //! - [`decision`], [`view`]: the results as they leave the program (typed serde structs);
-//! - [`progress`]: progress bars and epoch lines, in one style.
+//! - [`progress`]: progress bars and epoch lines, in one style;
+//! - [`screen`]: surrogate safety measures and predictive risk for every vehicle of whole
+//!   recordings, as a Parquet table.
 //!
 //! The layers underneath are re-exported whole ([`core`], [`data`], [`model`], [`risk`]), with
 //! the types most callers start from at the top:
@@ -28,6 +30,7 @@ pub mod pipeline;
 pub mod progress;
 pub mod replay;
 pub mod runs;
+pub mod screen;
 pub mod view;
 
 /// Shared vocabulary: states, tracks, recordings, predictions, scenes, metrics.
