@@ -44,6 +44,9 @@ pub enum Command {
     /// Check the decisions against what really happened: every ego every few seconds assessed,
     /// then its recommendation replayed against the other vehicles' recorded futures.
     Replay(ReplayArgs),
+    /// Screen whole recordings: gap, headways, box TTC and predictive risk for every vehicle
+    /// every few seconds, written as a Parquet table.
+    Screen(ScreenArgs),
 }
 
 /// Dataset format of the input files.
@@ -296,6 +299,46 @@ pub struct AssessArgs {
     /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ScreenArgs {
+    /// Dataset format of the inputs.
+    #[arg(long, value_enum)]
+    pub format: DatasetFormat,
+    /// Recording files or directories (every recording in a directory is read).
+    #[arg(long, required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
+    /// The Parquet file to write (replaced atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seconds between two screened instants on the recording's frame grid (0: every frame).
+    #[arg(long, default_value_t = 1.0)]
+    pub every_s: f64,
+    /// Only the surrogate measures: no prediction, no risk assessment.
+    #[arg(long)]
+    pub no_predict: bool,
+    /// Trained run directory (default: the shipped model for the input's kind of traffic).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// TOML file with `[data]` and `[risk]` tables.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print the critical instants as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// A row is critical with a TTC (ttc_s or ttc_1d_s) below this, s.
+    #[arg(long, default_value_t = 1.5)]
+    pub ttc_below_s: f64,
+    /// A row is critical with a time headway below this, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub thw_below_s: f64,
+    /// A row is critical with a probability of contact above this.
+    #[arg(long, default_value_t = 0.1)]
+    pub p_contact_above: f64,
+    /// How many of the worst vehicles to list.
+    #[arg(long, default_value_t = 20)]
+    pub worst: usize,
 }
 
 #[derive(Debug, Args)]

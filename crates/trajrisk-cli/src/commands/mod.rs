@@ -11,6 +11,7 @@ mod prepare;
 mod replay;
 mod risk;
 mod scenes;
+mod screen;
 mod train;
 
 use crate::cli::Command;
@@ -30,5 +31,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Experiment(args) => experiment::run(&args),
         Command::Assess(args) => assess::run(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Screen(args) => screen::run(&args),
     }
 }

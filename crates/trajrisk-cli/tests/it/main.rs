@@ -9,6 +9,7 @@ mod kills;
 mod model;
 mod protocol;
 mod risk;
+mod screen;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
