@@ -286,3 +286,244 @@ fn gap_headways_and_leader_match_the_raw_rows_and_the_fixtures_highd_columns() {
 fn at_frame(at: &[(i64, i64)], frame: i64) -> Vec<(i64, i64)> {
     at.iter().copied().filter(|&(f, _)| f == frame).collect()
 }
+
+#[test]
+fn the_table_reads_back_with_its_schema_units_and_nulls() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("screen.parquet");
+    let tiny = testdata("highd-tiny");
+    let o = trajrisk(&[
+        "screen",
+        "--format",
+        "highd",
+        "--input",
+        s(&tiny),
+        "--out",
+        s(&out),
+        "--every-s",
+        "0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (batches, kv) = read_parquet(&out);
+    let schema = batches[0].schema();
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "recording",
+            "vehicle_id",
+            "frame",
+            "t_s",
+            "lane",
+            "x_m",
+            "y_m",
+            "vx_mps",
+            "vy_mps",
+            "ax_mps2",
+            "leader_id",
+            "dhw_m",
+            "thw_s",
+            "ttc_1d_s",
+            "drac_mps2",
+            "ttc_s",
+            "ttc_other_id",
+            "min_distance_m",
+            "risk_max",
+            "p_contact",
+            "risk_best",
+            "recommended_lateral",
+            "recommended_accel_mps2",
+            "not_assessed"
+        ]
+    );
+    for f in schema.fields() {
+        let m = f.metadata();
+        assert!(m.contains_key("unit"), "{} has no unit", f.name());
+        assert!(
+            m.get("definition").is_some_and(|d| !d.is_empty()),
+            "{}",
+            f.name()
+        );
+        if f.name().ends_with("_s") {
+            assert_eq!(m["unit"], "s", "{}", f.name());
+        }
+    }
+    assert!(kv.contains_key("trajrisk.screen.columns"));
+    let run: serde_json::Value = serde_json::from_str(&kv["trajrisk.screen.run"]).unwrap();
+    assert_eq!(run["format"], "highd");
+    assert_eq!(run["summary"], summary["summary"]);
+    // highd-tiny: three vehicles over frames 1-26, every frame screened: 78 rows. Vehicles 1
+    // and 2 drive side by side at 20 m/s in the two lanes next to the median (box centres at
+    // image y 22 and 26, markings at 20, 24, 28; the file's laneId says 5 for both, the lane
+    // comes from the centre), 16 m apart along x and 2 m across: no leader, boxes never
+    // touching, sqrt(16² + 2²) m apart. Vehicle 3 is alone in the other direction.
+    let rows: usize = batches.iter().map(RecordBatch::num_rows).sum();
+    assert_eq!(rows, 78);
+    assert_eq!(summary["summary"]["rows"], 78);
+    let b = &batches[0];
+    let id = column::<Int64Array>(b, "vehicle_id");
+    let leader = column::<Int64Array>(b, "leader_id");
+    let dhw = column::<Float64Array>(b, "dhw_m");
+    let thw = column::<Float64Array>(b, "thw_s");
+    let ttc2 = column::<Float64Array>(b, "ttc_s");
+    let dmin = column::<Float64Array>(b, "min_distance_m");
+    let lane = column::<Int16Array>(b, "lane");
+    let lateral = column::<StringArray>(b, "recommended_lateral");
+    let not_assessed = column::<StringArray>(b, "not_assessed");
+    let risk = column::<Float64Array>(b, "risk_max");
+    let p = column::<Float64Array>(b, "p_contact");
+    for i in 0..b.num_rows() {
+        assert!(leader.is_null(i) && dhw.is_null(i) && thw.is_null(i));
+        match id.value(i) {
+            v @ (1 | 2) => {
+                assert_eq!(lane.value(i), if v == 1 { 0 } else { 1 });
+                assert!(ttc2.is_null(i));
+                assert!(
+                    (dmin.value(i) - 16f64.hypot(2.0)).abs() < 1e-9,
+                    "{}",
+                    dmin.value(i)
+                );
+            }
+            _ => {
+                // Alone on its carriageway.
+                assert!(leader.is_null(i) && ttc2.is_null(i) && dmin.is_null(i));
+                assert_eq!(lane.value(i), 0);
+            }
+        }
+        // Nobody has a full history here: every ego is assessed with constant-velocity
+        // others, and the mean mode's probability of contact is 0 or 1.
+        assert!(not_assessed.is_null(i));
+        assert!(!lateral.is_null(i));
+        assert!((0.0..=1.0).contains(&risk.value(i)));
+        assert!(p.value(i) == 0.0 || p.value(i) == 1.0);
+    }
+    assert_eq!(summary["summary"]["model_predictions"], 0);
+    assert_eq!(summary["summary"]["assessed"], 78);
+    // Nothing but the table in the directory: the temporary file is gone.
+    let entries: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
+    assert_eq!(entries.len(), 1);
+}
+
+#[test]
+fn predicted_rows_carry_the_predictive_columns() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("screen.parquet");
+    let sample = testdata("highd-sample");
+    // Frames 1, 2501, 5001 (100 s apart): about 60 scenes, each predicted and assessed.
+    let o = trajrisk(&[
+        "screen",
+        "--format",
+        "highd",
+        "--input",
+        s(&sample),
+        "--out",
+        s(&out),
+        "--every-s",
+        "100",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (batches, _) = read_parquet(&out);
+    let mut assessed = 0;
+    for b in &batches {
+        let risk = column::<Float64Array>(b, "risk_max");
+        let best = column::<Float64Array>(b, "risk_best");
+        let p = column::<Float64Array>(b, "p_contact");
+        let accel = column::<Float64Array>(b, "recommended_accel_mps2");
+        let lateral = column::<StringArray>(b, "recommended_lateral");
+        for i in 0..b.num_rows() {
+            assert!(!risk.is_null(i), "every vehicle-instant is assessed here");
+            assessed += 1;
+            assert!((0.0..=1.0).contains(&risk.value(i)));
+            // The lowest peak over the candidates is at most that of any one of them.
+            assert!(best.value(i) <= risk.value(i) + 1e-12);
+            assert!(p.value(i) == 0.0 || p.value(i) == 1.0);
+            assert!((-5.0..=5.0).contains(&accel.value(i)));
+            assert!(["keep", "left", "right"].contains(&lateral.value(i)));
+        }
+    }
+    assert_eq!(summary["summary"]["assessed"], assessed);
+    assert!(summary["summary"]["model_predictions"].as_u64().unwrap() > 20);
+    for w in summary["worst"].as_array().unwrap() {
+        let cmd = w["assess"]["command"].as_str().unwrap();
+        assert!(
+            cmd.starts_with("trajrisk assess --format highd --input "),
+            "{cmd}"
+        );
+        assert!(cmd.ends_with(&format!("--frame {}", w["frame"])), "{cmd}");
+    }
+}
+
+/// A highD recording directory holding `tracks` as its tracks file.
+fn recording_with_tracks(dir: &Path, tracks: &[u8]) {
+    let tiny = testdata("highd-tiny");
+    for f in ["01_recordingMeta.csv", "01_tracksMeta.csv"] {
+        std::fs::copy(tiny.join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(dir.join("01_tracks.csv"), tracks).unwrap();
+}
+
+#[test]
+fn empty_or_corrupt_input_is_an_error_and_writes_no_file() {
+    let header = read_text(&testdata("highd-tiny/01_tracks.csv"))
+        .lines()
+        .next()
+        .unwrap()
+        .to_owned();
+    let cases: [(&str, Vec<u8>); 3] = [
+        ("empty", Vec::new()),
+        ("header only", format!("{header}\n").into_bytes()),
+        (
+            "corrupt",
+            (0..4000u32).map(|i| (i * 7919 % 251) as u8).collect(),
+        ),
+    ];
+    for (what, bytes) in cases {
+        let d = tempfile::tempdir().unwrap();
+        let input = d.path().join("in");
+        std::fs::create_dir(&input).unwrap();
+        recording_with_tracks(&input, &bytes);
+        let out = d.path().join("out").join("screen.parquet");
+        std::fs::create_dir(out.parent().unwrap()).unwrap();
+        let o = trajrisk(&[
+            "screen",
+            "--format",
+            "highd",
+            "--input",
+            s(&input),
+            "--out",
+            s(&out),
+            "--no-predict",
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{what}: accepted");
+        assert!(!stderr.contains("panicked"), "{what}: {stderr}");
+        assert!(
+            stderr.contains("01_tracks.csv") || stderr.contains("no vehicle"),
+            "{what}: the message names the file or says what is missing: {stderr}"
+        );
+        let left: Vec<_> = std::fs::read_dir(out.parent().unwrap()).unwrap().collect();
+        assert!(left.is_empty(), "{what}: {left:?} left behind");
+    }
+}
+
+#[test]
+fn a_failed_screening_keeps_the_previous_table() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("screen.parquet");
+    std::fs::write(&out, b"previous").unwrap();
+    let o = trajrisk(&[
+        "screen",
+        "--format",
+        "highd",
+        "--input",
+        s(&d.path().join("missing")),
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+}
