@@ -18,7 +18,7 @@ use trajrisk_data::samples::FrameIndex;
 use crate::{WithContext, chain, compute, is_not_found, lib_error, located};
 
 /// The format argument.
-fn format_from(name: &str) -> PyResult<Format> {
+pub(crate) fn format_from(name: &str) -> PyResult<Format> {
     match name {
         "highd" => Ok(Format::Highd),
         "ngsim" => Ok(Format::Ngsim),
@@ -30,7 +30,7 @@ fn format_from(name: &str) -> PyResult<Format> {
 }
 
 /// One path or a list of paths.
-fn paths_from(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<PathBuf>> {
+pub(crate) fn paths_from(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<PathBuf>> {
     if let Ok(p) = obj.extract::<PathBuf>() {
         return Ok(vec![p]);
     }

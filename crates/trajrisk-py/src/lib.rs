@@ -19,6 +19,7 @@ mod data;
 mod geometry;
 mod model;
 mod risk;
+mod screen;
 
 pyo3::create_exception!(
     trajrisk,
@@ -209,7 +210,7 @@ fn get_num_threads() -> usize {
 
 /// trajrisk: trajectory prediction (CSP-GAN-LSTM) and predictive collision risk for highway
 /// scenes, from numpy.
-#[pymodule(name = "trajrisk")]
+#[pymodule(name = "_native")]
 fn trajrisk_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("Error", m.py().get_type::<Error>())?;
@@ -223,5 +224,8 @@ fn trajrisk_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(data::load_cache, m)?)?;
     m.add_class::<data::Recording>()?;
     m.add_class::<model::Predictor>()?;
+    m.add_function(wrap_pyfunction!(screen::screen_to_parquet, m)?)?;
+    m.add_function(wrap_pyfunction!(screen::screen_recordings, m)?)?;
+    m.add_function(wrap_pyfunction!(screen::screen_columns, m)?)?;
     Ok(())
 }

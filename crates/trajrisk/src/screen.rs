@@ -650,6 +650,10 @@ pub struct ScreenJob<'a> {
     pub options: ScreenOptions,
     /// The Parquet file to write.
     pub out: &'a Path,
+    /// For NGSIM and CommonRoad, whose files carry no recording id: the id of the first
+    /// recording read (default 1, then in input order), so that a caller screening the files
+    /// of one input list one by one numbers them as one screening of the whole list would.
+    pub first_recording_id: Option<i64>,
 }
 
 /// What [`run_job`] did.
@@ -676,8 +680,14 @@ pub fn run_job(job: &ScreenJob<'_>, progress: &dyn Progress) -> anyhow::Result<J
     } else {
         (None, None, job.run_file.data().clone())
     };
-    let (units, _) = read_recordings(job.format, job.inputs, &data, progress, false)
+    let (mut units, _) = read_recordings(job.format, job.inputs, &data, progress, false)
         .context("reading the recordings")?;
+    if let (Some(first), Format::Ngsim | Format::Commonroad) = (job.first_recording_id, job.format)
+    {
+        for (k, u) in units.iter_mut().enumerate() {
+            u.recording.recording_id = first + k as i64;
+        }
+    }
     let screened = screen(
         &units,
         &data,

@@ -39,6 +39,7 @@ pub fn run(args: &ScreenArgs) -> Result<()> {
             ..ScreenOptions::default()
         },
         out: &args.out,
+        first_recording_id: None,
     };
     let bar = Bar::new(false);
     let result = run_job(&job, &bar);

@@ -183,3 +183,40 @@ class Predictor:
         assess), "covariances" ({id: [F, 3]}, or [F, 4] with a Student t's dof last),
         "predictions" ({id: [F, 5] road frame}),
         "frame", "ego_id"."""
+
+def screen_to_parquet(
+    inputs: Union[str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]],
+    out: Union[str, "os.PathLike[str]"],
+    *,
+    format: str = "highd",
+    every_s: float = 1.0,
+    predict: bool = True,
+    run: Optional[Union[str, "os.PathLike[str]"]] = None,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    first_recording_id: Optional[int] = None,
+    progress: bool = False,
+) -> Dict[str, Any]:
+    """Screens recordings into a Parquet file as ``trajrisk screen --out`` does (written
+    atomically); returns the totals (the ``summary`` of ``trajrisk screen --json``)."""
+
+def screen_recordings(
+    inputs: Union[str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]],
+    *,
+    format: str = "highd",
+) -> List[List[str]]:
+    """The recordings under ``inputs``, each as the list of its files, in reading order."""
+
+def screen_columns() -> List[Dict[str, Any]]:
+    """The screening table's columns: name, type, nullable, unit, definition."""
+
+def screen(
+    inputs: Union[str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]],
+    format: str = "highd",
+    every_s: float = 1.0,
+    predict: bool = True,
+    run: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    config: Optional[Union[str, "os.PathLike[str]"]] = None,
+    progress: bool = False,
+) -> Any:
+    """The screening table as a ``pyarrow.Table`` (needs pyarrow)."""
