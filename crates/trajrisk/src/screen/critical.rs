@@ -111,8 +111,11 @@ fn criteria(r: &ScreenRow, t: &Thresholds) -> Vec<&'static str> {
     out
 }
 
+/// Thresholds crossed, minus the smallest TTC, minus thw, p_contact: larger is worse.
+type Severity = (usize, f64, f64, f64);
+
 /// Severity order: larger is worse.
-fn severity(r: &ScreenRow, n_criteria: usize) -> (usize, f64, f64, f64) {
+fn severity(r: &ScreenRow, n_criteria: usize) -> Severity {
     let ttc = [r.ttc_s, r.ttc_1d_s.map(|t| t.max(0.0))]
         .into_iter()
         .flatten()
@@ -149,7 +152,7 @@ pub fn critical(
 ) -> CriticalJson {
     let mut counts = CriticalCounts::default();
     // Per vehicle its worst critical row: (severity, row index).
-    let mut worst: std::collections::BTreeMap<(i64, i64), ((usize, f64, f64, f64), usize)> =
+    let mut worst: std::collections::BTreeMap<(i64, i64), (Severity, usize)> =
         std::collections::BTreeMap::new();
     for (i, r) in screen.rows.iter().enumerate() {
         let c = criteria(r, thresholds);
@@ -172,7 +175,7 @@ pub fn critical(
         }
     }
     counts.vehicles = worst.len();
-    let mut ranked: Vec<((usize, f64, f64, f64), usize)> = worst.into_values().collect();
+    let mut ranked: Vec<(Severity, usize)> = worst.into_values().collect();
     ranked.sort_by(|a, b| {
         b.0.partial_cmp(&a.0)
             .unwrap_or(std::cmp::Ordering::Equal)

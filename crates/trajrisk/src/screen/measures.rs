@@ -203,10 +203,10 @@ pub fn nearest_contact<K: Copy>(
         }
         let (key, b) = others[i];
         let c = contact_cv(own, b, params);
-        if let Some(t) = c.ttc_s {
-            if first.is_none_or(|(f, _)| t < f) {
-                first = Some((t, key));
-            }
+        if let Some(t) = c.ttc_s
+            && first.is_none_or(|(f, _)| t < f)
+        {
+            first = Some((t, key));
         }
         if best.is_none_or(|d| c.min_distance_m < d) {
             best = Some(c.min_distance_m);
