@@ -10,6 +10,7 @@ mod model;
 mod protocol;
 mod replay;
 mod risk;
+mod screen;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
