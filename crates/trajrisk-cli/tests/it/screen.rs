@@ -527,3 +527,71 @@ fn a_failed_screening_keeps_the_previous_table() {
     assert!(!o.status.success());
     assert_eq!(std::fs::read(&out).unwrap(), b"previous");
 }
+
+/// SIGKILLed at moments spread over a whole run, `screen` leaves either no table or a
+/// complete one under the name, never a part of one.
+#[cfg(unix)]
+#[test]
+fn a_killed_screening_never_leaves_half_a_table() {
+    use std::time::Instant;
+
+    let d = tempfile::tempdir().unwrap();
+    let sample = testdata("highd-sample");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "screen",
+            "--format",
+            "highd",
+            "--input",
+            s(&sample),
+            "--out",
+            s(out),
+            "--no-predict",
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
+    };
+    let reference = d.path().join("reference.parquet");
+    let start = Instant::now();
+    let o = trajrisk(
+        &args(&reference)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let full = start.elapsed();
+    let rows = |p: &Path| -> usize { read_parquet(p).0.iter().map(RecordBatch::num_rows).sum() };
+    let expected = rows(&reference);
+    for k in 0..6u32 {
+        let dir = d.path().join(format!("run{k}"));
+        std::fs::create_dir(&dir).unwrap();
+        let out = dir.join("screen.parquet");
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_trajrisk"))
+            .args(args(&out))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // From early in the read to the very end of the write.
+        std::thread::sleep(full.mul_f64(0.3 + 0.15 * f64::from(k)));
+        let _ = child.kill();
+        let _ = child.wait();
+        if out.exists() {
+            assert_eq!(
+                rows(&out),
+                expected,
+                "kill {k}: a table, but not the whole one"
+            );
+        }
+        // Nothing else under a name that is not hidden.
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(
+                name == "screen.parquet" || name.starts_with(".screen.parquet."),
+                "{name}"
+            );
+        }
+    }
+}
