@@ -60,9 +60,10 @@ def test_a_likely_cut_in_rules_out_keeping_speed():
 def test_bad_modes_name_the_vehicle_and_field():
     s = _scene(0.3)
     s["others"][0]["modes"][1]["probability"] = 0.6
-    with pytest.raises(trajrisk.Error, match=r"others\[0\]\.modes: the probabilities sum"):
+    # A bad scene is a ValueError naming the field, as every scene error of the module.
+    with pytest.raises(ValueError, match=r"others\[0\]\.modes: the probabilities sum"):
         trajrisk.assess(s)
     s = _scene(0.3)
     s["others"][0]["predicted"] = s["others"][0]["modes"][0]["predicted"]
-    with pytest.raises(trajrisk.Error, match="either `predicted` or `modes`"):
+    with pytest.raises(ValueError, match="either `predicted` or `modes`"):
         trajrisk.assess(s)
