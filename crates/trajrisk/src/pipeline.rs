@@ -9,7 +9,7 @@
 //! motion.
 
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
-use trajrisk_core::{Prediction, Recording, TimeProtocol};
+use trajrisk_core::{Prediction, RecordedTrack, Recording, TimeProtocol, VehicleState};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
@@ -103,30 +103,61 @@ pub fn predict_scene(
         // Predictions are in the target's frame at t0: shift them to the road frame.
         let prediction =
             if has { predicted.next() } else { None }.map(|p| p.translated(s.x_m, s.y_m));
-        others.push(SceneVehicle {
-            id: track.track_id.max(0) as u64,
-            x_m: s.x_m,
-            y_m: s.y_m,
-            vx_mps: s.vx_mps,
-            vy_mps: s.vy_mps,
-            ax_mps2: s.ax_mps2,
-            ay_mps2: s.ay_mps2,
-            length_m: Some(track.size.length_m),
-            width_m: Some(track.size.width_m),
-            slot: slot.map(str::to_owned),
-            predicted: prediction.as_ref().map(Prediction::means_m),
-            modes: None,
-        });
+        others.push(scene_vehicle(track, s, slot, prediction.as_ref()));
         predictions.push(prediction);
     }
-    let ego_track = &rec.tracks[ctx.ego];
+    let scene = scene_around(rec, ctx.ego, frame, proto, step_s, others);
+    Ok(PredictedScene {
+        frame,
+        ego: ctx.ego,
+        others: ctx.others,
+        predictions,
+        scene,
+    })
+}
+
+/// Another vehicle of a scene: its state at t0, its box, its slot around the ego and its
+/// prediction's means (already in the road frame), as every scene of a recording is built.
+pub fn scene_vehicle(
+    track: &RecordedTrack,
+    state: &VehicleState,
+    slot: Option<&str>,
+    prediction: Option<&Prediction>,
+) -> SceneVehicle {
+    SceneVehicle {
+        id: track.track_id.max(0) as u64,
+        x_m: state.x_m,
+        y_m: state.y_m,
+        vx_mps: state.vx_mps,
+        vy_mps: state.vy_mps,
+        ax_mps2: state.ax_mps2,
+        ay_mps2: state.ay_mps2,
+        length_m: Some(track.size.length_m),
+        width_m: Some(track.size.width_m),
+        slot: slot.map(str::to_owned),
+        predicted: prediction.map(Prediction::means_m),
+        modes: None,
+    }
+}
+
+/// The scene of the ego (track index `ego`) at `frame` with `others`: the protocol's horizon,
+/// the ego's state and box, the lane centres of its carriageway.
+pub fn scene_around(
+    rec: &Recording,
+    ego: usize,
+    frame: i64,
+    proto: &FrameProtocol,
+    step_s: f64,
+    others: Vec<SceneVehicle>,
+) -> Scene {
+    let ego_track = &rec.tracks[ego];
     let e = ego_track.state_at(frame).copied().unwrap_or_default();
     let lanes = rec
         .carriageways
         .get(ego_track.carriageway)
         .map(|c| c.lane_centres_y_m.clone())
         .filter(|l| !l.is_empty());
-    let scene = Scene {
+    Scene {
         horizon_s: proto.future_len as f64 * step_s,
         dt_s: step_s,
         lanes_y_m: lanes,
@@ -141,14 +172,7 @@ pub fn predict_scene(
             width_m: Some(ego_track.size.width_m),
         },
         others,
-    };
-    Ok(PredictedScene {
-        frame,
-        ego: ctx.ego,
-        others: ctx.others,
-        predictions,
-        scene,
-    })
+    }
 }
 
 /// Assesses `k` draws of every vehicle's predicted law (and modes) in the layout of `mean`

@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 use serde::Serialize;
-use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
+use trajrisk_core::scene::Scene;
 use trajrisk_core::{Prediction, Recording, TimeProtocol, VehicleState};
 use trajrisk_data::DataConfig;
 use trajrisk_data::config::FrameProtocol;
@@ -40,7 +40,7 @@ use trajrisk_risk::ttc::TtcParams;
 use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess};
 
 use crate::config::RunFile;
-use crate::pipeline::SceneOptions;
+use crate::pipeline::{SceneOptions, scene_around, scene_vehicle};
 use crate::runs::{ModelSource, data_for_model};
 use measures::{CvBox, headway, nearest_contact};
 
@@ -310,44 +310,9 @@ pub fn scene_from_predictions(
         let Some(s) = track.state_at(frame) else {
             continue;
         };
-        others.push(SceneVehicle {
-            id: track.track_id.max(0) as u64,
-            x_m: s.x_m,
-            y_m: s.y_m,
-            vx_mps: s.vx_mps,
-            vy_mps: s.vy_mps,
-            ax_mps2: s.ax_mps2,
-            ay_mps2: s.ay_mps2,
-            length_m: Some(track.size.length_m),
-            width_m: Some(track.size.width_m),
-            slot: slot.map(str::to_owned),
-            predicted: predictions.get(&k).map(Prediction::means_m),
-            modes: None,
-        });
+        others.push(scene_vehicle(track, s, slot, predictions.get(&k)));
     }
-    let ego_track = &rec.tracks[ctx.ego];
-    let e = ego_track.state_at(frame).copied().unwrap_or_default();
-    let lanes = rec
-        .carriageways
-        .get(ego_track.carriageway)
-        .map(|c| c.lane_centres_y_m.clone())
-        .filter(|l| !l.is_empty());
-    Ok(Scene {
-        horizon_s: proto.future_len as f64 * step_s,
-        dt_s: step_s,
-        lanes_y_m: lanes,
-        ego: SceneEgo {
-            x_m: e.x_m,
-            y_m: e.y_m,
-            vx_mps: e.vx_mps,
-            vy_mps: e.vy_mps,
-            ax_mps2: e.ax_mps2,
-            ay_mps2: e.ay_mps2,
-            length_m: Some(ego_track.size.length_m),
-            width_m: Some(ego_track.size.width_m),
-        },
-        others,
-    })
+    Ok(scene_around(rec, ctx.ego, frame, proto, step_s, others))
 }
 
 /// The predictive columns of an assessment: the keep-lane candidate whose a_x is nearest the
