@@ -18,6 +18,7 @@
 //! | `vehicle_id` | I32 | [N] | OV vehicle id |
 //! | `t0_frame` | I32 | [N] | native frame of t0 |
 //! | `split` | U8 | [N] | 0 train, 1 val, 2 test |
+//! | `manoeuvre` | U8 | [N, 2] | lateral (0 keep, 1 left, 2 right), longitudinal (0 normal, 1 braking), 255 unknown ([`crate::manoeuvre`]); absent from caches written before the labels existed |
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -198,6 +199,12 @@ pub fn write_samples(path: &Path, parts: &[&SampleBuffers]) -> Result<FileChecks
             chunks(parts, |p| &p.t0_frame),
         ),
         ("split", Dtype::U8, vec![n], chunks(parts, |p| &p.split)),
+        (
+            "manoeuvre",
+            Dtype::U8,
+            vec![n, 2],
+            chunks(parts, |p| &p.manoeuvre),
+        ),
     ];
     let views = tensors
         .into_iter()
@@ -291,6 +298,20 @@ impl SampleCache {
         if let Some(k) = self.split_codes()?.iter().position(|&c| c > 2) {
             return Err(self.error(format!("tensor `split`: element {k} is not 0, 1 or 2")));
         }
+        if let Some(labels) = self.manoeuvre()? {
+            let classes = [
+                crate::manoeuvre::LATERAL.len(),
+                crate::manoeuvre::LONGITUDINAL.len(),
+            ];
+            if let Some(k) = labels.iter().enumerate().position(|(k, &c)| {
+                c != crate::manoeuvre::UNKNOWN && usize::from(c) >= classes[k % 2]
+            }) {
+                return Err(self.error(format!(
+                    "tensor `manoeuvre`: element {k} is {}, not a class or 255",
+                    labels[k]
+                )));
+            }
+        }
         Ok(())
     }
 
@@ -324,7 +345,12 @@ impl SampleCache {
                 None => return Err(self.error(format!("tensor `{name}` is missing"))),
             }
         }
-        Ok(())
+        match self.tensors.get("manoeuvre") {
+            Some((d, sh, _)) if *d != Dtype::U8 || *sh != [n, 2] => Err(self.error(format!(
+                "tensor `manoeuvre` is {d:?} {sh:?}, expected U8 [{n}, 2]"
+            ))),
+            _ => Ok(()),
+        }
     }
 
     fn error(&self, message: String) -> DataError {
@@ -413,6 +439,16 @@ impl SampleCache {
     /// `split` [N] as stored (0 train, 1 val, 2 test).
     pub fn split_codes(&self) -> Result<&[u8]> {
         self.bytes("split")
+    }
+
+    /// `manoeuvre` [N, 2] (lateral, longitudinal), or `None` for a cache written before the
+    /// labels existed.
+    pub fn manoeuvre(&self) -> Result<Option<&[u8]>> {
+        if self.tensors.contains_key("manoeuvre") {
+            self.bytes("manoeuvre").map(Some)
+        } else {
+            Ok(None)
+        }
     }
 
     /// Indices of the samples in `split` (all samples for `None`), ascending.

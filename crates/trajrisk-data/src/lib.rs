@@ -19,6 +19,7 @@ pub mod filter;
 pub mod highd;
 pub mod io;
 pub mod kalman;
+pub mod manoeuvre;
 pub mod neighbours;
 pub mod ngsim;
 pub mod prepare;

@@ -17,6 +17,7 @@ use trajrisk_core::{RecordedTrack, Recording, VehicleState};
 use crate::causal::{self, HistorySmoothing};
 
 use crate::config::FrameProtocol;
+use crate::manoeuvre;
 use crate::neighbours::{self, N_SLOTS, Placed};
 use crate::split::Split;
 
@@ -69,6 +70,8 @@ pub struct SampleBuffers {
     pub vehicle_id: Vec<i32>,
     pub t0_frame: Vec<i32>,
     pub split: Vec<u8>,
+    /// Manoeuvre labels `[N, 2]`: lateral, longitudinal ([`crate::manoeuvre`]).
+    pub manoeuvre: Vec<u8>,
 }
 
 impl SampleBuffers {
@@ -104,6 +107,7 @@ impl SampleBuffers {
         self.vehicle_id.append(&mut other.vehicle_id);
         self.t0_frame.append(&mut other.t0_frame);
         self.split.append(&mut other.split);
+        self.manoeuvre.append(&mut other.manoeuvre);
     }
 
     /// Number of samples in each split.
@@ -335,6 +339,7 @@ pub fn push_window(
         }
         HistorySmoothing::AsRead => None,
     };
+    let mut last_future_x = None;
     for k in 1..=proto.future_len {
         let p = match &future {
             Some(f) => Some(f[k - 1]),
@@ -343,13 +348,33 @@ pub fn push_window(
                 .state_at(t0 + k as i64 * proto.step_frames)
                 .map(|s| [s.x_m, s.y_m]),
         };
-        let p = p.map_or([0.0; 2], |p| [p[0] - ov0.x_m, p[1] - ov0.y_m]);
+        let p = p.map(|p| [p[0] - ov0.x_m, p[1] - ov0.y_m]);
+        last_future_x = p.map(|p| p[0]);
+        let p = p.unwrap_or_default();
         buf.fut.push(p[0] as f32);
         buf.fut.push(p[1] as f32);
     }
+    let last_frame = t0 + proto.future_frames();
+    buf.manoeuvre.push(manoeuvre::lateral(
+        ov.lane_at(hist_frame(0)),
+        ov.lane_at(t0),
+        ov.lane_at(last_frame),
+    ));
+    buf.manoeuvre.push(match (ov_hist[0], last_future_x) {
+        // Distances along the road over each part; the ratio of the mean speeds is the same
+        // whatever the unit of the durations, frames here.
+        (Some(first), Some(last_x)) => manoeuvre::longitudinal(
+            ov0.x_m - first.x_m,
+            hist_frames as f64,
+            last_x,
+            proto.future_frames() as f64,
+        ),
+        _ => manoeuvre::UNKNOWN,
+    });
     buf.recording.push(rec.recording_id as i32);
     buf.vehicle_id.push(ov.track_id as i32);
     buf.t0_frame.push(t0 as i32);
     buf.split.push(split as u8);
     debug_assert_eq!(buf.sv_mask.len(), buf.split.len() * N_SLOTS);
+    debug_assert_eq!(buf.manoeuvre.len(), buf.split.len() * 2);
 }

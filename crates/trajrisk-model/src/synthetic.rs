@@ -74,6 +74,7 @@ impl OwnedSamples {
                 vehicle_id: pick(&b.vehicle_id, 1, indices),
                 t0_frame: pick(&b.t0_frame, 1, indices),
                 split: pick(&b.split, 1, indices),
+                manoeuvre: pick(&b.manoeuvre, 2, indices),
             },
         }
     }
@@ -116,6 +117,7 @@ impl OwnedSamples {
                 vehicle_id: (0..n as i32).collect(),
                 t0_frame: vec![0; n],
                 split: vec![0; n],
+                manoeuvre: vec![0; n * 2],
             },
         };
         // Longitudinal and lateral offsets of each slot (ef, eff, eb, lf, lff, la, lb, rf, rff, ra, rb).
@@ -139,6 +141,23 @@ impl OwnedSamples {
                     0.0,
                 ]
             };
+            // Labels from the motion: a lateral speed above 0.2 m/s is a lane change
+            // (positive y is left), braking by the mean speeds as for recorded windows.
+            s.manoeuvre[2 * i] = if vy > 0.2 {
+                1
+            } else if vy < -0.2 {
+                2
+            } else {
+                0
+            };
+            let span = |tau: f32| f64::from(v * tau + 0.5 * a * tau * tau);
+            let (th, tf) = ((t - 1) as f32 * dt, f as f32 * dt);
+            s.manoeuvre[2 * i + 1] = trajrisk_data::manoeuvre::longitudinal(
+                -span(-th),
+                f64::from(th),
+                span(tf),
+                f64::from(tf),
+            );
             let mut ov_states = vec![[0.0f32; 6]; t];
             for (step, st) in ov_states.iter_mut().enumerate() {
                 let tau = (step as f32 - (t - 1) as f32) * dt;

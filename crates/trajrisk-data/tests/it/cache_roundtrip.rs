@@ -47,6 +47,7 @@ fn safetensors_round_trip_is_exact() {
     assert_eq!(cache.vehicle_id().unwrap(), built.vehicle_id.as_slice());
     assert_eq!(cache.t0_frame().unwrap(), built.t0_frame.as_slice());
     assert_eq!(cache.split_codes().unwrap(), built.split.as_slice());
+    assert_eq!(cache.manoeuvre().unwrap(), Some(built.manoeuvre.as_slice()));
     let m = cache.manifest();
     assert_eq!(m.inputs.len(), 3);
     assert!(m.inputs.iter().all(|f| f.sha256.len() == 64 && f.bytes > 0));

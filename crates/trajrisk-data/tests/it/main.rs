@@ -9,6 +9,7 @@ mod commonroad;
 mod commonroad_full;
 mod events;
 mod full_dataset;
+mod manoeuvre_labels;
 mod ngsim_full;
 mod readers;
 mod robustness;
