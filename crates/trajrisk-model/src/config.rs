@@ -154,6 +154,43 @@ pub struct ModelConfig {
     pub min_sigma_m: f64,
     /// How the target is scaled per future step before the head predicts it.
     pub target_scale: TargetScale,
+    /// The manoeuvre head: `none` (the paper's unimodal network) or six modes, lateral
+    /// (keep, left, right) times longitudinal (normal, braking), each with its probability
+    /// and its own decoded law (CS-LSTM(M)). Written to a run's `config.toml` only when not
+    /// `none`, so a unimodal run stays readable by binaries that predate the head, and a run
+    /// with modes is refused by them, naming the field.
+    #[serde(skip_serializing_if = "Manoeuvres::is_none")]
+    pub manoeuvres: Manoeuvres,
+}
+
+/// Which manoeuvre modes the network predicts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Manoeuvres {
+    /// One law per step (the paper).
+    #[default]
+    None,
+    /// Six modes: lateral keep/left/right times longitudinal normal/braking, labelled from
+    /// the data as [`trajrisk_data::manoeuvre`] says.
+    LateralLongitudinal,
+}
+
+impl Manoeuvres {
+    /// True for the unimodal network.
+    pub fn is_none(&self) -> bool {
+        *self == Self::None
+    }
+
+    /// Modes the network predicts (1 without the head).
+    pub fn modes(self) -> usize {
+        match self {
+            Self::None => 1,
+            Self::LateralLongitudinal => {
+                trajrisk_data::manoeuvre::LATERAL.len()
+                    * trajrisk_data::manoeuvre::LONGITUDINAL.len()
+            }
+        }
+    }
 }
 
 /// How targets are scaled (the head predicts `target / scale_m[k]`, and sigma in those units).
@@ -184,6 +221,7 @@ impl Default for ModelConfig {
             target: TargetMode::Position,
             min_sigma_m: 0.0,
             target_scale: TargetScale::PerStep,
+            manoeuvres: Manoeuvres::None,
         }
     }
 }

@@ -35,6 +35,10 @@ pub struct SampleArrays<'a> {
     pub sv_hist_valid: &'a [f32],
     /// OV future positions, when known.
     pub fut: Option<&'a [f32]>,
+    /// Manoeuvre labels `[n, 2]` (lateral, longitudinal; see [`trajrisk_data::manoeuvre`]),
+    /// when known: training a network with modes needs them, scoring its manoeuvre accuracy
+    /// too.
+    pub manoeuvre: Option<&'a [u8]>,
 }
 
 /// Errors in the shapes or the time protocol of sample arrays.
@@ -74,6 +78,8 @@ impl<'a> SampleArrays<'a> {
             sv_mask: &buffers.sv_mask,
             sv_hist_valid: &buffers.sv_hist_valid,
             fut: Some(&buffers.fut),
+            manoeuvre: (buffers.manoeuvre.len() == 2 * buffers.len())
+                .then_some(buffers.manoeuvre.as_slice()),
         }
     }
 
@@ -104,6 +110,7 @@ impl<'a> SampleArrays<'a> {
             sv_mask: cache.sv_mask()?,
             sv_hist_valid: cache.sv_hist_valid()?,
             fut: Some(cache.fut()?),
+            manoeuvre: cache.manoeuvre()?,
         };
         arrays.validate()?;
         Ok(arrays)
@@ -138,6 +145,9 @@ impl<'a> SampleArrays<'a> {
         check("sv_hist_valid", self.sv_hist_valid.len(), n * SV_SLOTS * t)?;
         if let Some(fut) = self.fut {
             check("fut", fut.len(), n * self.protocol.future_len * 2)?;
+        }
+        if let Some(labels) = self.manoeuvre {
+            check("manoeuvre", labels.len(), n * 2)?;
         }
         Ok(())
     }

@@ -163,6 +163,7 @@ impl Predictor {
                 sv_mask: &mask.data,
                 sv_hist_valid: &valid.data,
                 fut: None,
+                manoeuvre: None,
             };
             let mut p = self.inner.lock().map_err(|_| poisoned())?;
             p.predict(&arrays).map_err(|e| chain(&e))

@@ -25,13 +25,7 @@ impl CspGanLstm {
             SV_SLOTS,
             c.embedding_size,
         );
-        let n_out = f * b * OUT_COLS;
-        let value = match loss_kind {
-            LossKind::Rmse => {
-                loss::rmse(&ws.out[..n_out], &ws.truth, f, b, norm_rows, &mut ws.dout)
-            }
-            LossKind::Nll => loss::nll(&ws.out[..n_out], &ws.truth, f, b, norm_rows, &mut ws.dout),
-        };
+        let value = self.loss(loss_kind, norm_rows, ws);
         let map = OutputMap {
             base_m: Some(&ws.base[..b * f * 2]),
             scale_m: &ws.scale,
@@ -52,16 +46,45 @@ impl CspGanLstm {
             &mut ws.dh_dec,
         );
         let ctx = self.ctx_size;
+        let width = if self.manoeuvre.is_some() {
+            ctx + CODE
+        } else {
+            ctx
+        };
+        let dec_input = if self.manoeuvre.is_some() {
+            &ws.dec_in[..b * width]
+        } else {
+            &ws.ctx[..b * ctx]
+        };
         self.dec.backward(
             params,
             grads,
-            LstmInput::Repeated(&ws.ctx[..b * ctx]),
+            LstmInput::Repeated(dec_input),
             b,
             HiddenGrad::All(&ws.dh_dec[..f * b * c.decoder_size]),
             &mut ws.dec_lstm,
             true,
         );
-        // ws.dec_lstm.dx is dctx [b, ctx].
+        // The decoder's input gradient on the context (the manoeuvre code's is not needed),
+        // plus the classifiers' with the manoeuvre head.
+        for r in 0..b {
+            ws.dctx[r * ctx..(r + 1) * ctx]
+                .copy_from_slice(&ws.dec_lstm.dx[r * width..r * width + ctx]);
+        }
+        if let Some(mh) = &self.manoeuvre {
+            let (nl, ng) = (LATERAL.len(), LONGITUDINAL.len());
+            for (layer, d) in [(&mh.lat, &ws.dlat[..b * nl]), (&mh.lon, &ws.dlon[..b * ng])] {
+                layer.backward(
+                    params,
+                    grads,
+                    &ws.ctx[..b * ctx],
+                    d,
+                    b,
+                    Some(&mut ws.dctx_head),
+                );
+                add(&mut ws.dctx[..b * ctx], &ws.dctx_head[..b * ctx]);
+            }
+        }
         ws.dh_ov[..b * h].fill(0.0);
         if self.sv.is_some() {
             ws.dh_sv[..b * s * h].fill(0.0);
@@ -70,8 +93,7 @@ impl CspGanLstm {
         // Channel 1.
         let d1 = c.dyn_embedding_size;
         for r in 0..b {
-            ws.dctx_part[r * d1..(r + 1) * d1]
-                .copy_from_slice(&ws.dec_lstm.dx[r * ctx..r * ctx + d1]);
+            ws.dctx_part[r * d1..(r + 1) * d1].copy_from_slice(&ws.dctx[r * ctx..r * ctx + d1]);
         }
         leaky_relu_backward_inplace(&ws.c1[..b * d1], &mut ws.dctx_part[..b * d1]);
         self.dyn_emb.backward(
@@ -93,7 +115,7 @@ impl CspGanLstm {
                 for cell in 0..cells {
                     for k in 0..ch {
                         dpooled[(r * cells + cell) * ch + k] =
-                            ws.dec_lstm.dx[r * ctx + offset + k * cells + cell];
+                            ws.dctx[r * ctx + offset + k * cells + cell];
                     }
                 }
             }
@@ -142,7 +164,7 @@ impl CspGanLstm {
             let a = c.attention_size;
             for r in 0..b {
                 ws.dctx_part[r * a..(r + 1) * a]
-                    .copy_from_slice(&ws.dec_lstm.dx[r * ctx + offset..r * ctx + offset + a]);
+                    .copy_from_slice(&ws.dctx[r * ctx + offset..r * ctx + offset + a]);
             }
             gat.backward(
                 params,

@@ -12,6 +12,14 @@
 //! ctx = ch1 ++ ch2 ++ ch3 -> decoder LSTM (ctx at every step) -> head -> [F*B, 5] in metres
 //! ```
 //!
+//! With the manoeuvre head (`[model] manoeuvres = "lateral_longitudinal"`, CS-LSTM(M)): two
+//! linear layers on ctx give the lateral (keep, left, right) and longitudinal (normal,
+//! braking) class probabilities (softmax), and the decoder's input is ctx followed by the
+//! one-hot codes of both classes (`C + 5`). Training conditions the decoder on the window's
+//! true manoeuvre and adds both classes' cross-entropy to the path loss; inference decodes
+//! all six modes, mode `m = lon * 3 + lat` with probability `p_lat * p_lon`, as `6 * B` rows
+//! (mode-major) through the same decoder and head.
+//!
 //! Sequences are time-major so that each step's rows are contiguous. All SVs of a batch go
 //! through the shared encoder in one call. Every buffer lives in [`Workspace`].
 
@@ -29,6 +37,7 @@ use crate::linear::Linear;
 use crate::loss;
 use crate::lstm::{HiddenGrad, Lstm, LstmInput, LstmWorkspace};
 use crate::params::{ParamLayout, TensorSpec};
+use trajrisk_data::manoeuvre::{LATERAL, LONGITUDINAL, UNKNOWN};
 
 mod backward;
 
@@ -50,6 +59,17 @@ pub enum LossKind {
     Rmse,
     /// Eq. (4), bivariate Gaussian NLL summed over the steps.
     Nll,
+}
+
+/// Width of the manoeuvre code the decoder reads after the context: one-hot lateral, then
+/// one-hot longitudinal.
+const CODE: usize = LATERAL.len() + LONGITUDINAL.len();
+
+/// The manoeuvre classifiers on the context.
+#[derive(Debug, Clone)]
+struct ManoeuvreHead {
+    lat: Linear,
+    lon: Linear,
 }
 
 #[derive(Debug, Clone)]
@@ -74,6 +94,7 @@ pub struct CspGanLstm {
     gat: Option<GraphAttention>,
     dec: Lstm,
     head: GaussianHead,
+    manoeuvre: Option<ManoeuvreHead>,
     ctx_size: usize,
 }
 
@@ -82,6 +103,21 @@ pub struct CspGanLstm {
 pub struct Workspace {
     max_rows: usize,
     rows: usize,
+    /// Modes decoded by the last forward pass: 1 (no head, or the true manoeuvre in training)
+    /// or all of them; the decoder and head rows are `modes * rows`, mode-major.
+    modes: usize,
+    /// Manoeuvre labels `[rows, 2]` of the batch ([`UNKNOWN`] when not given).
+    labels: Vec<u8>,
+    /// Class probabilities `[rows, 3]` and `[rows, 2]`; their loss gradients alike.
+    lat_p: Vec<f32>,
+    lon_p: Vec<f32>,
+    dlat: Vec<f32>,
+    dlon: Vec<f32>,
+    /// Decoder input `[modes * rows, C + 5]` with the manoeuvre head.
+    dec_in: Vec<f32>,
+    /// Gradient of the context `[rows, C]`, and one classifier's share of it.
+    dctx: Vec<f32>,
+    dctx_head: Vec<f32>,
     x_ov: Vec<f32>,
     x_sv: Vec<f32>,
     mask: Vec<f32>,
@@ -174,8 +210,13 @@ impl CspGanLstm {
                 SV_SLOTS,
             )
         });
-        let dec = Lstm::new(&mut layout, "dec", ctx_size, c.decoder_size);
+        let code = if c.manoeuvres.is_none() { 0 } else { CODE };
+        let dec = Lstm::new(&mut layout, "dec", ctx_size + code, c.decoder_size);
         let head = GaussianHead::new(&mut layout, "op", c.decoder_size);
+        let manoeuvre = (!c.manoeuvres.is_none()).then(|| ManoeuvreHead {
+            lat: Linear::new(&mut layout, "op_lat", ctx_size, LATERAL.len()),
+            lon: Linear::new(&mut layout, "op_lon", ctx_size, LONGITUDINAL.len()),
+        });
         Self {
             config: c.clone(),
             layout,
@@ -187,6 +228,7 @@ impl CspGanLstm {
             gat,
             dec,
             head,
+            manoeuvre,
             ctx_size,
         }
     }
@@ -209,6 +251,11 @@ impl CspGanLstm {
     /// Size of the decoder's context vector.
     pub fn context_size(&self) -> usize {
         self.ctx_size
+    }
+
+    /// Modes an inference pass predicts: 6 with the manoeuvre head, else 1.
+    pub fn modes(&self) -> usize {
+        self.config.manoeuvres.modes()
     }
 
     /// Buffers for batches of at most `max_rows` samples.
@@ -235,14 +282,33 @@ impl CspGanLstm {
             None => (0, 0, 0, 0),
         };
         let grid_len = if self.social.is_some() { b * 12 * h } else { 0 };
+        // The decoder and head run over every mode's rows in inference.
+        let m = self.modes();
+        let code = if self.manoeuvre.is_some() { CODE } else { 0 };
         Workspace {
             max_rows,
             rows: 0,
+            modes: 1,
+            labels: vec![UNKNOWN; b * 2],
+            lat_p: vec![0.0; b * LATERAL.len()],
+            lon_p: vec![0.0; b * LONGITUDINAL.len()],
+            dlat: vec![0.0; b * LATERAL.len()],
+            dlon: vec![0.0; b * LONGITUDINAL.len()],
+            dec_in: vec![
+                0.0;
+                if code > 0 {
+                    m * b * (self.ctx_size + code)
+                } else {
+                    0
+                }
+            ],
+            dctx: vec![0.0; b * self.ctx_size],
+            dctx_head: vec![0.0; b * self.ctx_size],
             x_ov: vec![0.0; t * b * f_ov],
             x_sv: vec![0.0; t * sv_rows * f_sv],
             mask: vec![0.0; b * s],
             present: Vec::with_capacity(b * s),
-            base: vec![0.0; b * f * 2],
+            base: vec![0.0; m * b * f * 2],
             scale: vec![1.0; f * 2],
             truth: vec![0.0; b * f * 2],
             e_ov: vec![0.0; t * b * e],
@@ -263,9 +329,9 @@ impl CspGanLstm {
             argmax: vec![0; pooled_len],
             att: self.gat.as_ref().map(|g| g.workspace(b)),
             ctx: vec![0.0; b * self.ctx_size],
-            dec_lstm: self.dec.workspace(f, b, true),
-            raw: vec![0.0; f * b * OUT_COLS],
-            out: vec![0.0; f * b * OUT_COLS],
+            dec_lstm: self.dec.workspace(f, m * b, true),
+            raw: vec![0.0; f * m * b * OUT_COLS],
+            out: vec![0.0; f * m * b * OUT_COLS],
             dout: vec![0.0; f * b * OUT_COLS],
             draw: vec![0.0; f * b * OUT_COLS],
             dh_dec: vec![0.0; f * b * c.decoder_size],
@@ -332,6 +398,10 @@ impl CspGanLstm {
                 ws.truth[r * f * 2..(r + 1) * f * 2]
                     .copy_from_slice(&fut[i * f * 2..(i + 1) * f * 2]);
             }
+            let labels = arrays
+                .manoeuvre
+                .map_or([UNKNOWN; 2], |m| [m[2 * i], m[2 * i + 1]]);
+            ws.labels[2 * r..2 * r + 2].copy_from_slice(&labels);
         }
     }
 
@@ -348,6 +418,20 @@ impl CspGanLstm {
         self.forward_pass(params, norm, arrays, indices, ws, false);
     }
 
+    /// The same pass with the manoeuvre head decoding every mode, and the state
+    /// [`Self::backward`] needs (for gradient checks of the modes' outputs).
+    #[cfg(test)]
+    pub(crate) fn forward_all_modes(
+        &self,
+        params: &[f32],
+        norm: &Normalization,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+        ws: &mut Workspace,
+    ) {
+        self.forward_with(params, norm, arrays, indices, ws, false, true);
+    }
+
     /// The same outputs for inference: the SV encoder runs only over the slots occupied at t0
     /// (an absent slot's state is never read: channel 2 puts zeros in its cell, channel 3
     /// masks it out), so a scene whose targets have a few neighbours each encodes those few
@@ -360,9 +444,11 @@ impl CspGanLstm {
         indices: &[usize],
         ws: &mut Workspace,
     ) {
-        self.forward_pass(params, norm, arrays, indices, ws, true);
+        self.forward_with(params, norm, arrays, indices, ws, true, true);
     }
 
+    /// Training's pass: every SV slot encoded, the decoder conditioned on each window's true
+    /// manoeuvre (with the head; the labels must be known).
     fn forward_pass(
         &self,
         params: &[f32],
@@ -371,6 +457,20 @@ impl CspGanLstm {
         indices: &[usize],
         ws: &mut Workspace,
         present_only: bool,
+    ) {
+        self.forward_with(params, norm, arrays, indices, ws, present_only, false);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn forward_with(
+        &self,
+        params: &[f32],
+        norm: &Normalization,
+        arrays: &SampleArrays<'_>,
+        indices: &[usize],
+        ws: &mut Workspace,
+        present_only: bool,
+        all_modes: bool,
     ) {
         let b = indices.len();
         assert!(
@@ -489,13 +589,56 @@ impl CspGanLstm {
                     .copy_from_slice(&att.out[r * a..(r + 1) * a]);
             }
         }
+        // Manoeuvre classes and the decoder's input.
+        let modes = match &self.manoeuvre {
+            Some(mh) => {
+                let (nl, ng) = (LATERAL.len(), LONGITUDINAL.len());
+                mh.lat.forward(params, &ws.ctx[..b * ctx], b, &mut ws.lat_p);
+                mh.lon.forward(params, &ws.ctx[..b * ctx], b, &mut ws.lon_p);
+                softmax_rows(&mut ws.lat_p[..b * nl], nl);
+                softmax_rows(&mut ws.lon_p[..b * ng], ng);
+                let modes = if all_modes { self.modes() } else { 1 };
+                let w = ctx + CODE;
+                for m in 0..modes {
+                    for r in 0..b {
+                        let (lat, lon) = if all_modes {
+                            (m % nl, m / nl)
+                        } else {
+                            let (lat, lon) = (ws.labels[2 * r], ws.labels[2 * r + 1]);
+                            assert!(
+                                usize::from(lat) < nl && usize::from(lon) < ng,
+                                "training row {r} has no manoeuvre label"
+                            );
+                            (usize::from(lat), usize::from(lon))
+                        };
+                        let row = &mut ws.dec_in[(m * b + r) * w..(m * b + r + 1) * w];
+                        row[..ctx].copy_from_slice(&ws.ctx[r * ctx..(r + 1) * ctx]);
+                        row[ctx..].fill(0.0);
+                        row[ctx + lat] = 1.0;
+                        row[ctx + nl + lon] = 1.0;
+                    }
+                }
+                modes
+            }
+            None => 1,
+        };
+        ws.modes = modes;
+        let rows = modes * b;
         // Decoder and head (eqs. 11-13).
+        let dec_input = if self.manoeuvre.is_some() {
+            &ws.dec_in[..rows * (ctx + CODE)]
+        } else {
+            &ws.ctx[..b * ctx]
+        };
         self.dec.forward(
             params,
-            LstmInput::Repeated(&ws.ctx[..b * ctx]),
-            b,
+            LstmInput::Repeated(dec_input),
+            rows,
             &mut ws.dec_lstm,
         );
+        for m in 1..modes {
+            ws.base.copy_within(0..b * f * 2, m * b * f * 2);
+        }
         for (d, v) in ws
             .scale
             .iter_mut()
@@ -504,31 +647,63 @@ impl CspGanLstm {
             *d = *v;
         }
         let map = OutputMap {
-            base_m: Some(&ws.base[..b * f * 2]),
+            base_m: Some(&ws.base[..rows * f * 2]),
             scale_m: &ws.scale,
             min_sigma_m: self.config.min_sigma_m as f32,
         };
         self.head.forward(
             params,
-            &ws.dec_lstm.hidden[..f * b * c.decoder_size],
+            &ws.dec_lstm.hidden[..f * rows * c.decoder_size],
             f,
-            b,
+            rows,
             map,
             &mut ws.raw,
             &mut ws.out,
         );
     }
 
-    /// The loss of the last forward pass (no gradients), divided by `norm_rows`.
+    /// The loss of the last training pass ([`Self::forward`]), divided by `norm_rows`, with its
+    /// gradient with respect to the head outputs (and the class probabilities) left in the
+    /// workspace: the path loss of the decoded (true) manoeuvre plus, with the manoeuvre head,
+    /// the cross-entropy of both classes.
     pub fn loss(&self, loss_kind: LossKind, norm_rows: usize, ws: &mut Workspace) -> f64 {
         let (f, b) = (self.config.future_len, ws.rows);
+        assert_eq!(ws.modes, 1, "the loss is that of a training pass");
         let n_out = f * b * OUT_COLS;
-        match loss_kind {
+        let path = match loss_kind {
             LossKind::Rmse => {
                 loss::rmse(&ws.out[..n_out], &ws.truth, f, b, norm_rows, &mut ws.dout)
             }
             LossKind::Nll => loss::nll(&ws.out[..n_out], &ws.truth, f, b, norm_rows, &mut ws.dout),
+        };
+        path + self.manoeuvre_loss(norm_rows, ws)
+    }
+
+    /// Cross-entropy of both manoeuvre classes of the last pass against the labels, over
+    /// `norm_rows`, with its gradient with respect to the logits in `dlat`/`dlon` (0 without
+    /// the head).
+    fn manoeuvre_loss(&self, norm_rows: usize, ws: &mut Workspace) -> f64 {
+        if self.manoeuvre.is_none() {
+            return 0.0;
         }
+        let b = ws.rows;
+        let inv_n = 1.0 / norm_rows as f64;
+        let mut total = 0.0;
+        for (col, (p, d)) in [(&ws.lat_p, &mut ws.dlat), (&ws.lon_p, &mut ws.dlon)]
+            .into_iter()
+            .enumerate()
+        {
+            let k = p.len() / ws.max_rows;
+            for r in 0..b {
+                let label = usize::from(ws.labels[2 * r + col]);
+                let (p, d) = (&p[r * k..(r + 1) * k], &mut d[r * k..(r + 1) * k]);
+                total -= f64::from(p[label].max(f32::MIN_POSITIVE)).ln();
+                for (j, (dj, &pj)) in d.iter_mut().zip(p).enumerate() {
+                    *dj = ((f64::from(pj) - f64::from(u8::from(j == label))) * inv_n) as f32;
+                }
+            }
+        }
+        total * inv_n
     }
 
     /// Rows of the last forward pass.
@@ -536,22 +711,89 @@ impl CspGanLstm {
         ws.rows
     }
 
-    /// The predictions of the last forward pass, one per sample, in the OV frame at t0.
+    /// The predictions of the last forward pass, one per sample, in the OV frame at t0: the
+    /// most probable mode's when the pass decoded several.
     pub fn predictions(&self, ws: &Workspace) -> Vec<Prediction> {
-        let (f, b) = (self.config.future_len, ws.rows);
-        (0..b)
-            .map(|r| {
-                Prediction::gaussian(
-                    self.config.step_s,
-                    (0..f).map(|k| gaussian_at(&ws.out, k * b + r)).collect(),
-                )
-            })
+        (0..ws.rows)
+            .map(|r| self.mode_prediction(ws, r, self.most_probable_mode(ws, r)))
             .collect()
     }
 
-    /// The Gaussian of sample `row` at future step `step` of the last forward pass.
+    /// Mode `mode`'s prediction of sample `row` of the last forward pass.
+    pub fn mode_prediction(&self, ws: &Workspace, row: usize, mode: usize) -> Prediction {
+        Prediction::gaussian(
+            self.config.step_s,
+            (0..self.config.future_len)
+                .map(|k| self.mode_gaussian(ws, row, mode, k))
+                .collect(),
+        )
+    }
+
+    /// Modes decoded by the last forward pass (1 for a training pass or without the head).
+    pub fn decoded_modes(ws: &Workspace) -> usize {
+        ws.modes
+    }
+
+    /// The probability of mode `mode` for sample `row` of the last forward pass (1 for the
+    /// one mode of a network without the head, or of a training pass).
+    pub fn mode_probability(&self, ws: &Workspace, row: usize, mode: usize) -> f64 {
+        if ws.modes == 1 {
+            return 1.0;
+        }
+        let nl = LATERAL.len();
+        let (lat, lon) = (mode % nl, mode / nl);
+        f64::from(ws.lat_p[row * nl + lat]) * f64::from(ws.lon_p[row * LONGITUDINAL.len() + lon])
+    }
+
+    /// The lateral and longitudinal class probabilities of sample `row` of the last pass
+    /// (with the manoeuvre head; empty without it).
+    pub fn class_probabilities<'w>(&self, ws: &'w Workspace, row: usize) -> (&'w [f32], &'w [f32]) {
+        if self.manoeuvre.is_none() {
+            return (&[], &[]);
+        }
+        let (nl, ng) = (LATERAL.len(), LONGITUDINAL.len());
+        (
+            &ws.lat_p[row * nl..(row + 1) * nl],
+            &ws.lon_p[row * ng..(row + 1) * ng],
+        )
+    }
+
+    /// The most probable decoded mode of sample `row` (the first on ties).
+    pub fn most_probable_mode(&self, ws: &Workspace, row: usize) -> usize {
+        (0..ws.modes).fold(0, |best, m| {
+            if self.mode_probability(ws, row, m) > self.mode_probability(ws, row, best) {
+                m
+            } else {
+                best
+            }
+        })
+    }
+
+    /// The Gaussian of sample `row` at future step `step` of the last forward pass (the most
+    /// probable mode's when it decoded several).
     pub fn gaussian(&self, ws: &Workspace, row: usize, step: usize) -> Gaussian2 {
-        gaussian_at(&ws.out, step * ws.rows + row)
+        self.mode_gaussian(ws, row, self.most_probable_mode(ws, row), step)
+    }
+
+    /// Mode `mode`'s Gaussian of sample `row` at future step `step`.
+    pub fn mode_gaussian(&self, ws: &Workspace, row: usize, mode: usize, step: usize) -> Gaussian2 {
+        let rows = ws.modes * ws.rows;
+        gaussian_at(&ws.out, step * rows + mode * ws.rows + row)
+    }
+}
+
+/// Softmax of each row of `x` (`cols` wide), in place.
+fn softmax_rows(x: &mut [f32], cols: usize) {
+    for row in x.chunks_exact_mut(cols) {
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let mut sum = 0.0;
+        for v in row.iter_mut() {
+            *v = (*v - max).exp();
+            sum += *v;
+        }
+        for v in row.iter_mut() {
+            *v /= sum;
+        }
     }
 }
 

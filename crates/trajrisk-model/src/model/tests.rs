@@ -2,15 +2,18 @@
 //! parameter names, degenerate batches.
 
 use super::*;
-use crate::config::{Channels, TargetMode};
+use crate::config::{Channels, Manoeuvres, TargetMode};
 use crate::synthetic::OwnedSamples;
 
 fn setup(channels: Channels, target: TargetMode) -> (CspGanLstm, OwnedSamples, Normalization) {
-    let config = ModelConfig {
+    setup_with(ModelConfig {
         channels,
         target,
         ..ModelConfig::tiny()
-    };
+    })
+}
+
+fn setup_with(config: ModelConfig) -> (CspGanLstm, OwnedSamples, Normalization) {
     let model = CspGanLstm::new(&config);
     let mut samples = OwnedSamples::highway(3, config.history_len, config.future_len, 4);
     // Sample 2 has no SVs at all (a degenerate neighbourhood).
@@ -20,6 +23,9 @@ fn setup(channels: Channels, target: TargetMode) -> (CspGanLstm, OwnedSamples, N
             samples.sv_hist_valid[(2 * SV_SLOTS + s) * config.history_len + step] = 0.0;
         }
     }
+    // Three different manoeuvres (keep/normal, left/braking, right/normal), so every class's
+    // code and every classifier row carries gradient.
+    samples.manoeuvre.copy_from_slice(&[0, 0, 1, 1, 2, 0]);
     let mut norm = Normalization::fit(&samples.arrays(), &[0, 1, 2], &config);
     // Metre-sized target scales keep the NLL well conditioned for finite differences in
     // f32 (the synthetic lateral motion is a few centimetres).
@@ -43,7 +49,19 @@ fn loss_of(
 const SEED: u64 = 2;
 
 fn gradient_check(channels: Channels, target: TargetMode, kind: LossKind) {
-    let (model, samples, norm) = setup(channels, target);
+    gradient_check_of(
+        ModelConfig {
+            channels,
+            target,
+            ..ModelConfig::tiny()
+        },
+        kind,
+    );
+}
+
+fn gradient_check_of(config: ModelConfig, kind: LossKind) {
+    let channels = config.channels;
+    let (model, samples, norm) = setup_with(config);
     // The seed is one whose LeakyReLU and max-pool inputs sit clear of their kinks (finite
     // differences across a kink disagree with any gradient; seeds 1 and 5 have one, with
     // numerics that swing with the step size; 2 and 3 have none).
@@ -101,6 +119,111 @@ fn channel_subsets_gradients() {
     gradient_check(Channels::One, TargetMode::Position, LossKind::Nll);
     gradient_check(Channels::OneTwo, TargetMode::Position, LossKind::Nll);
     gradient_check(Channels::OneThree, TargetMode::CvResidual, LossKind::Nll);
+}
+
+fn with_modes() -> ModelConfig {
+    ModelConfig {
+        target: TargetMode::CvResidual,
+        manoeuvres: Manoeuvres::LateralLongitudinal,
+        ..ModelConfig::tiny()
+    }
+}
+
+#[test]
+fn manoeuvre_head_gradients() {
+    gradient_check_of(with_modes(), LossKind::Nll);
+    gradient_check_of(
+        ModelConfig {
+            target: TargetMode::Position,
+            ..with_modes()
+        },
+        LossKind::Rmse,
+    );
+}
+
+#[test]
+fn each_mode_decodes_as_a_unimodal_network_whose_decoder_bias_holds_the_code() {
+    // Oracle: the decoder's input projection of [ctx, one-hot lat, one-hot lon] is that of
+    // ctx plus the two code columns of W_ih, so a network without the head, given the same
+    // weights and those columns added to its input bias, decodes the mode's path.
+    let (model, samples, norm) = setup_with(with_modes());
+    let params = model.init_params(5);
+    let plain_config = ModelConfig {
+        manoeuvres: Manoeuvres::None,
+        ..with_modes()
+    };
+    let plain = CspGanLstm::new(&plain_config);
+    let spec = |m: &CspGanLstm, name: &str| {
+        m.tensor_specs()
+            .iter()
+            .find(|s| s.name == name)
+            .unwrap()
+            .clone()
+    };
+    let mut ws = model.workspace(3);
+    model.forward_inference(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut ws);
+    assert_eq!(CspGanLstm::decoded_modes(&ws), 6);
+    let ctx = model.context_size();
+    let w_ih = spec(&model, "dec.weight_ih_l0");
+    let gates = w_ih.shape[0];
+    for mode in 0..6 {
+        let (lat, lon) = (mode % 3, mode / 3);
+        let mut p = vec![0.0; plain.num_params()];
+        for s in plain.tensor_specs() {
+            let from = spec(&model, &s.name);
+            if s.name == "dec.weight_ih_l0" {
+                for g in 0..gates {
+                    p[s.offset + g * ctx..s.offset + (g + 1) * ctx].copy_from_slice(
+                        &params[from.offset + g * (ctx + 5)..from.offset + g * (ctx + 5) + ctx],
+                    );
+                }
+            } else {
+                p[s.offset..s.offset + s.len()]
+                    .copy_from_slice(&params[from.offset..from.offset + from.len()]);
+            }
+            if s.name == "dec.bias_ih_l0" {
+                for g in 0..gates {
+                    let row = w_ih.offset + g * (ctx + 5);
+                    p[s.offset + g] += params[row + ctx + lat] + params[row + ctx + 3 + lon];
+                }
+            }
+        }
+        let mut pws = plain.workspace(3);
+        plain.forward_inference(&p, &norm, &samples.arrays(), &[0, 1, 2], &mut pws);
+        for row in 0..3 {
+            for k in 0..plain_config.future_len {
+                let (a, b) = (
+                    model.mode_gaussian(&ws, row, mode, k),
+                    plain.gaussian(&pws, row, k),
+                );
+                for (x, y) in [
+                    (a.mu_x_m, b.mu_x_m),
+                    (a.mu_y_m, b.mu_y_m),
+                    (a.sigma_x_m, b.sigma_x_m),
+                    (a.rho, b.rho),
+                ] {
+                    assert!(
+                        (x - y).abs() <= 1e-5 * x.abs().max(1.0),
+                        "mode {mode}: {x} vs {y}"
+                    );
+                }
+            }
+        }
+    }
+    // Probabilities: each row's six sum to 1; the training pass decodes the true mode.
+    let mut teacher = model.workspace(3);
+    model.forward(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut teacher);
+    for row in 0..3 {
+        let total: f64 = (0..6).map(|m| model.mode_probability(&ws, row, m)).sum();
+        assert!((total - 1.0).abs() < 1e-6, "{total}");
+        let (lat, lon) = (samples.manoeuvre[2 * row], samples.manoeuvre[2 * row + 1]);
+        let mode = usize::from(lon) * 3 + usize::from(lat);
+        let (a, b) = (
+            model.mode_gaussian(&ws, row, mode, 2),
+            model.gaussian(&teacher, row, 2),
+        );
+        assert!((a.mu_y_m - b.mu_y_m).abs() < 1e-6 && (a.sigma_y_m - b.sigma_y_m).abs() < 1e-6);
+    }
 }
 
 #[test]

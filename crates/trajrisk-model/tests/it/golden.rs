@@ -64,6 +64,7 @@ fn forward_and_losses_match_pytorch() {
         sv_mask: &mask,
         sv_hist_valid: &valid,
         fut: Some(&fut),
+        manoeuvre: None,
     };
     arrays.validate().unwrap();
     let scale = f32s(&st, "norm.target_scale_m");
