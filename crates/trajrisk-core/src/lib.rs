@@ -10,6 +10,7 @@ pub mod frame;
 pub mod kinematics;
 pub mod law;
 pub mod metrics;
+pub mod mixture;
 pub mod prediction;
 pub mod protocol;
 pub mod scene;

@@ -70,6 +70,13 @@ pub struct HorizonMetrics {
     pub ade_m: f64,
     /// Final displacement error (last step), m.
     pub fde_m: f64,
+    /// For a prediction of several modes: minimum ADE/FDE over the modes, miss rate, manoeuvre
+    /// accuracy, Brier score (flattened into the same object). The other figures are then the
+    /// field's: RMSE, ADE and FDE of the most probable mode, NLL and coverage of the mixture
+    /// (coverage: the truth within the mixture's highest-density region of mass 0.393 /
+    /// 0.865, estimated by draws), no per-axis coverage.
+    #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
+    pub modes: Option<crate::mixture::ModeMetrics>,
 }
 
 /// Accumulates squared errors per future step; mergeable, so that shards can be scored in
@@ -287,6 +294,7 @@ impl MetricsAccumulator {
             coverage_1sigma_y: per_horizon(&as_f64(&self.within_1sigma_y)),
             ade_m: self.sum_dist_m / (n * self.n_steps as f64),
             fde_m: self.sum_final_m / n,
+            modes: None,
         }
     }
 

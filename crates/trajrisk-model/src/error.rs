@@ -65,6 +65,15 @@ pub enum ModelError {
         "{path}: the weights give a non-finite prediction for sample {sample}; they are unusable"
     )]
     NonFinitePrediction { path: PathBuf, sample: usize },
+    /// A network with manoeuvre modes trained or scored on samples without labels.
+    #[error(
+        "the samples have no manoeuvre labels, which a network with `manoeuvres = \"{manoeuvres}\"` \
+         needs to {purpose}; a cache written before the labels existed must be prepared again"
+    )]
+    NoManoeuvreLabels {
+        manoeuvres: &'static str,
+        purpose: &'static str,
+    },
     /// Training was stopped on purpose (the test hook that simulates a kill).
     #[error("training aborted after {steps} steps")]
     Aborted { steps: usize },

@@ -9,7 +9,32 @@ use crate::config::RunConfig;
 use crate::engine::Engine;
 use crate::error::ModelError;
 use crate::inputs::{InputError, Normalization, SampleArrays};
+use crate::model::CspGanLstm;
 use crate::train::{self, files};
+
+/// One target's manoeuvre modes, in the network's order (see [`Predictor::mode_names`]):
+/// each mode's probability and its law; one mode of probability 1 for a network without the
+/// manoeuvre head.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModePrediction {
+    /// Probability of each mode (they sum to 1).
+    pub probability: Vec<f64>,
+    /// Each mode's prediction, in the target's frame at t0 like [`Predictor::predict`]'s.
+    pub modes: Vec<Prediction>,
+}
+
+impl ModePrediction {
+    /// Index of the most probable mode (the first on ties).
+    pub fn most_probable(&self) -> usize {
+        (0..self.probability.len()).fold(0, |best, m| {
+            if self.probability[m] > self.probability[best] {
+                m
+            } else {
+                best
+            }
+        })
+    }
+}
 
 /// A trained model ready to predict.
 #[derive(Debug)]
@@ -157,6 +182,75 @@ impl Predictor {
                 path: self.weights_path.clone(),
                 sample: indices[sample],
             });
+        }
+        Ok(out)
+    }
+
+    /// Modes each prediction has: 6 with the manoeuvre head, else 1.
+    pub fn modes(&self) -> usize {
+        self.config.model.manoeuvres.modes()
+    }
+
+    /// The modes' names in order: `lateral/longitudinal` (`"keep/normal"`, `"left/normal"`,
+    /// ..., `"right/braking"`), or `["all"]` without the manoeuvre head.
+    pub fn mode_names(&self) -> Vec<String> {
+        if self.modes() == 1 {
+            return vec!["all".to_owned()];
+        }
+        (0..self.modes())
+            .filter_map(trajrisk_data::manoeuvre::mode_name)
+            .collect()
+    }
+
+    /// Predicts every sample of `inputs` with all its modes and their probabilities, each
+    /// mode with the run's calibrated law; see [`Self::predict`] for the frame.
+    pub fn predict_modes(
+        &mut self,
+        inputs: &SampleArrays<'_>,
+    ) -> Result<Vec<ModePrediction>, ModelError> {
+        let arrays = SampleArrays {
+            fut: None,
+            ..*inputs
+        };
+        arrays.validate()?;
+        arrays.check_config(&self.config.model)?;
+        let all: Vec<usize> = (0..arrays.n).collect();
+        let mut out = Vec::with_capacity(arrays.n);
+        for batch in all.chunks(self.engine.max_batch()) {
+            self.engine.forward_visit(
+                &self.params,
+                &self.norm,
+                &arrays,
+                batch,
+                |model, ws, idx| {
+                    for row in 0..idx.len() {
+                        let m = CspGanLstm::decoded_modes(ws);
+                        out.push(ModePrediction {
+                            probability: (0..m)
+                                .map(|mode| model.mode_probability(ws, row, mode))
+                                .collect(),
+                            modes: (0..m)
+                                .map(|mode| model.mode_prediction(ws, row, mode))
+                                .collect(),
+                        });
+                    }
+                },
+            );
+        }
+        for (sample, target) in out.iter_mut().enumerate() {
+            for p in &mut target.modes {
+                if let Some(c) = &self.calibration {
+                    c.apply_prediction(p);
+                }
+                if !p.steps.iter().all(train::gaussian_is_finite)
+                    || !target.probability.iter().all(|v| v.is_finite())
+                {
+                    return Err(ModelError::NonFinitePrediction {
+                        path: self.weights_path.clone(),
+                        sample,
+                    });
+                }
+            }
         }
         Ok(out)
     }

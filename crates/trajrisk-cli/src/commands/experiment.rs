@@ -305,6 +305,7 @@ mod tests {
                 coverage_1sigma_y: None,
                 ade_m: 0.0,
                 fde_m: 0.0,
+                modes: None,
             },
         }];
         let rows = rows(ExperimentKind::Ablation, &vs, &results);

@@ -22,6 +22,13 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         args.quiet,
     )?;
     write_learning_curve(&args.out)?;
+    if summary.unlabelled != [0, 0] {
+        eprintln!(
+            "left out {} training and {} validation windows whose manoeuvre could not be \
+             labelled (no lane at t0 or at a window end)",
+            summary.unlabelled[0], summary.unlabelled[1]
+        );
+    }
     eprintln!(
         "trained {} epochs; best validation loss {:.4}; weights in {}",
         summary.epochs,

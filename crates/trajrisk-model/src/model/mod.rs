@@ -40,6 +40,7 @@ use crate::params::{ParamLayout, TensorSpec};
 use trajrisk_data::manoeuvre::{LATERAL, LONGITUDINAL, UNKNOWN};
 
 mod backward;
+mod outputs;
 
 /// The social grid of eq. (8): `GRID[row][col]` is the SV slot at that cell, `None` the OV.
 /// Rows: (lff, eff, rff), (lf, ef, rf), (la, OV, ra), (lb, eb, rb).
@@ -418,20 +419,6 @@ impl CspGanLstm {
         self.forward_pass(params, norm, arrays, indices, ws, false);
     }
 
-    /// The same pass with the manoeuvre head decoding every mode, and the state
-    /// [`Self::backward`] needs (for gradient checks of the modes' outputs).
-    #[cfg(test)]
-    pub(crate) fn forward_all_modes(
-        &self,
-        params: &[f32],
-        norm: &Normalization,
-        arrays: &SampleArrays<'_>,
-        indices: &[usize],
-        ws: &mut Workspace,
-    ) {
-        self.forward_with(params, norm, arrays, indices, ws, false, true);
-    }
-
     /// The same outputs for inference: the SV encoder runs only over the slots occupied at t0
     /// (an absent slot's state is never read: channel 2 puts zeros in its cell, channel 3
     /// masks it out), so a scene whose targets have a few neighbours each encodes those few
@@ -709,76 +696,6 @@ impl CspGanLstm {
     /// Rows of the last forward pass.
     pub fn rows(ws: &Workspace) -> usize {
         ws.rows
-    }
-
-    /// The predictions of the last forward pass, one per sample, in the OV frame at t0: the
-    /// most probable mode's when the pass decoded several.
-    pub fn predictions(&self, ws: &Workspace) -> Vec<Prediction> {
-        (0..ws.rows)
-            .map(|r| self.mode_prediction(ws, r, self.most_probable_mode(ws, r)))
-            .collect()
-    }
-
-    /// Mode `mode`'s prediction of sample `row` of the last forward pass.
-    pub fn mode_prediction(&self, ws: &Workspace, row: usize, mode: usize) -> Prediction {
-        Prediction::gaussian(
-            self.config.step_s,
-            (0..self.config.future_len)
-                .map(|k| self.mode_gaussian(ws, row, mode, k))
-                .collect(),
-        )
-    }
-
-    /// Modes decoded by the last forward pass (1 for a training pass or without the head).
-    pub fn decoded_modes(ws: &Workspace) -> usize {
-        ws.modes
-    }
-
-    /// The probability of mode `mode` for sample `row` of the last forward pass (1 for the
-    /// one mode of a network without the head, or of a training pass).
-    pub fn mode_probability(&self, ws: &Workspace, row: usize, mode: usize) -> f64 {
-        if ws.modes == 1 {
-            return 1.0;
-        }
-        let nl = LATERAL.len();
-        let (lat, lon) = (mode % nl, mode / nl);
-        f64::from(ws.lat_p[row * nl + lat]) * f64::from(ws.lon_p[row * LONGITUDINAL.len() + lon])
-    }
-
-    /// The lateral and longitudinal class probabilities of sample `row` of the last pass
-    /// (with the manoeuvre head; empty without it).
-    pub fn class_probabilities<'w>(&self, ws: &'w Workspace, row: usize) -> (&'w [f32], &'w [f32]) {
-        if self.manoeuvre.is_none() {
-            return (&[], &[]);
-        }
-        let (nl, ng) = (LATERAL.len(), LONGITUDINAL.len());
-        (
-            &ws.lat_p[row * nl..(row + 1) * nl],
-            &ws.lon_p[row * ng..(row + 1) * ng],
-        )
-    }
-
-    /// The most probable decoded mode of sample `row` (the first on ties).
-    pub fn most_probable_mode(&self, ws: &Workspace, row: usize) -> usize {
-        (0..ws.modes).fold(0, |best, m| {
-            if self.mode_probability(ws, row, m) > self.mode_probability(ws, row, best) {
-                m
-            } else {
-                best
-            }
-        })
-    }
-
-    /// The Gaussian of sample `row` at future step `step` of the last forward pass (the most
-    /// probable mode's when it decoded several).
-    pub fn gaussian(&self, ws: &Workspace, row: usize, step: usize) -> Gaussian2 {
-        self.mode_gaussian(ws, row, self.most_probable_mode(ws, row), step)
-    }
-
-    /// Mode `mode`'s Gaussian of sample `row` at future step `step`.
-    pub fn mode_gaussian(&self, ws: &Workspace, row: usize, mode: usize, step: usize) -> Gaussian2 {
-        let rows = ws.modes * ws.rows;
-        gaussian_at(&ws.out, step * rows + mode * ws.rows + row)
     }
 }
 
