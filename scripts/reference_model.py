@@ -5,7 +5,10 @@ parameter names), used to generate the golden test file and to time PyTorch side
 Never needed by the README commands, the tests or CI: the golden file it writes is committed.
 
     python scripts/reference_model.py golden testdata/golden/csp_gan_lstm_small.safetensors
+    python scripts/reference_model.py golden --manoeuvres lateral_longitudinal \
+        testdata/golden/csp_gan_lstm_modes_small.safetensors
     python scripts/reference_model.py bench --threads 2      # PyTorch eager timings
+    python scripts/reference_model.py bench --threads 2 --manoeuvres lateral_longitudinal
 
 Needs torch, numpy and safetensors (pip install torch numpy safetensors).
 Conventions mirrored from the Rust crate (see its module docs):
@@ -18,7 +21,12 @@ Conventions mirrored from the Rust crate (see its module docs):
   output LeakyReLU(sum alpha_i W h_i), zero when no SV is present;
 - head: mu = base + scale * raw, log sigma = log scale + clamp(raw, -8, 8),
   rho = tanh(clamp(raw, -3.8, 3.8)); base zero (target "position") or the constant-velocity
-  extrapolation (target "cv_residual"); scale per step and axis from the normalisation.
+  extrapolation (target "cv_residual"); scale per step and axis from the normalisation;
+- manoeuvres "lateral_longitudinal" (CS-LSTM(M)): op_lat (3: keep, left, right) and op_lon
+  (2: normal, braking) on the context, class probabilities their softmax; the decoder's input
+  at every step is [ctx, onehot(lat), onehot(lon)]; mode m = lon * 3 + lat with probability
+  p_lat[lat] * p_lon[lon]; training conditions the decoder on the true labels and adds the
+  cross-entropy of both classifiers to the path loss. Config key absent means "none".
 """
 import argparse
 import json
@@ -40,6 +48,9 @@ SV_COLS = {"pos": [0, 1], "pos_rel": [0, 1, 6, 7], "pos_vel": [0, 1, 2, 3],
 DEFAULT = dict(channels="1+2+3", features="pos_vel_acc_rel", embedding_size=32, encoder_size=64,
                decoder_size=128, dyn_embedding_size=32, conv1_depth=64, conv2_depth=16,
                attention_size=32, history_steps=16, future_steps=25, step_s=0.2, target="position")
+MANOEUVRES = ("none", "lateral_longitudinal")
+N_LAT, N_LON = 3, 2  # lateral: keep, left, right; longitudinal: normal, braking
+N_MODES = N_LAT * N_LON  # mode m = lon * N_LAT + lat
 
 
 def leaky(x):
@@ -71,11 +82,41 @@ class CspGanLstm(nn.Module):
         if self.attention:
             self.gat_proj = nn.Linear(h, cfg["attention_size"])
             ctx += cfg["attention_size"]
-        self.dec = nn.LSTM(ctx, cfg["decoder_size"])
+        self.manoeuvres = cfg.get("manoeuvres", "none")
+        assert self.manoeuvres in MANOEUVRES, self.manoeuvres
+        self.modes = self.manoeuvres == "lateral_longitudinal"
+        extra = N_LAT + N_LON if self.modes else 0
+        self.dec = nn.LSTM(ctx + extra, cfg["decoder_size"])
         self.op = nn.Linear(cfg["decoder_size"], 5)
+        # Registered after op: every layer before dec draws the unimodal network's initial values.
+        if self.modes:
+            self.op_lat = nn.Linear(ctx, N_LAT)
+            self.op_lon = nn.Linear(ctx, N_LON)
 
-    def forward(self, ov_hist, sv_hist, sv_mask, sv_valid, norm):
-        """Returns the head outputs in metres, [F, B, 5]: mu_x, mu_y, ln sigma_x, ln sigma_y, rho."""
+    def forward(self, ov_hist, sv_hist, sv_mask, sv_valid, norm, manoeuvre=None):
+        """Manoeuvres "none": the head outputs in metres, [F, B, 5]: mu_x, mu_y, ln sigma_x,
+        ln sigma_y, rho. "lateral_longitudinal": (out, lat_logp [B, 3], lon_logp [B, 2]), out
+        conditioned on `manoeuvre` ([B, 2] long: lat, lon) when given ([F, B, 5]), else every
+        mode's ([M, F, B, 5], m = lon * 3 + lat)."""
+        ctx = self.context(ov_hist, sv_hist, sv_mask, sv_valid, norm)
+        if not self.modes:
+            return self.decode(ctx, ov_hist, norm)
+        lat_logp = torch.log_softmax(self.op_lat(ctx), 1)
+        lon_logp = torch.log_softmax(self.op_lon(ctx), 1)
+        b = ctx.shape[0]
+        if manoeuvre is not None:
+            onehot = torch.cat([F.one_hot(manoeuvre[:, 0], N_LAT), F.one_hot(manoeuvre[:, 1], N_LON)], 1)
+            return self.decode(ctx, ov_hist, norm, onehot.to(ctx.dtype)), lat_logp, lon_logp
+        # All modes in one decoder batch (mode-major), the same as one decoder run per mode.
+        eye_lat, eye_lon = torch.eye(N_LAT, dtype=ctx.dtype), torch.eye(N_LON, dtype=ctx.dtype)
+        onehot = torch.stack([torch.cat([eye_lat[m % N_LAT], eye_lon[m // N_LAT]]) for m in range(N_MODES)])
+        onehot = onehot[:, None].expand(N_MODES, b, N_LAT + N_LON).reshape(N_MODES * b, -1)
+        rep = lambda x: x[None].expand(N_MODES, *x.shape).reshape(N_MODES * b, *x.shape[1:])
+        out = self.decode(rep(ctx), rep(ov_hist), norm, onehot)
+        return out.view(out.shape[0], N_MODES, b, 5).transpose(0, 1), lat_logp, lon_logp
+
+    def context(self, ov_hist, sv_hist, sv_mask, sv_valid, norm):
+        """The context vector [B, C]: dynamics embedding, social pooling, attention."""
         cfg = self.cfg
         b, t = ov_hist.shape[0], ov_hist.shape[1]
         h = cfg["encoder_size"]
@@ -104,7 +145,14 @@ class CspGanLstm(nn.Module):
             score = score.masked_fill(sv_mask <= 0.5, float("-inf"))
             alpha = torch.nan_to_num(torch.softmax(score, 1), nan=0.0)
             parts.append(leaky((alpha[..., None] * p_sv).sum(1)))
-        ctx = torch.cat(parts, 1)
+        return torch.cat(parts, 1)
+
+    def decode(self, ctx, ov_hist, norm, onehot=None):
+        """Decoder and head: [F, B, 5] in metres, the context (and the one-hots) at every step."""
+        cfg = self.cfg
+        b = ctx.shape[0]
+        if onehot is not None:
+            ctx = torch.cat([ctx, onehot], 1)
         fsteps = cfg["future_steps"]
         h_dec, _ = self.dec(ctx[None].expand(fsteps, b, ctx.shape[1]).contiguous())
         raw = self.op(h_dec)
@@ -137,6 +185,20 @@ def nll_loss(out, fut):
     z = zx ** 2 + zy ** 2 - 2 * rho * zx * zy
     nll = math.log(2 * math.pi) + out[..., 2] + out[..., 3] + 0.5 * torch.log(q) + z / (2 * q)
     return nll.sum(0).mean()
+
+
+def manoeuvre_ce(lat_logp, lon_logp, manoeuvre):
+    """Cross-entropy of both classifiers, each averaged over the batch: (ce_lat, ce_lon)."""
+    ce_lat = -lat_logp.gather(1, manoeuvre[:, 0:1]).mean()
+    ce_lon = -lon_logp.gather(1, manoeuvre[:, 1:2]).mean()
+    return ce_lat, ce_lon
+
+
+def synthetic_labels(b):
+    """Manoeuvre labels [B, 2] uint8 (lat, lon) for synthetic samples: the modes 0, 4, 2, 3, 1, 5
+    in turn (m = lon * 3 + lat), so six samples hold every class pair once."""
+    m = np.array([0, 4, 2, 3, 1, 5] * (b // 6 + 1))[:b]
+    return np.stack([m % N_LAT, m // N_LAT], 1).astype(np.uint8)
 
 
 def synthetic(b, t, f, seed):
@@ -186,10 +248,12 @@ def fit_norm(ov, sv, valid, fut, cfg):
     }
 
 
-def golden(path):
+def golden(path, manoeuvres="none"):
     from safetensors.numpy import save_file
     cfg = dict(DEFAULT, embedding_size=8, encoder_size=16, decoder_size=24, dyn_embedding_size=8,
                conv1_depth=12, conv2_depth=4, attention_size=8, target="cv_residual")
+    if manoeuvres != "none":  # "none" leaves the key out: the unimodal file's config has none
+        cfg["manoeuvres"] = manoeuvres
     torch.manual_seed(0)
     model = CspGanLstm(cfg).double()  # float64 reference: the comparison measures Rust's error only
     b = 6
@@ -200,26 +264,45 @@ def golden(path):
         # Round the weights to float32 so that both sides start from the same values.
         for p in model.parameters():
             p.copy_(p.float().double())
-        out = model(t(ov), t(sv), t(mask), t(valid), {k: t(v) for k, v in norm.items()})
+        inputs = (t(ov), t(sv), t(mask), t(valid), {k: t(v) for k, v in norm.items()})
+        extra = {}
+        if model.modes:
+            labels = synthetic_labels(b)
+            lab = torch.from_numpy(labels.astype(np.int64))
+            out, lat_logp, lon_logp = model(*inputs, manoeuvre=lab)  # teacher: the true labels
+            out_modes, lat_logp2, lon_logp2 = model(*inputs)
+            assert torch.equal(lat_logp, lat_logp2) and torch.equal(lon_logp, lon_logp2)
+            ce_lat, ce_lon = manoeuvre_ce(lat_logp, lon_logp, lab)
+            # Contiguous copies: safetensors writes a strided array's buffer, not its values.
+            extra = {"manoeuvre": labels, "out_modes": np.ascontiguousarray(out_modes.numpy()),
+                     "lat_prob": lat_logp.exp().numpy(), "lon_prob": lon_logp.exp().numpy()}
+        else:
+            out = model(*inputs)
         losses = {"rmse": rmse_loss(out, t(fut)).item(), "nll": nll_loss(out, t(fut)).item()}
+        if model.modes:
+            ce = ce_lat.item() + ce_lon.item()
+            losses.update({"ce_lat": ce_lat.item(), "ce_lon": ce_lon.item(),
+                           "total_rmse": losses["rmse"] + ce, "total_nll": losses["nll"] + ce})
     tensors = {f"param.{k}": v.float().numpy() for k, v in model.state_dict().items()}
     tensors.update({"ov_hist": ov, "sv_hist": sv, "sv_mask": mask, "sv_hist_valid": valid, "fut": fut})
     tensors.update({f"norm.{k}": v for k, v in norm.items()})
-    tensors["out"] = out.numpy()  # float64, [F, B, 5]
+    tensors["out"] = out.numpy()  # float64, [F, B, 5]; with manoeuvres the teacher output
+    tensors.update(extra)
     meta = {"config": json.dumps(cfg), "losses": json.dumps(losses), "generator": "scripts/reference_model.py golden",
             "torch": torch.__version__}
     save_file(tensors, path, metadata=meta)
     print(f"wrote {path}: {b} samples, losses {losses}")
 
 
-def bench(threads, steps):
+def bench(threads, steps, manoeuvres="none"):
     torch.set_num_threads(threads)
-    cfg = dict(DEFAULT)
+    cfg = dict(DEFAULT, manoeuvres=manoeuvres)
     model = CspGanLstm(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     ov, sv, mask, valid, fut = synthetic(256, 16, 25, seed=7)
     norm = {k: torch.from_numpy(v.astype(np.float32)) for k, v in fit_norm(ov, sv, valid, fut, cfg).items()}
     a = [torch.from_numpy(x) for x in (ov, sv, mask, valid, fut)]
+    lab = torch.from_numpy(synthetic_labels(256).astype(np.int64))
 
     def median(fn, n):
         for _ in range(3):
@@ -233,18 +316,24 @@ def bench(threads, steps):
 
     def step():
         opt.zero_grad()
-        loss = nll_loss(model(*a[:4], norm), a[4])
+        if model.modes:  # teacher: decoder on the true labels, path NLL plus both cross-entropies
+            out, lat_logp, lon_logp = model(*a[:4], norm, manoeuvre=lab)
+            ce_lat, ce_lon = manoeuvre_ce(lat_logp, lon_logp, lab)
+            loss = nll_loss(out, a[4]) + ce_lat + ce_lon
+        else:
+            loss = nll_loss(model(*a[:4], norm), a[4])
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
         opt.step()
 
-    def infer(n):
+    def infer(n):  # with manoeuvres: all six modes and both classifiers
         with torch.no_grad():
             model(a[0][:n], a[1][:n], a[2][:n], a[3][:n], norm)
 
     res = {"train_samples_per_s": 256 / median(step, steps),
            "infer_scene12_ms": 1e3 * median(lambda: infer(12), steps * 2),
-           "infer_batch256_ms": 1e3 * median(lambda: infer(256), steps * 2), "threads": threads}
+           "infer_batch256_ms": 1e3 * median(lambda: infer(256), steps * 2), "threads": threads,
+           "manoeuvres": manoeuvres, "torch": torch.__version__}
     print(json.dumps(res))
 
 
@@ -253,11 +342,13 @@ if __name__ == "__main__":
     sub = ap.add_subparsers(dest="cmd", required=True)
     g = sub.add_parser("golden")
     g.add_argument("path")
+    g.add_argument("--manoeuvres", choices=MANOEUVRES, default="none")
     bp = sub.add_parser("bench")
     bp.add_argument("--threads", type=int, default=2)
     bp.add_argument("--steps", type=int, default=15)
+    bp.add_argument("--manoeuvres", choices=MANOEUVRES, default="none")
     args = ap.parse_args()
     if args.cmd == "golden":
-        golden(args.path)
+        golden(args.path, args.manoeuvres)
     else:
-        bench(args.threads, args.steps)
+        bench(args.threads, args.steps, args.manoeuvres)
