@@ -119,6 +119,21 @@ pub fn nll_line(m: &HorizonMetrics) -> String {
     out
 }
 
+/// The figures of a prediction of several modes, on one line.
+pub fn modes_line(m: &trajrisk_core::mixture::ModeMetrics) -> String {
+    let opt = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
+    format!(
+        "{} modes: min ADE {:.3} m, min FDE {:.3} m, miss rate (min FDE > 2 m) {:.3}, \
+         manoeuvre accuracy {}, lateral Brier score {}",
+        m.modes,
+        m.min_ade_m,
+        m.min_fde_m,
+        m.miss_rate_2m,
+        opt(m.manoeuvre_accuracy),
+        opt(m.brier_lateral)
+    )
+}
+
 /// One named row of a Markdown metrics table.
 #[derive(Debug, Clone)]
 pub struct MetricsRow {

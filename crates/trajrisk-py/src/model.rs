@@ -105,7 +105,7 @@ impl Predictor {
     ///
     /// Returns a float64 array [N, F, 5]: (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho) per
     /// future step, positions in each target's frame at t0 (road axes, the target at the
-    /// origin).
+    /// origin). With a model of manoeuvre modes, the most probable mode (see predict_modes).
     fn predict<'py>(
         &self,
         py: Python<'py>,
@@ -114,62 +114,69 @@ impl Predictor {
         sv_mask: &Bound<'py, PyAny>,
         sv_hist_valid: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-        let protocol = self.lock()?.config.model.protocol();
-        let h = protocol.history_len;
-        let ov = f32_array(ov_hist, "ov_hist")?;
-        let n = match ov.shape[..] {
-            [n, t, OV_RAW_FEATURES] if t == h => n,
-            _ => {
-                return Err(shape(
-                    "ov_hist",
-                    &format!("[N, {h}, {OV_RAW_FEATURES}]"),
-                    &ov.shape,
-                ));
-            }
-        };
-        let sv = f32_array(sv_hist, "sv_hist")?;
-        if sv.shape != [n, SV_SLOTS, h, SV_RAW_FEATURES] {
-            return Err(shape(
-                "sv_hist",
-                &format!("[{n}, {SV_SLOTS}, {h}, {SV_RAW_FEATURES}]"),
-                &sv.shape,
-            ));
-        }
-        let mask = f32_array(sv_mask, "sv_mask")?;
-        if mask.shape != [n, SV_SLOTS] {
-            return Err(shape("sv_mask", &format!("[{n}, {SV_SLOTS}]"), &mask.shape));
-        }
-        let valid = f32_array(sv_hist_valid, "sv_hist_valid")?;
-        if valid.shape != [n, SV_SLOTS, h] {
-            return Err(shape(
-                "sv_hist_valid",
-                &format!("[{n}, {SV_SLOTS}, {h}]"),
-                &valid.shape,
-            ));
-        }
-        for (name, a) in [("sv_mask", &mask.data), ("sv_hist_valid", &valid.data)] {
-            if let Some(v) = a.iter().find(|&&v| v != 0.0 && v != 1.0) {
-                return Err(PyValueError::new_err(format!(
-                    "{name}: {v} (must be 0 or 1)"
-                )));
-            }
-        }
+        let inputs = self.inputs(ov_hist, sv_hist, sv_mask, sv_hist_valid)?;
+        let future_len = inputs.protocol.future_len;
         let predictions = compute(py, || {
-            let arrays = SampleArrays {
-                n,
-                protocol,
-                ov_hist: &ov.data,
-                sv_hist: &sv.data,
-                sv_mask: &mask.data,
-                sv_hist_valid: &valid.data,
-                fut: None,
-                manoeuvre: None,
-            };
             let mut p = self.inner.lock().map_err(|_| poisoned())?;
-            p.predict(&arrays).map_err(|e| chain(&e))
+            p.predict(&inputs.arrays()).map_err(|e| chain(&e))
         })?
         .map_err(Error::new_err)?;
-        prediction_array(py, &predictions, protocol.future_len)
+        prediction_array(py, &predictions, future_len)
+    }
+
+    /// Every manoeuvre mode of every sample (same arguments as predict), as a dict of float64
+    /// arrays: probability [N, M], mu_m [N, M, F, 2], sigma_m [N, M, F, 2], rho [N, M, F],
+    /// dof [N, M, F] (inf where a step is Gaussian), and manoeuvres, the M mode names
+    /// ("keep/normal", "left/normal", "right/normal", "keep/braking", ...). Positions in each
+    /// target's frame at t0, like predict. A model without modes gives one mode ("all") of
+    /// probability 1.
+    fn predict_modes<'py>(
+        &self,
+        py: Python<'py>,
+        ov_hist: &Bound<'py, PyAny>,
+        sv_hist: &Bound<'py, PyAny>,
+        sv_mask: &Bound<'py, PyAny>,
+        sv_hist_valid: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let inputs = self.inputs(ov_hist, sv_hist, sv_mask, sv_hist_valid)?;
+        let (n, f) = (inputs.n, inputs.protocol.future_len);
+        let (modal, names) = compute(py, || {
+            let mut p = self.inner.lock().map_err(|_| poisoned())?;
+            let names = p.mode_names();
+            p.predict_modes(&inputs.arrays())
+                .map(|m| (m, names))
+                .map_err(|e| chain(&e))
+        })?
+        .map_err(Error::new_err)?;
+        let m = names.len();
+        let mut probability = Vec::with_capacity(n * m);
+        let (mut mu, mut sigma) = (
+            Vec::with_capacity(n * m * f * 2),
+            Vec::with_capacity(n * m * f * 2),
+        );
+        let (mut rho, mut dof) = (Vec::with_capacity(n * m * f), Vec::with_capacity(n * m * f));
+        for target in &modal {
+            probability.extend_from_slice(&target.probability);
+            for p in &target.modes {
+                for (k, g) in p.steps.iter().enumerate() {
+                    mu.extend([g.mu_x_m, g.mu_y_m]);
+                    sigma.extend([g.sigma_x_m, g.sigma_y_m]);
+                    rho.push(g.rho);
+                    dof.push(p.tail(k).dof());
+                }
+            }
+        }
+        let out = PyDict::new(py);
+        out.set_item(
+            "probability",
+            probability.into_pyarray(py).reshape(vec![n, m])?,
+        )?;
+        out.set_item("mu_m", mu.into_pyarray(py).reshape(vec![n, m, f, 2])?)?;
+        out.set_item("sigma_m", sigma.into_pyarray(py).reshape(vec![n, m, f, 2])?)?;
+        out.set_item("rho", rho.into_pyarray(py).reshape(vec![n, m, f])?)?;
+        out.set_item("dof", dof.into_pyarray(py).reshape(vec![n, m, f])?)?;
+        out.set_item("manoeuvres", names)?;
+        Ok(out)
     }
 
     /// Predicts every vehicle around `ego_id` at native frame `frame` of a recording in one
@@ -269,4 +276,89 @@ fn shape(name: &str, expected: &str, got: &[usize]) -> PyErr {
         "{name}: expected shape {expected}, got {}",
         shape_str(got)
     ))
+}
+
+/// Arrays in the cache layout, checked against the model's protocol.
+struct Inputs {
+    n: usize,
+    protocol: trajrisk_core::TimeProtocol,
+    ov: Vec<f32>,
+    sv: Vec<f32>,
+    mask: Vec<f32>,
+    valid: Vec<f32>,
+}
+
+impl Inputs {
+    fn arrays(&self) -> SampleArrays<'_> {
+        SampleArrays {
+            n: self.n,
+            protocol: self.protocol,
+            ov_hist: &self.ov,
+            sv_hist: &self.sv,
+            sv_mask: &self.mask,
+            sv_hist_valid: &self.valid,
+            fut: None,
+            manoeuvre: None,
+        }
+    }
+}
+
+impl Predictor {
+    /// The four input arrays of predict and predict_modes, shapes and 0/1 masks checked.
+    fn inputs(
+        &self,
+        ov_hist: &Bound<'_, PyAny>,
+        sv_hist: &Bound<'_, PyAny>,
+        sv_mask: &Bound<'_, PyAny>,
+        sv_hist_valid: &Bound<'_, PyAny>,
+    ) -> PyResult<Inputs> {
+        let protocol = self.lock()?.config.model.protocol();
+        let h = protocol.history_len;
+        let ov = f32_array(ov_hist, "ov_hist")?;
+        let n = match ov.shape[..] {
+            [n, t, OV_RAW_FEATURES] if t == h => n,
+            _ => {
+                return Err(shape(
+                    "ov_hist",
+                    &format!("[N, {h}, {OV_RAW_FEATURES}]"),
+                    &ov.shape,
+                ));
+            }
+        };
+        let sv = f32_array(sv_hist, "sv_hist")?;
+        if sv.shape != [n, SV_SLOTS, h, SV_RAW_FEATURES] {
+            return Err(shape(
+                "sv_hist",
+                &format!("[{n}, {SV_SLOTS}, {h}, {SV_RAW_FEATURES}]"),
+                &sv.shape,
+            ));
+        }
+        let mask = f32_array(sv_mask, "sv_mask")?;
+        if mask.shape != [n, SV_SLOTS] {
+            return Err(shape("sv_mask", &format!("[{n}, {SV_SLOTS}]"), &mask.shape));
+        }
+        let valid = f32_array(sv_hist_valid, "sv_hist_valid")?;
+        if valid.shape != [n, SV_SLOTS, h] {
+            return Err(shape(
+                "sv_hist_valid",
+                &format!("[{n}, {SV_SLOTS}, {h}]"),
+                &valid.shape,
+            ));
+        }
+        for (name, a) in [("sv_mask", &mask.data), ("sv_hist_valid", &valid.data)] {
+            if let Some(v) = a.iter().find(|&&v| v != 0.0 && v != 1.0) {
+                return Err(PyValueError::new_err(format!(
+                    "{name}: {v} (must be 0 or 1)"
+                )));
+            }
+        }
+        Ok(Inputs {
+            n,
+            protocol,
+            ov: ov.data,
+            sv: sv.data,
+            mask: mask.data,
+            valid: valid.data,
+        })
+    }
 }

@@ -8,12 +8,13 @@
 //! Vehicles without a prediction (less than a full history) keep their constant-velocity
 //! motion.
 
-use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
+use trajrisk_core::scene::{Scene, SceneEgo, SceneMode, SceneVehicle};
 use trajrisk_core::{Prediction, RecordedTrack, Recording, TimeProtocol, VehicleState};
 use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
-use trajrisk_model::predictor::Predictor;
+use trajrisk_model::inputs::SampleArrays;
+use trajrisk_model::predictor::{ModePrediction, Predictor};
 use trajrisk_risk::{Assessment, RiskConfig, RiskError};
 pub use trajrisk_risk::{UncertainAssessment, UncertainCandidate};
 
@@ -61,9 +62,17 @@ pub struct PredictedScene {
     /// Per other vehicle: its prediction in the road frame, or `None` (no full history:
     /// constant velocity).
     pub predictions: Vec<Option<Prediction>>,
-    /// The risk scene (predicted means of the predicted vehicles).
+    /// Per other vehicle, with a predictor of manoeuvre modes: every mode in the road frame
+    /// with its probability (`None` without a prediction; empty without modes).
+    pub modes: Vec<Option<ModePrediction>>,
+    /// The risk scene (predicted means of the predicted vehicles; with modes, their modes).
     pub scene: Scene,
 }
+
+/// Modes less probable than this are left out of a scene (the others renormalised): each
+/// would cost the risk engine at least one draw per candidate for a weight of at most 0.001
+/// in any probability of contact.
+pub const MIN_SCENE_MODE_PROBABILITY: f64 = 1e-3;
 
 /// Builds and predicts the scene of `ego_id` at `frame`.
 pub fn predict_scene(
@@ -87,13 +96,21 @@ pub fn predict_scene(
     ctx.others.truncate(options.max_others);
     ctx.slots.truncate(options.max_others);
     let (buffers, has) = target_samples(rec, index, proto, &ctx.others, frame);
-    let mut predicted = if buffers.is_empty() {
-        Vec::new()
+    let (predicted, modal) = if buffers.is_empty() {
+        (Vec::new(), Vec::new())
+    } else if predictor.modes() > 1 {
+        let modal = predictor.predict_modes(&SampleArrays::from_buffers(&buffers, step_s))?;
+        let best = modal
+            .iter()
+            .map(|m| m.modes[m.most_probable()].clone())
+            .collect();
+        (best, modal)
     } else {
-        predictor.predict_buffers(&buffers, step_s)?
-    }
-    .into_iter();
+        (predictor.predict_buffers(&buffers, step_s)?, Vec::new())
+    };
+    let (mut predicted, mut modal) = (predicted.into_iter(), modal.into_iter());
     let mut predictions = Vec::with_capacity(ctx.others.len());
+    let mut modes = Vec::with_capacity(ctx.others.len());
     let mut others = Vec::with_capacity(ctx.others.len());
     for ((&k, &has), &slot) in ctx.others.iter().zip(&has).zip(&ctx.slots) {
         let track = &rec.tracks[k];
@@ -103,8 +120,18 @@ pub fn predict_scene(
         // Predictions are in the target's frame at t0: shift them to the road frame.
         let prediction =
             if has { predicted.next() } else { None }.map(|p| p.translated(s.x_m, s.y_m));
-        others.push(scene_vehicle(track, s, slot, prediction.as_ref()));
+        let mode = if has { modal.next() } else { None }.map(|m| ModePrediction {
+            probability: m.probability,
+            modes: m.modes.iter().map(|p| p.translated(s.x_m, s.y_m)).collect(),
+        });
+        let mut vehicle = scene_vehicle(track, s, slot, prediction.as_ref());
+        if let Some(m) = &mode {
+            vehicle.predicted = None;
+            vehicle.modes = Some(scene_modes(m));
+        }
+        others.push(vehicle);
         predictions.push(prediction);
+        modes.push(mode);
     }
     let scene = scene_around(rec, ctx.ego, frame, proto, step_s, others);
     Ok(PredictedScene {
@@ -112,8 +139,27 @@ pub fn predict_scene(
         ego: ctx.ego,
         others: ctx.others,
         predictions,
+        modes,
         scene,
     })
+}
+
+/// A vehicle's modes as the risk scene holds them: path and per-step law of every mode at
+/// least [`MIN_SCENE_MODE_PROBABILITY`] probable, the probabilities renormalised to 1.
+pub fn scene_modes(m: &ModePrediction) -> Vec<SceneMode> {
+    let kept: Vec<usize> = (0..m.probability.len())
+        .filter(|&i| m.probability[i] >= MIN_SCENE_MODE_PROBABILITY)
+        .collect();
+    // The most probable mode is always kept (probabilities sum to 1, so it is >= 1/6).
+    let kept = if kept.is_empty() {
+        vec![m.most_probable()]
+    } else {
+        kept
+    };
+    let total: f64 = kept.iter().map(|&i| m.probability[i]).sum();
+    kept.iter()
+        .map(|&i| SceneMode::from_prediction(m.probability[i] / total, &m.modes[i]))
+        .collect()
 }
 
 /// Another vehicle of a scene: its state at t0, its box, its slot around the ego and its

@@ -2,11 +2,13 @@
 //! (RMSE, NLL and 1-σ / 2-σ coverage per horizon, ADE, FDE), with the run's calibrated law
 //! applied when it has one (`"calibrated"` in the JSON says whether, `"law"` which:
 //! `"gaussian"`, also for an uncalibrated run, or `"student_t"` / `"student_t_max_likelihood"`).
+//! A run with manoeuvre modes adds the modes' figures; its RMSE, ADE and FDE are then the most
+//! probable mode's, its NLL and coverage the mixture's (see `trajrisk_core::mixture`).
 
 use anyhow::Result;
 use serde_json::json;
 use trajrisk::runs::{ModelSource, evaluate_run, open_cache};
-use trajrisk_cli::report::{metrics_table, nll_line};
+use trajrisk_cli::report::{metrics_table, modes_line, nll_line};
 use trajrisk_data::Split;
 use trajrisk_model::calibration::{Calibration, CalibrationLaw};
 
@@ -27,23 +29,18 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         .as_ref()
         .map_or(CalibrationLaw::Gaussian, |c| c.law);
     if args.json {
-        let out = json!({
-            "samples": m.samples,
-            "rmse_m": m.rmse_m,
-            "nll": m.nll,
-            "coverage_1sigma": m.coverage_1sigma,
-            "coverage_2sigma": m.coverage_2sigma,
-            "coverage_1sigma_x": m.coverage_1sigma_x,
-            "coverage_1sigma_y": m.coverage_1sigma_y,
-            "calibrated": calibration.is_some(),
-            "law": law.name(),
-            "ade_m": m.ade_m,
-            "fde_m": m.fde_m,
-        });
+        // Every figure of the metrics (with modes: `modes`, `min_ade_m`, `min_fde_m`,
+        // `miss_rate_2m`, `manoeuvre_accuracy`, `brier_lateral` too), and the law.
+        let mut out = serde_json::to_value(&m)?;
+        out["calibrated"] = json!(calibration.is_some());
+        out["law"] = json!(law.name());
         println!("{}", serde_json::to_string(&out)?);
     } else {
         print!("{}", metrics_table(&format!("model ({split_name})"), &m));
         print!("{}", nll_line(&m));
+        if let Some(modes) = &m.modes {
+            println!("{}", modes_line(modes));
+        }
         if law.is_student_t() {
             println!(
                 "law: a bivariate Student t per step (calibration.json); NLL of the t, coverage \
