@@ -159,7 +159,7 @@ pub struct ModelConfig {
     /// and its own decoded law (CS-LSTM(M)). Written to a run's `config.toml` only when not
     /// `none`, so a unimodal run stays readable by binaries that predate the head, and a run
     /// with modes is refused by them, naming the field.
-    #[serde(skip_serializing_if = "Manoeuvres::is_none")]
+    #[serde(default, skip_serializing_if = "Manoeuvres::is_none")]
     pub manoeuvres: Manoeuvres,
 }
 
@@ -203,6 +203,12 @@ pub enum TargetScale {
     Global,
 }
 
+/// The default is the shipped models' recipe (the paper's network predicting the residual
+/// from a constant-velocity extrapolation, with a 2 cm sigma floor: see
+/// `models/csp-gan-lstm-highd-sim/README.md` for why); [`ModelConfig::paper`] is the paper's
+/// literal head (`configs/paper.toml`). A run's `config.toml` always states every field but
+/// `manoeuvres` (absent: `none`); one written before `min_sigma_m` and `target_scale`
+/// existed reads them as the paper's (`run_dir::read_config`).
 impl Default for ModelConfig {
     fn default() -> Self {
         Self {
@@ -218,10 +224,21 @@ impl Default for ModelConfig {
             history_len: 16,
             future_len: 25,
             step_s: 0.2,
-            target: TargetMode::Position,
-            min_sigma_m: 0.0,
+            target: TargetMode::CvResidual,
+            min_sigma_m: 0.02,
             target_scale: TargetScale::PerStep,
             manoeuvres: Manoeuvres::None,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// The paper's network read literally: positions predicted directly, no sigma floor.
+    pub fn paper() -> Self {
+        Self {
+            target: TargetMode::Position,
+            min_sigma_m: 0.0,
+            ..Self::default()
         }
     }
 }
@@ -418,7 +435,7 @@ impl Default for TrainConfig {
             seed: 0,
             batch_size: 256,
             shard_size: 64,
-            rmse_epochs: 5,
+            rmse_epochs: 6,
             nll_epochs: 10,
             patience: 3,
             adam: AdamConfig::default(),

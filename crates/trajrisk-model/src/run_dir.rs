@@ -66,7 +66,19 @@ pub fn read_config(run: &Path) -> Result<RunConfig, ModelError> {
     let path = run.join(files::CONFIG);
     let bytes = read_verified(run, files::CONFIG)?;
     let text = String::from_utf8(bytes).map_err(|e| format_err(&path, e))?;
-    let config: RunConfig = toml::from_str(&text).map_err(|e| format_err(&path, e))?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(|e| format_err(&path, e))?;
+    // A run written before a field existed trained with the paper's value of it, whatever
+    // today's default.
+    if let Some(model) = table.get_mut("model").and_then(toml::Value::as_table_mut) {
+        for (key, paper) in [
+            ("min_sigma_m", toml::Value::Float(0.0)),
+            ("target_scale", toml::Value::String("per_step".to_owned())),
+            ("target", toml::Value::String("position".to_owned())),
+        ] {
+            model.entry(key).or_insert(paper);
+        }
+    }
+    let config: RunConfig = table.try_into().map_err(|e| format_err(&path, e))?;
     config
         .validate()
         .map_err(|source| ModelError::Config { path, source })?;

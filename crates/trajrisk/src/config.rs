@@ -237,4 +237,23 @@ mod tests {
         let data: DataConfig = load_table(Some(&path), "data").unwrap();
         assert_eq!(data, DataConfig::default());
     }
+
+    #[test]
+    fn without_a_file_training_gets_the_shipped_recipe_and_paper_toml_the_paper() {
+        use trajrisk_model::config::{Manoeuvres, ModelConfig, TargetMode};
+        let cache = ModelConfig::default().protocol();
+        let recipe = RunFile::load(None).unwrap().run_config(cache).model;
+        assert_eq!(recipe.target, TargetMode::CvResidual);
+        assert_eq!(recipe.min_sigma_m, 0.02);
+        let paper_file =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper.toml");
+        let paper = RunFile::load(Some(&paper_file)).unwrap();
+        let model = paper.run_config(cache).model;
+        assert_eq!(model, ModelConfig::paper());
+        assert_eq!(model.manoeuvres, Manoeuvres::None);
+        assert_eq!(
+            paper.risk().decision,
+            trajrisk_risk::config::DecisionRule::MeanContact
+        );
+    }
 }

@@ -370,3 +370,34 @@ fn a_unimodal_run_does_not_name_the_manoeuvre_head() {
             .is_none()
     );
 }
+
+#[test]
+fn a_run_written_before_the_floor_existed_reads_as_the_papers_head() {
+    // Such a run's config.toml has no `min_sigma_m` or `target_scale`: it trained without a
+    // floor, whatever today's default.
+    let (mut config, samples) = tiny_run();
+    config.train.rmse_epochs = 1;
+    config.train.nll_epochs = 0;
+    let dir = tempfile::tempdir().unwrap();
+    train(
+        dir.path(),
+        &config,
+        &data(&samples),
+        &TrainOptions::default(),
+        &mut Silent,
+    )
+    .unwrap();
+    let text = fs::read_to_string(dir.path().join(files::CONFIG)).unwrap();
+    let old: String = text
+        .lines()
+        .filter(|l| !l.starts_with("min_sigma_m") && !l.starts_with("target_scale"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(old, text);
+    crate::artefact::write_recorded(dir.path(), files::CONFIG, old.as_bytes()).unwrap();
+    fs::write(dir.path().join(files::CONFIG), &old).unwrap();
+    let read = read_config(dir.path()).unwrap();
+    assert_eq!(read.model.min_sigma_m, 0.0);
+    assert_eq!(read.model.target_scale, crate::config::TargetScale::PerStep);
+    assert_eq!(ModelConfig::default().min_sigma_m, 0.02);
+}

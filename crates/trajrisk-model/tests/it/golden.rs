@@ -56,7 +56,9 @@ impl Golden {
         let st = SafeTensors::deserialize(&bytes).unwrap();
         let (_, meta) = SafeTensors::read_metadata(&bytes).unwrap();
         let meta = meta.metadata().clone().unwrap();
-        let config: ModelConfig = serde_json::from_str(&meta["config"]).unwrap();
+        let mut config: ModelConfig = serde_json::from_str(&meta["config"]).unwrap();
+        // The reference has no sigma floor.
+        config.min_sigma_m = 0.0;
         let losses: serde_json::Value = serde_json::from_str(&meta["losses"]).unwrap();
         let model = CspGanLstm::new(&config);
         let mut params = vec![0.0; model.num_params()];
