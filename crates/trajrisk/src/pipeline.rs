@@ -14,7 +14,8 @@ use trajrisk_data::config::FrameProtocol;
 use trajrisk_data::context::{local_context, target_samples};
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::inputs::SampleArrays;
-use trajrisk_model::predictor::{ModePrediction, Predictor};
+pub use trajrisk_model::predictor::ModePrediction;
+use trajrisk_model::predictor::Predictor;
 use trajrisk_risk::{Assessment, RiskConfig, RiskError};
 pub use trajrisk_risk::{UncertainAssessment, UncertainCandidate};
 

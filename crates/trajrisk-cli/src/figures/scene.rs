@@ -30,7 +30,13 @@ pub struct VehicleSeries {
     pub history_xy_m: Vec<Option<[f64; 2]>>,
     pub truth_xy_m: Vec<Option<[f64; 2]>>,
     pub prediction: Option<Prediction>,
+    /// With a predictor of manoeuvre modes: every mode at least [`MIN_DRAWN_MODE`] probable,
+    /// its probability and mean path (the most probable one is `prediction`, with ellipses).
+    pub modes: Vec<(f64, Vec<[f64; 2]>)>,
 }
+
+/// Modes less probable than this are not drawn.
+pub const MIN_DRAWN_MODE: f64 = 0.02;
 
 /// A heat map of the figure.
 #[derive(Debug, Clone)]
@@ -262,6 +268,10 @@ fn trajectory_panel<DB: DrawingBackend>(
         if let Some(p) = &s.prediction {
             xs.extend(p.steps.iter().map(|g| g.mu_x_m));
         }
+        for (_, path) in &s.modes {
+            xs.extend(path.iter().map(|p| p[0]));
+            ys.extend(path.iter().map(|p| p[1]));
+        }
     }
     let bounds = |v: &[f64], pad: f64| {
         let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
@@ -290,7 +300,12 @@ fn trajectory_panel<DB: DrawingBackend>(
     let (y0, y1) = (below - 0.3, above + 0.3);
     let mut chart = panel_chart(
         area,
-        "(b) predictions (solid; ellipses of 39 % mass, a Gaussian's 1σ, at 1-5 s) vs truth (dashed)",
+        if fig.others.iter().any(|s| !s.modes.is_empty()) {
+            "(b) most probable mode (solid; ellipses of 39 % mass at 1-5 s), other modes (thin, \
+             width by probability) vs truth (dashed)"
+        } else {
+            "(b) predictions (solid; ellipses of 39 % mass, a Gaussian's 1σ, at 1-5 s) vs truth (dashed)"
+        },
         x0..x1,
         y0..y1,
         (
@@ -331,6 +346,13 @@ fn trajectory_panel<DB: DrawingBackend>(
             .map(|p| (p[0], p[1]))
             .collect();
         chart.draw_series(DashedLineSeries::new(truth, 5, 4, colour.stroke_width(2)))?;
+        for (probability, path) in &s.modes {
+            let width = (1.0 + 5.0 * probability).round() as u32;
+            chart.draw_series(LineSeries::new(
+                path.iter().map(|p| (p[0], p[1])),
+                colour.mix(0.35 + 0.5 * probability).stroke_width(width),
+            ))?;
+        }
         if let Some(p) = &s.prediction {
             let mean: Vec<(f64, f64)> = p.steps.iter().map(|g| (g.mu_x_m, g.mu_y_m)).collect();
             chart.draw_series(LineSeries::new(mean.clone(), colour.stroke_width(2)))?;
@@ -423,9 +445,30 @@ pub fn scene_figure<'a>(
         .collect();
     let step_s = proto.step_frames as f64 / rec.frame_rate_hz;
     let shift = |t_s: f64| x0 + v0 * t_s;
-    let series = |k: usize, prediction: Option<&trajrisk_core::Prediction>, label: String| {
+    let series = |k: usize,
+                  prediction: Option<&trajrisk_core::Prediction>,
+                  modes: Option<&trajrisk::pipeline::ModePrediction>,
+                  label: String| {
         let t = &rec.tracks[k];
+        let relative = |path: &trajrisk_core::Prediction| -> Vec<[f64; 2]> {
+            path.steps
+                .iter()
+                .enumerate()
+                .map(|(j, g)| [g.mu_x_m - shift((j + 1) as f64 * path.step_s), g.mu_y_m])
+                .collect()
+        };
+        let modes = modes
+            .filter(|m| m.modes.len() > 1)
+            .map(|m| {
+                let best = m.most_probable();
+                (0..m.modes.len())
+                    .filter(|&i| i != best && m.probability[i] >= MIN_DRAWN_MODE)
+                    .map(|i| (m.probability[i], relative(&m.modes[i])))
+                    .collect()
+            })
+            .unwrap_or_default();
         VehicleSeries {
+            modes,
             label,
             history_vx_mps: hist_frames
                 .iter()
@@ -458,20 +501,27 @@ pub fn scene_figure<'a>(
             }),
         }
     };
-    let ego = series(ps.ego, None, format!("ego {}", ego_track.track_id));
+    let ego = series(ps.ego, None, None, format!("ego {}", ego_track.track_id));
     let others = ps
         .others
         .iter()
         .zip(&ps.predictions)
-        .filter(|(k, _)| {
+        .enumerate()
+        .filter(|(_, (k, _))| {
             // Keep the trajectory panel readable: vehicles within 120 m of the ego.
             rec.tracks[**k]
                 .state_at(ps.frame)
                 .is_some_and(|s| (s.x_m - x0).abs() <= 120.0)
         })
-        .map(|(&k, p)| {
+        .map(|(i, (&k, p))| {
             let tag = if p.is_some() { "" } else { " (CV)" };
-            series(k, p.as_ref(), format!("{}{tag}", rec.tracks[k].track_id))
+            let modes = ps.modes.get(i).and_then(Option::as_ref);
+            series(
+                k,
+                p.as_ref(),
+                modes,
+                format!("{}{tag}", rec.tracks[k].track_id),
+            )
         })
         .collect();
     // (c) lane keeping; (d) the lane change whose best candidate is safest.
