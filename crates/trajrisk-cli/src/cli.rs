@@ -227,6 +227,9 @@ pub struct BenchArgs {
     /// Timed steps per figure (the median is reported; at least 10).
     #[arg(long, default_value_t = 15)]
     pub steps: usize,
+    /// The network with the manoeuvre head (six modes decoded at inference).
+    #[arg(long)]
+    pub manoeuvres: bool,
     /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,

@@ -123,6 +123,43 @@ def test_predictions_score_as_the_command_s_eval(repo, cli, cache):
         np.testing.assert_allclose((d2 <= radius).mean(0)[steps], theirs[key], rtol=0, atol=1e-9)
 
 
+def test_predict_modes_is_a_mixture_whose_most_probable_mode_is_predict(repo, cli, cache):
+    out, _ = cache
+    p = trajrisk.Predictor()
+    c = trajrisk.load_cache(out)
+    idx = np.nonzero(c["split"] == 2)[0]
+    args = (c["ov_hist"][idx], c["sv_hist"][idx], c["sv_mask"][idx], c["sv_hist_valid"][idx])
+    modes = p.predict_modes(*args)
+    n, m = len(idx), len(modes["manoeuvres"])
+    assert modes["probability"].shape == (n, m)
+    assert modes["mu_m"].shape == modes["sigma_m"].shape == (n, m, 25, 2)
+    assert modes["rho"].shape == modes["dof"].shape == (n, m, 25)
+    np.testing.assert_allclose(modes["probability"].sum(1), 1.0, atol=1e-6)
+    assert np.all(modes["sigma_m"] > 0) and np.all(np.abs(modes["rho"]) < 1)
+    best = modes["probability"].argmax(1)
+    rows = np.arange(n)
+    pred = p.predict(*args)
+    np.testing.assert_array_equal(pred[:, :, :2], modes["mu_m"][rows, best])
+    np.testing.assert_array_equal(pred[:, :, 2:4], modes["sigma_m"][rows, best])
+    if m == 1:
+        assert modes["manoeuvres"] == ["all"]
+        return
+    assert modes["manoeuvres"][:3] == ["keep/normal", "left/normal", "right/normal"]
+    # The command's NLL is the mixture's: sum over the modes of p_m times each mode's t density.
+    theirs = cli_json(cli, "eval", "--run", repo / "models" / "csp-gan-lstm-highd-sim",
+                      "--data", out, "--json")
+    assert theirs["modes"] == m
+    fut = c["fut"][idx].astype(np.float64)[:, None]
+    mu, sd, rho, nu = modes["mu_m"], modes["sigma_m"], modes["rho"], modes["dof"]
+    zx, zy = (fut[..., 0] - mu[..., 0]) / sd[..., 0], (fut[..., 1] - mu[..., 1]) / sd[..., 1]
+    d2 = (zx * zx - 2 * rho * zx * zy + zy * zy) / (1 - rho * rho)
+    log_f = -(np.log(2 * np.pi) + np.log(sd[..., 0]) + np.log(sd[..., 1])
+              + 0.5 * np.log(1 - rho * rho) + (nu / 2 + 1) * np.log1p(d2 / nu))
+    density = (modes["probability"][..., None] * np.exp(log_f)).sum(1)
+    steps = [4, 9, 14, 19, 24]
+    np.testing.assert_allclose(-np.log(density).mean(0)[steps], theirs["nll"], rtol=1e-6)
+
+
 def test_predict_scene_and_assess_equal_the_command_s_assess(repo, cli, recording, tmp_path):
     scenes = cli_json(cli, "scenes", "--format", "highd", "--input", repo / SAMPLE, "--kind",
                       "cut-in", "--json")["scenes"]

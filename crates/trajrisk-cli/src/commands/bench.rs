@@ -1,10 +1,10 @@
 //! `trajrisk bench`: the engine's training throughput and inference latency on synthetic
-//! batches of the paper's shapes.
+//! batches of the paper's shapes (`--manoeuvres`: with the manoeuvre head).
 
 use anyhow::Result;
 use trajrisk::runs::with_threads;
 use trajrisk_model::bench::{self, BenchOptions};
-use trajrisk_model::config::{ModelConfig, TrainConfig};
+use trajrisk_model::config::{Manoeuvres, ModelConfig, TrainConfig};
 
 use crate::cli::BenchArgs;
 
@@ -14,7 +14,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         steps: args.steps.max(10),
     };
     let report = with_threads(args.threads, || {
-        bench::run(&ModelConfig::default(), &TrainConfig::default(), opts)
+        let config = ModelConfig {
+            manoeuvres: if args.manoeuvres {
+                Manoeuvres::LateralLongitudinal
+            } else {
+                Manoeuvres::None
+            },
+            ..ModelConfig::default()
+        };
+        bench::run(&config, &TrainConfig::default(), opts)
     })?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);

@@ -197,7 +197,18 @@ class Predictor:
         sv_hist_valid: npt.ArrayLike,
     ) -> npt.NDArray[np.float64]:
         """[N, F, 5] (mu_x_m, mu_y_m, sigma_x_m, sigma_y_m, rho) in each target's frame at t0,
-        from arrays in the cache layout."""
+        from arrays in the cache layout; with manoeuvre modes, the most probable mode."""
+    def predict_modes(
+        self,
+        ov_hist: npt.ArrayLike,
+        sv_hist: npt.ArrayLike,
+        sv_mask: npt.ArrayLike,
+        sv_hist_valid: npt.ArrayLike,
+    ) -> Dict[str, Any]:
+        """Every manoeuvre mode (same arguments as predict): "probability" [N, M], "mu_m"
+        [N, M, F, 2], "sigma_m" [N, M, F, 2], "rho" [N, M, F], "dof" [N, M, F] (inf where a
+        step is Gaussian), "manoeuvres" (M names, "keep/normal", ...); one mode "all" of
+        probability 1 for a model without modes."""
     def predict_scene(self, recording: Recording, ego_id: int, frame: int) -> Dict[str, Any]:
         """Every vehicle around the ego predicted as ``trajrisk assess`` does: "scene" (for
         assess), "covariances" ({id: [F, 3]}, or [F, 4] with a Student t's dof last),
