@@ -22,3 +22,18 @@ print(f'| pooled | {n} | {f(pooled(2))} | {f(pooled(3))} | {f(pooled(4))} | {poo
 for h in (0,4):
     ratio=[r[4][h]/r[2][h] for r in rows]
     print(f'model/CV at {h+1} s per file: mean {statistics.mean(ratio):.3f}, sd {statistics.pstdev(ratio):.3f}, min {min(ratio):.2f}, max {max(ratio):.2f}')
+# The law, pooled over the windows (NLL the mixture's for a model of modes), when eval gave it.
+laws=[]
+for l in open(sys.argv[1]):
+    p=l.split()
+    if len(p)<3: continue
+    m=json.loads(re.search(r'MODEL=(.*)$',l).group(1))
+    if m.get('nll'): laws.append((int(p[1]),m))
+if laws:
+    n=sum(w for w,_ in laws)
+    for key in ('nll','coverage_1sigma','coverage_2sigma'):
+        v=[sum(w*m[key][h] for w,m in laws)/n for h in range(5)]
+        print(f'pooled {key} at 1-5 s: '+' / '.join(f'{x:.2f}' for x in v))
+    for key in ('min_fde_m','manoeuvre_accuracy','brier_lateral'):
+        if all(m.get(key) is not None for _,m in laws):
+            print(f'pooled {key}: {sum(w*m[key] for w,m in laws)/n:.3f}')

@@ -107,7 +107,10 @@ def test_predictions_score_as_the_command_s_eval(repo, cli, cache):
     np.testing.assert_allclose(ours, theirs["rmse_m"], rtol=0, atol=1e-6)
     # The shipped model's law is a bivariate Student t per step: its NLL and the coverage of
     # its ellipses of mass 0.393 / 0.865, from the t's textbook density and radius law here,
-    # equal the command's.
+    # equal the command's (for a model of modes the command scores the mixture: see
+    # test_predict_modes_is_a_mixture_whose_most_probable_mode_is_predict).
+    if theirs.get("modes"):
+        return
     nu = p.dof
     assert nu.shape == (25,) and np.all(np.isfinite(nu)) and np.all(nu >= 1)
     fut = c["fut"][test].astype(np.float64)
