@@ -4,11 +4,13 @@
 
 mod common;
 
+use trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES;
+
 libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let dir = common::scratch().join("commonroad");
     let path = common::put(&dir, "scenario.xml", Some(data));
     for smoothing in [None, Some(1.0)] {
-        match trajrisk_data::commonroad::read_file(&path, 1, smoothing, 0.2) {
+        match trajrisk_data::commonroad::read_file(&path, 1, smoothing, 0.2, DEFAULT_MAX_INPUT_BYTES) {
             Ok((rec, _)) => {
                 for t in &rec.tracks {
                     assert_eq!(t.states.len(), t.lane.len());

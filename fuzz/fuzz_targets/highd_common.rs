@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use trajrisk_data::highd::{HighdFiles, read_recording};
+use trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES;
 
 pub const RECORDING_META: &[u8] = include_bytes!("../../testdata/highd-tiny/01_recordingMeta.csv");
 pub const TRACKS_META: &[u8] = include_bytes!("../../testdata/highd-tiny/01_tracksMeta.csv");
@@ -39,7 +40,7 @@ pub fn run(which: Which, data: &[u8]) {
         tracks: crate::common::put(&dir, "01_tracks.csv", Some(pick(Which::Tracks, TRACKS))),
     };
     for smoothing in [None, Some(1.0)] {
-        match read_recording(&files, smoothing) {
+        match read_recording(&files, smoothing, DEFAULT_MAX_INPUT_BYTES) {
             Ok((rec, _)) => check(&rec),
             Err(e) => {
                 let all: Vec<&Path> = files.all().to_vec();

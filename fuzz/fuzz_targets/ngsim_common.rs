@@ -1,12 +1,13 @@
 //! The NGSIM reader on one file holding the fuzz input.
 
+use trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES;
 use trajrisk_data::ngsim::read_file;
 
 pub fn run(name: &str, data: &[u8]) {
     let dir = crate::common::scratch().join("ngsim");
     let path = crate::common::put(&dir, name, Some(data));
     for smoothing in [None, Some(1.0)] {
-        match read_file(&path, 1, smoothing) {
+        match read_file(&path, 1, smoothing, DEFAULT_MAX_INPUT_BYTES) {
             Ok(recs) => {
                 for (rec, _) in &recs {
                     for t in &rec.tracks {
