@@ -19,6 +19,14 @@
 //! reported time is an instant at which the boxes touch, at most `tolerance_s` after the true
 //! first contact. The horizon end is an ordinary instant: a contact exactly at t0 + t_f is
 //! found. A graze shorter than `tolerance_s` that falls between two probes can be missed.
+//!
+//! What is skipped without probing uses a second, tighter bound on turning: a box whose
+//! projection on `L` is `e` can grow it by at most `r - e` however it turns, so a heading that
+//! may jump (slow vehicles, whose heading is held below the hold speed) costs `r - e` per box
+//! rather than `2 r`. It only decides which whole stretches (from a sample to a later sample,
+//! or the rest of a sub-step) are left unprobed; the probes themselves step by the bound
+//! above. A stretch proved apart is one no search finds a contact in, and a search's state at
+//! a sample is only that sample, so every result is the one of the search that probes it all.
 
 use crate::candidate::Motion;
 use crate::obb::{AxisGaps, axis_gaps_obb_obb};
@@ -95,7 +103,20 @@ pub fn time_to_collision_from<A: Motion, B: Motion>(
     params: &TtcParams,
     start_j: usize,
 ) -> (Option<f64>, TtcStats) {
-    let mut search = Search {
+    search::<A, B, true>(grid, ego, other, params, start_j)
+}
+
+/// The search from `start_j`; `SKIP`: whether it leaves the stretches that
+/// [`Search::skip_duration`] proves apart without probing them (off only to test that this
+/// changes no result).
+fn search<A: Motion, B: Motion, const SKIP: bool>(
+    grid: &TimeGrid,
+    ego: &Track<A>,
+    other: &Track<B>,
+    params: &TtcParams,
+    start_j: usize,
+) -> (Option<f64>, TtcStats) {
+    let mut search = Search::<A, B, SKIP> {
         grid,
         ego,
         other,
@@ -106,7 +127,7 @@ pub fn time_to_collision_from<A: Motion, B: Motion>(
     (ttc, search.stats)
 }
 
-struct Search<'a, A, B> {
+struct Search<'a, A, B, const SKIP: bool> {
     grid: &'a TimeGrid,
     ego: &'a Track<A>,
     other: &'a Track<B>,
@@ -114,7 +135,7 @@ struct Search<'a, A, B> {
     stats: TtcStats,
 }
 
-impl<A: Motion, B: Motion> Search<'_, A, B> {
+impl<A: Motion, B: Motion, const SKIP: bool> Search<'_, A, B, SKIP> {
     fn run(&mut self, start_j: usize) -> Option<f64> {
         let grid = self.grid;
         let n = grid.n_steps();
@@ -139,7 +160,13 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
                 ego_turn_radps: se.turn_rate_bound_ahead_radps,
                 other_turn_radps: so.turn_rate_bound_ahead_radps,
             };
-            let safe_s = self.safe_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t);
+            // (The longer skip only where allowed: every stretch either proves apart is one
+            // that the search leaves without a contact, so where it lands changes nothing.)
+            let safe_s = if SKIP {
+                self.skip_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t)
+            } else {
+                self.safe_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t)
+            };
             if t + safe_s >= grid.horizon_s() {
                 return None;
             }
@@ -155,7 +182,12 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
                 ego_turn_radps: self.ego.samples[j].turn_rate_bound_radps,
                 other_turn_radps: self.other.samples[j].turn_rate_bound_radps,
             };
-            if let Some(hit) = self.advance(t, grid.time_s(j + 1), gaps, v_rel, &local) {
+            let t_next = grid.time_s(j + 1);
+            if SKIP && t + self.skip_duration(&gaps, v_rel, &local, t_next - t) >= t_next {
+                j += 1;
+                continue;
+            }
+            if let Some(hit) = self.advance(t, t_next, gaps, v_rel, &local) {
                 return Some(hit);
             }
             j += 1;
@@ -204,6 +236,64 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
         best
     }
 
+    /// How long (s) the boxes certainly stay apart from now, at least [`Self::safe_duration`]:
+    /// a box of circumradius `r` whose projection on an axis is `e` now grows it by at most
+    /// `min(r ω h, r - e)` by turning, so a box whose heading may jump (ω infinite) costs
+    /// `r - e` on that axis instead of `2 r`, and both boxes may be taken at `r - e` in place
+    /// of their linear terms (the better of the two readings counts). Only for skipping: a
+    /// stretch it proves contact-free is one that every search leaves without a contact.
+    fn skip_duration(
+        &self,
+        gaps: &AxisGaps,
+        v_rel: [f64; 2],
+        bounds: &Bounds,
+        limit_s: f64,
+    ) -> f64 {
+        let (re, ro) = (self.ego.radius_m, self.other.radius_m);
+        let (le, we) = (self.ego.half_length_m, self.ego.half_width_m);
+        let (lo, wo) = (self.other.half_length_m, self.other.half_width_m);
+        let ([ca, sa], [cb, sb]) = (gaps.axes[0], gaps.axes[2]);
+        let (ac, as_) = ((ca * cb + sa * sb).abs(), (ca * sb - sa * cb).abs());
+        // Each box's projection on the four axes (the ego's two, then the other's).
+        let ext_e = [le, we, le * ac + we * as_, le * as_ + we * ac];
+        let ext_o = [lo * ac + wo * as_, lo * as_ + wo * ac, lo, wo];
+        let acc = bounds.accel_mps2;
+        let tol = self.params.contact_tolerance_m;
+        let solve = |g: f64, b: f64| {
+            if g <= 0.0 {
+                0.0
+            } else if g > b * limit_s + 0.5 * acc * limit_s * limit_s {
+                limit_s
+            } else {
+                2.0 * g / (b + (b * b + 2.0 * acc * g).sqrt())
+            }
+        };
+        let mut best = 0.0f64;
+        for k in 0..4 {
+            let close = gaps.closing_speed(k, v_rel);
+            let g = gaps.gaps_m[k] - tol;
+            let (cap_e, cap_o) = ((re - ext_e[k]).max(0.0), (ro - ext_o[k]).max(0.0));
+            // Each box linear where its turn rate is bounded, else capped.
+            let (mut g1, mut b1) = (g, close);
+            for (cap, r, w) in [
+                (cap_e, re, bounds.ego_turn_radps),
+                (cap_o, ro, bounds.other_turn_radps),
+            ] {
+                if w.is_finite() {
+                    b1 += r * w;
+                } else {
+                    g1 -= cap;
+                }
+            }
+            let h = solve(g1, b1).max(solve(g - cap_e - cap_o, close));
+            if h >= limit_s {
+                return limit_s;
+            }
+            best = best.max(h);
+        }
+        best
+    }
+
     fn pose(&mut self, t: f64) -> (AxisGaps, [f64; 2]) {
         self.stats.evaluations += 1;
         let (a, va) = self.ego.pose_at(self.grid, t);
@@ -237,7 +327,8 @@ impl<A: Motion, B: Motion> Search<'_, A, B> {
             if gaps.max_gap_m() <= tol_m {
                 return Some(t);
             }
-            if t >= t_b {
+            // The rest of the sub-step proved apart: no probe in it would touch.
+            if t >= t_b || SKIP && t + self.skip_duration(&gaps, v_rel, bounds, t_b - t) >= t_b {
                 return None;
             }
         }
@@ -400,6 +491,49 @@ mod tests {
         assert!(
             (ttc - reference).abs() <= 1.1e-3,
             "ttc {ttc} vs {reference}"
+        );
+    }
+
+    /// Skipping what the extent bound proves apart changes no result: on random encounters in
+    /// slow traffic (speeds around the hold speed, where headings may jump and the plain
+    /// search probes every `tolerance_s`), braking egos and lane changes, the search reports
+    /// bit for bit what the search without the skips does, with far fewer evaluations.
+    #[test]
+    fn skipping_proved_stretches_changes_no_result() {
+        let grid = TimeGrid::new(0.1, 5.0);
+        let params = TtcParams::default();
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        let (mut hits, mut evals_plain, mut evals_skip) = (0, 0, 0);
+        for _ in 0..400 {
+            let v0 = uniform(0.0, 3.0);
+            let e = ego(0.0, v0, uniform(-5.0, 2.0), uniform(1.0, 3.0), 2.0, &grid);
+            // A slow vehicle through jittered positions: its speed crosses the hold speed.
+            let (x0, y0) = (uniform(-12.0, 15.0), uniform(0.0, 7.0));
+            let v = uniform(0.0, 1.5);
+            let knots: Vec<[f64; 2]> = (0..=25)
+                .map(|k| {
+                    let t = 0.2 * k as f64;
+                    [x0 + v * t + uniform(-0.15, 0.15), y0 + uniform(-0.05, 0.05)]
+                })
+                .collect();
+            let spline = crate::spline::CubicSpline2::new(0.2, &knots, [v, 0.0]).unwrap();
+            let o = Track::new(OtherMotion::Spline(spline), 4.5, 1.9, &grid, 0.5);
+            let (plain, sp) = search::<_, _, false>(&grid, &e, &o, &params, 0);
+            let (skip, ss) = search::<_, _, true>(&grid, &e, &o, &params, 0);
+            assert_eq!(skip.map(f64::to_bits), plain.map(f64::to_bits));
+            hits += usize::from(plain.is_some());
+            (evals_plain, evals_skip) = (evals_plain + sp.evaluations, evals_skip + ss.evaluations);
+        }
+        assert!((40..360).contains(&hits), "{hits} contacts");
+        assert!(
+            evals_skip * 2 < evals_plain,
+            "{evals_skip} vs {evals_plain}"
         );
     }
 }
