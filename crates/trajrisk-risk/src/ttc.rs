@@ -61,6 +61,16 @@ struct Bounds {
     other_turn_radps: f64,
 }
 
+impl Bounds {
+    /// Whether a heading may jump (an infinite turn-rate bound): only then does
+    /// [`Search::skip_duration`] prove much more than [`Search::safe_duration`], so only then
+    /// is it worth its cost.
+    #[inline]
+    fn may_jump(&self) -> bool {
+        !(self.ego_turn_radps.is_finite() && self.other_turn_radps.is_finite())
+    }
+}
+
 /// Statistics of one TTC search (for tests and tuning).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct TtcStats {
@@ -162,7 +172,7 @@ impl<A: Motion, B: Motion, const SKIP: bool> Search<'_, A, B, SKIP> {
             };
             // (The longer skip only where allowed: every stretch either proves apart is one
             // that the search leaves without a contact, so where it lands changes nothing.)
-            let safe_s = if SKIP {
+            let safe_s = if SKIP && ahead.may_jump() {
                 self.skip_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t)
             } else {
                 self.safe_duration(&gaps, v_rel, &ahead, grid.horizon_s() - t)
@@ -183,7 +193,10 @@ impl<A: Motion, B: Motion, const SKIP: bool> Search<'_, A, B, SKIP> {
                 other_turn_radps: self.other.samples[j].turn_rate_bound_radps,
             };
             let t_next = grid.time_s(j + 1);
-            if SKIP && t + self.skip_duration(&gaps, v_rel, &local, t_next - t) >= t_next {
+            if SKIP
+                && local.may_jump()
+                && t + self.skip_duration(&gaps, v_rel, &local, t_next - t) >= t_next
+            {
                 j += 1;
                 continue;
             }
@@ -328,7 +341,8 @@ impl<A: Motion, B: Motion, const SKIP: bool> Search<'_, A, B, SKIP> {
                 return Some(t);
             }
             // The rest of the sub-step proved apart: no probe in it would touch.
-            if t >= t_b || SKIP && t + self.skip_duration(&gaps, v_rel, bounds, t_b - t) >= t_b {
+            let skip = SKIP && bounds.may_jump();
+            if t >= t_b || skip && t + self.skip_duration(&gaps, v_rel, bounds, t_b - t) >= t_b {
                 return None;
             }
         }
