@@ -14,8 +14,8 @@ use crate::decision::{
 };
 use crate::kernel::{
     Context, DrawSink, EgoSlot, PreparedOthers, Scratch, accumulate_draw, candidate_grid,
-    ego_envelope, ego_track, min_of, pair_pass_draw, pair_pass_draw_into, redo_draw,
-    relevant_vehicles, rescale_pair, temporal_terms,
+    ego_envelope, ego_track, min_of, pair_pass_contact, pair_pass_draw, pair_pass_draw_into,
+    redo_draw, relevant_vehicles, rescale_pair, temporal_terms,
 };
 use crate::track::{OtherMotion, TimeGrid, Track};
 
@@ -383,6 +383,29 @@ pub fn assess_draws(
     draws: &Draws,
     config: &RiskConfig,
 ) -> Result<ExpectedAssessment, RiskError> {
+    draws_impl(scene, draws, config, true)
+}
+
+/// The collision probabilities of [`assess_draws`] alone (per candidate: P(contact),
+/// P(contact ahead)), the same counts: per pair only the certificate and, where it does not
+/// prove the boxes apart, the TTC search, with none of the risk terms of the expected maps.
+pub(crate) fn draw_probabilities(
+    scene: &Scene,
+    draws: &Draws,
+    config: &RiskConfig,
+) -> Result<(Vec<f64>, Vec<f64>), RiskError> {
+    let e = draws_impl(scene, draws, config, false)?;
+    Ok((e.collision_probability, e.collision_probability_ahead))
+}
+
+/// [`assess_draws`]; without `maps` only its collision probabilities are meant (the maps and
+/// risk peaks it returns are then not computed).
+fn draws_impl(
+    scene: &Scene,
+    draws: &Draws,
+    config: &RiskConfig,
+    maps_wanted: bool,
+) -> Result<ExpectedAssessment, RiskError> {
     let samples = draws.scenes.as_slice();
     config.validate()?;
     scene.validate()?;
@@ -478,15 +501,16 @@ pub fn assess_draws(
                     ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
                 })
                 .collect();
-            let mut keep_all = vec![1.0f64; nb * n];
+            let rows = if maps_wanted { nb } else { 0 };
+            let mut keep_all = vec![1.0f64; rows * n];
             let mut no_collision = vec![1.0f64; nb];
             let mut no_collision_ahead = vec![1.0f64; nb];
             // Per candidate and scene, and per candidate for the sum over a vehicle's
             // draws: rows of the padded length, so that the accumulation runs whole
             // chunks of eight (the lanes past the last sample are never read).
-            let mut scene_keep = vec![1f32; nb * len * n_scenes];
-            let mut mean_keep = vec![0f32; nb * len];
-            let mut vehicle_keep = vec![0f64; nb * n];
+            let mut scene_keep = vec![1f32; rows * len * n_scenes];
+            let mut mean_keep = vec![0f32; rows * len];
+            let mut vehicle_keep = vec![0f64; rows * n];
             let mut hits = vec![0usize; nb];
             let mut vehicle_hits = vec![0f64; nb];
             let terms = (
@@ -506,7 +530,10 @@ pub fn assess_draws(
                     for (k, other) in draws.iter().enumerate().skip(first).take(count) {
                         for (b, track) in tracks.iter().enumerate() {
                             let pairs = (&ctx.weights, *track, *other);
-                            let hit = if draws.len() == 1 {
+                            let hit = if !maps_wanted {
+                                let pass = pair_pass_contact(pairs.0, pairs.1, pairs.2, terms);
+                                ctx.first_contact(track, other, pass)
+                            } else if draws.len() == 1 {
                                 // Drawn once: its factors 1 - risk_i(t) go into every scene.
                                 let pass = pair_pass_draw(
                                     pairs.0, pairs.1, pairs.2, terms, keep_one, spatial,
@@ -549,6 +576,10 @@ pub fn assess_draws(
                         }
                     }
                     for b in 0..nb {
+                        vehicle_hits[b] += weight * (hits[b] as f64 / count as f64);
+                        if !maps_wanted {
+                            continue;
+                        }
                         let (keep, mean) = (
                             &mut vehicle_keep[b * n..(b + 1) * n],
                             &mean_keep[b * len..b * len + n],
@@ -557,17 +588,18 @@ pub fn assess_draws(
                         for (a, &s) in keep.iter_mut().zip(mean) {
                             *a += weight * (f64::from(s) / count);
                         }
-                        vehicle_hits[b] += weight * (hits[b] as f64 / count);
                     }
                     first += count;
                 }
                 for b in 0..nb {
-                    let (keep, vehicle) = (
-                        &mut keep_all[b * n..(b + 1) * n],
-                        &vehicle_keep[b * n..(b + 1) * n],
-                    );
-                    for (a, &s) in keep.iter_mut().zip(vehicle) {
-                        *a *= s;
+                    if maps_wanted {
+                        let (keep, vehicle) = (
+                            &mut keep_all[b * n..(b + 1) * n],
+                            &vehicle_keep[b * n..(b + 1) * n],
+                        );
+                        for (a, &s) in keep.iter_mut().zip(vehicle) {
+                            *a *= s;
+                        }
                     }
                     no_collision[b] *= (1.0 - vehicle_hits[b]).max(0.0);
                     if *ahead {
@@ -577,6 +609,10 @@ pub fn assess_draws(
             }
             (0..nb)
                 .map(|b| {
+                    let (p, p_ahead) = (1.0 - no_collision[b], 1.0 - no_collision_ahead[b]);
+                    if !maps_wanted {
+                        return (vec![0.0; n], 0.0, p, p_ahead);
+                    }
                     let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
                         .iter()
                         .map(|&k| (1.0 - k).clamp(0.0, 1.0))
@@ -588,12 +624,7 @@ pub fn assess_draws(
                         .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
                         .sum::<f64>()
                         / n_scenes as f64;
-                    (
-                        row,
-                        expected_max,
-                        1.0 - no_collision[b],
-                        1.0 - no_collision_ahead[b],
-                    )
+                    (row, expected_max, p, p_ahead)
                 })
                 .collect()
         };

@@ -483,7 +483,7 @@ pub(crate) fn pair_pass(
     let nc = n_chunks(ego, other);
     let keep_in = &keep_in.as_chunks::<8>().0[..nc];
     let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..nc];
-    pair_pass_impl::<true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
+    pair_pass_impl::<true, true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
@@ -515,7 +515,7 @@ pub(crate) fn pair_pass_draw(
     spatial: &mut [f32],
 ) -> PairPass {
     let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..n_chunks(ego, other)];
-    pair_pass_impl::<false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
+    pair_pass_impl::<false, true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
@@ -570,7 +570,7 @@ pub(crate) fn pair_pass_draw_into(
     let scene = &mut sink.scene.as_chunks_mut::<8>().0[..nc];
     let sum_before = &mut sink.sum_before.as_chunks_mut::<8>().0[..nc];
     let scene_before = &mut sink.scene_before.as_chunks_mut::<8>().0[..nc];
-    pair_pass_impl::<false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
+    pair_pass_impl::<false, true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
         w,
         ego,
         other,
@@ -584,6 +584,30 @@ pub(crate) fn pair_pass_draw_into(
             sum[c] = std::array::from_fn(|l| s[l] + f[l]);
             scene[c] = std::array::from_fn(|l| r[l] * f[l]);
         },
+    )
+}
+
+/// The certificate of [`pair_pass_draw`] alone, for draws that only count contacts
+/// ([`PairPass::first_touch`]; no risk terms, no minimum distance).
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1"
+))]
+pub(crate) fn pair_pass_contact(
+    w: &RiskWeights,
+    ego: &Track<EgoCandidate>,
+    other: &Track<OtherMotion>,
+    (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
+) -> PairPass {
+    pair_pass_impl::<false, false, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
+        w,
+        ego,
+        other,
+        (step_s, tolerance_m, temporal),
+        &mut [],
+        &mut [],
+        |_, _| {},
     )
 }
 
@@ -637,12 +661,13 @@ fn exp_neg_f32_with<const FMA: bool>(x: f32) -> f32 {
     p * scale
 }
 
-/// The body of [`pair_pass`] (`DISTANCE`: with the margin norms), [`pair_pass_draw`] and
-/// [`pair_pass_draw_into`], inlined into each of their target-feature versions (`FMA`: fused
-/// multiply-adds); `factors(c, f)` receives chunk c's factors `1 - risk_i(t_j)` of a pair that
-/// does not touch.
+/// The body of [`pair_pass`] (`DISTANCE`: with the margin norms), [`pair_pass_draw`],
+/// [`pair_pass_draw_into`] and [`pair_pass_contact`] (`RISK` false: the certificate alone),
+/// inlined into each of their target-feature versions (`FMA`: fused multiply-adds);
+/// `factors(c, f)` receives chunk c's factors `1 - risk_i(t_j)` of a pair that does not
+/// touch.
 #[inline(always)]
-fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
+fn pair_pass_impl<const DISTANCE: bool, const RISK: bool, const FMA: bool>(
     w: &RiskWeights,
     ego: &Track<EgoCandidate>,
     other: &Track<OtherMotion>,
@@ -658,7 +683,8 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
     let (ec, oc) = (&ego.soa.chunks[..nc], &other.soa.chunks[..nc]);
     let step = &step_s.as_chunks::<8>().0[..nc];
     let temporal = &temporal.as_chunks::<8>().0[..nc];
-    let spatial = &mut spatial.as_chunks_mut::<8>().0[..nc];
+    let spatial = spatial.as_chunks_mut::<8>().0;
+    let spatial = if RISK { &mut spatial[..nc] } else { spatial };
     let lb_sq = lb_sq_m2.as_chunks_mut::<8>().0;
     let lb_sq = if DISTANCE { &mut lb_sq[..nc] } else { lb_sq };
     // The arrays are relative to each track's origin; the offset between the origins is
@@ -677,7 +703,6 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
     let mut min_at = [0u32; 8];
     for c in 0..nc {
         let (e, o, h, t) = (&ec[c], &oc[c], &step[c], &temporal[c]);
-        let sp_out = &mut spatial[c];
         let mut f = [0f32; 8];
         for l in 0..8 {
             let (ca, sa, cb, sb) = (e.ux[l], e.uy[l], o.ux[l], o.uy[l]);
@@ -701,10 +726,13 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
                 (gx > madd::<FMA>(close_x, h[l], slack)) | (gy > madd::<FMA>(close_y, h[l], slack));
             let touch = if apart { u32::MAX } else { (8 * c + l) as u32 };
             first[l] = first[l].min(touch);
+            if !RISK {
+                continue;
+            }
             let (mx, my) = (gx.max(0.0), gy.max(0.0));
             let my2k = my * my * k4;
             let sp = w_mdm * exp_neg_f32_with::<FMA>(-madd::<FMA>(mx * k3, mx, my2k));
-            sp_out[l] = sp;
+            spatial[c][l] = sp;
             if DISTANCE {
                 let lb = madd::<FMA>(mx, mx, my * my);
                 lb_sq[c][l] = lb;
@@ -716,7 +744,9 @@ fn pair_pass_impl<const DISTANCE: bool, const FMA: bool>(
             // Clamped so that rounding can never push a factor below 0 (a risk above 1).
             f[l] = (1.0 - (t[l] + sp)).max(0.0);
         }
-        factors(c, &f);
+        if RISK {
+            factors(c, &f);
+        }
     }
     let first = first.iter().copied().min().unwrap_or(u32::MAX);
     let min_lb_sq_m2 = min_lb.iter().copied().fold(f32::INFINITY, f32::min);

@@ -55,7 +55,9 @@ pub use assessment::{
 pub use candidate::{Lateral, Longitudinal};
 pub use config::{ConfigError, DecisionRule, NoContactTtc, RiskConfig, RiskCriterion};
 pub use decision::{OptionalBehaviour, Recommendation};
-pub use uncertain::{UncertainAssessment, UncertainCandidate, assess_uncertain, mode_draws};
+pub use uncertain::{
+    UncertainAssessment, UncertainCandidate, assess_uncertain, decide_uncertain, mode_draws,
+};
 
 /// Why an assessment could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

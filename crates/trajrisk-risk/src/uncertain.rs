@@ -21,7 +21,7 @@ use trajrisk_core::Prediction;
 use trajrisk_core::scene::{Scene, SceneVehicle};
 
 use crate::RiskError;
-use crate::assessment::{Assessment, Draws, assess_draws};
+use crate::assessment::{Assessment, Draws, assess_draws, draw_probabilities};
 use crate::candidate::Lateral;
 use crate::config::RiskConfig;
 
@@ -254,6 +254,31 @@ pub fn assess_uncertain(
         expected_maps: e.maps.into_iter().map(|m| m.risk).collect(),
         candidates,
     })
+}
+
+/// The decision of [`assess_uncertain`] alone: `mean`'s candidates get the draws'
+/// probabilities of contact and `mean` is decided again, exactly as there, without the
+/// expected maps and risk peaks (a fraction of the work: per draw only whether and where it
+/// touches), for callers that keep only the decision and the probabilities (the replay).
+pub fn decide_uncertain(
+    scene: &Scene,
+    laws: &[Option<Prediction>],
+    mean: &mut Assessment,
+    config: &RiskConfig,
+    k: usize,
+    seed: u64,
+) -> Result<(), RiskError> {
+    let draws = mode_draws(scene, laws, k, seed);
+    let (p, p_ahead) = draw_probabilities(scene, &draws, config)?;
+    if p.len() != mean.candidates.len() {
+        return Err(RiskError::Samples);
+    }
+    for (c, (p, p_ahead)) in mean.candidates.iter_mut().zip(p.into_iter().zip(p_ahead)) {
+        c.collision_probability = p;
+        c.collision_probability_ahead = p_ahead;
+    }
+    mean.decide(scene.ego.ax_mps2, config);
+    Ok(())
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ use trajrisk_data::prepare::Progress;
 use trajrisk_data::read::ReadUnit;
 use trajrisk_data::samples::FrameIndex;
 use trajrisk_model::predictor::Predictor;
-use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess, assess_uncertain};
+use trajrisk_risk::{Assessment, Lateral, RiskConfig, RiskError, assess, decide_uncertain};
 
 use rayon::prelude::*;
 
@@ -408,7 +408,7 @@ fn replay_instant(
 ) -> Result<Instant, PipelineError> {
     let mut mean = assess(&ps.scene, config)?;
     if options.samples > 0 {
-        assess_uncertain(
+        decide_uncertain(
             &ps.scene,
             &ps.predictions,
             &mut mean,

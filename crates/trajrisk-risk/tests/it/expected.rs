@@ -100,3 +100,43 @@ fn expected_results_do_not_depend_on_the_thread_count() {
     let serial = pool.install(|| assess_expected(&scene, &draws, &config).unwrap());
     assert_eq!(parallel, serial);
 }
+
+/// The decision alone over the draws (`decide_uncertain`, what the replay keeps) is the one of
+/// `assess_uncertain`, probabilities included, bit for bit.
+#[test]
+fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
+    use trajrisk_core::{Gaussian2, Prediction};
+    use trajrisk_risk::{assess_uncertain, decide_uncertain};
+    let scene = scene12();
+    let config = RiskConfig::default();
+    let laws: Vec<Option<Prediction>> = scene
+        .others
+        .iter()
+        .map(|v| {
+            let path = v.predicted.as_ref()?;
+            let steps = path
+                .iter()
+                .enumerate()
+                .map(|(k, p)| Gaussian2 {
+                    mu_x_m: p[0],
+                    mu_y_m: p[1],
+                    sigma_x_m: 0.4 * (k + 1) as f64,
+                    sigma_y_m: 0.15 * (k + 1) as f64,
+                    rho: 0.2,
+                })
+                .collect();
+            Some(Prediction::gaussian(scene.dt_s, steps))
+        })
+        .collect();
+    let mut full = assess(&scene, &config).unwrap();
+    let u = assess_uncertain(&scene, &laws, &mut full, &config, 40, 3).unwrap();
+    let mut alone = assess(&scene, &config).unwrap();
+    decide_uncertain(&scene, &laws, &mut alone, &config, 40, 3).unwrap();
+    assert_eq!(alone, full);
+    let between = u
+        .candidates
+        .iter()
+        .filter(|c| c.collision_probability > 0.0 && c.collision_probability < 1.0)
+        .count();
+    assert!(between > 10, "{between} candidates with 0 < P < 1");
+}
