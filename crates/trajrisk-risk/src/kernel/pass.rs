@@ -300,6 +300,8 @@ fn pair_pass_impl<const DISTANCE: bool, const RISK: bool, const FMA: bool>(
     let mut min_at = [0u32; 8];
     for c in 0..nc {
         let (e, o, h, t) = (&ec[c], &oc[c], &step[c], &temporal[c]);
+        let mut unused = [0f32; 8];
+        let sp_out = if RISK { &mut spatial[c] } else { &mut unused };
         let mut f = [0f32; 8];
         for l in 0..8 {
             let (ca, sa, cb, sb) = (e.ux[l], e.uy[l], o.ux[l], o.uy[l]);
@@ -329,7 +331,7 @@ fn pair_pass_impl<const DISTANCE: bool, const RISK: bool, const FMA: bool>(
             let (mx, my) = (gx.max(0.0), gy.max(0.0));
             let my2k = my * my * k4;
             let sp = w_mdm * exp_neg_f32_with::<FMA>(-madd::<FMA>(mx * k3, mx, my2k));
-            spatial[c][l] = sp;
+            sp_out[l] = sp;
             if DISTANCE {
                 let lb = madd::<FMA>(mx, mx, my * my);
                 lb_sq[c][l] = lb;
