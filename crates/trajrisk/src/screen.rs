@@ -699,7 +699,8 @@ mod tests {
     }
 
     /// The screen predicts each vehicle once per instant and builds every ego's scene from
-    /// those predictions: it must be the scene `assess` predicts for that ego alone.
+    /// those predictions: it must be the scene `assess` predicts for that ego alone, with each
+    /// vehicle on its most probable mode where `assess` gives the modes.
     #[test]
     fn scenes_from_the_instants_predictions_are_the_scenes_assess_predicts() {
         let (unit, data, mut predictor) = sample();
@@ -721,7 +722,8 @@ mod tests {
                 let mut b = theirs.scene.clone();
                 // The batch differs in size, so the network's sums may round differently.
                 for (va, vb) in a.others.iter_mut().zip(b.others.iter_mut()) {
-                    match (&mut va.predicted, &mut vb.predicted) {
+                    let best = vb.most_probable_path().map(<[[f64; 2]]>::to_vec);
+                    match (&mut va.predicted, &mut best.clone()) {
                         (Some(pa), Some(pb)) => {
                             assert_eq!(pa.len(), pb.len());
                             for (p, q) in pa.iter().zip(pb.iter()) {
@@ -734,6 +736,7 @@ mod tests {
                     }
                     va.predicted = None;
                     vb.predicted = None;
+                    vb.modes = None;
                 }
                 assert_eq!(a, b, "ego {id} at frame {frame}");
             }
