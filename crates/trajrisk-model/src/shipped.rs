@@ -220,8 +220,11 @@ mod tests {
             );
         }
         // Each model's inputs are made as its training cache's were: the smoothing its
-        // config.toml records is its data-manifest.json's (the `window` estimator for both,
-        // which a change of the default estimator must not change).
+        // config.toml records is its data-manifest.json's (for the real-traffic model, trained
+        // on causally smoothed CommonRoad tracks, the `window` estimator, which a change of the
+        // default estimator must not change; highD-format tracks are read as they are, so the
+        // estimator the simulated-traffic model records matters only when it is fed NGSIM or
+        // CommonRoad input).
         for shipped in MODELS {
             let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                 .join("../../models")
@@ -232,6 +235,9 @@ mod tests {
                 serde_json::from_value(manifest["config"]["smoothing"].clone()).unwrap();
             let config = shipped.config().unwrap();
             assert_eq!(config.input_smoothing(), trained, "{}", shipped.name);
+            if shipped.name != "csp-gan-lstm-real-us101" {
+                continue;
+            }
             assert_eq!(
                 trained.causal,
                 trajrisk_data::causal::CausalMethod::Window,
