@@ -46,8 +46,14 @@ CRITERION_ROWS = [
      "shipped model, all cores", "", f"cargo bench -p trajrisk-cli --bench assess -- {CRITERION}"),
     ("assess/assess_scene_12_k100", "the same with the uncertainty-aware mode, K = 100", "",
      f"cargo bench -p trajrisk-cli --bench assess -- {CRITERION}"),
+    ("assess/assess_scene_12_modes6_k100",
+     "the same scene's risk with six manoeuvre modes per vehicle, K = 100 draws per vehicle", "",
+     f"cargo bench -p trajrisk-cli --bench assess -- {CRITERION}"),
 ]
 BENCH_CMD = "cargo run --release --locked -- bench --json"
+BENCH_MODES_CMD = "cargo run --release --locked -- bench --json --manoeuvres"
+# The replay of the real US-101 files (the 2018a scenarios), when ../shared/data is there.
+REPLAY_DATA = REPO.parent / "shared" / "data" / "real-us101"
 PREPARE_RUNS = 5
 
 
@@ -72,6 +78,7 @@ def run_all() -> None:
             seen.add((env, cmd))
             run(cmd, env)
     (OUT_DIR / "bench.json").write_text(run(BENCH_CMD))
+    (OUT_DIR / "bench-modes.json").write_text(run(BENCH_MODES_CMD))
     # `prepare` of the embedded sample: the median wall time of a few runs of the release binary.
     binary = TARGET / "release" / "trajrisk"
     walls = []
@@ -84,6 +91,14 @@ def run_all() -> None:
                        stderr=subprocess.DEVNULL)
         walls.append(time.perf_counter() - start)
     (OUT_DIR / "prepare.json").write_text(json.dumps({"wall_s": walls}))
+    files = sorted(str(f) for f in REPLAY_DATA.glob("*.xml.gz") if "2020a" not in f.name)
+    if files:
+        start = time.perf_counter()
+        subprocess.run([str(binary), "replay", "--format", "commonroad", "--input", *files,
+                        "--json"], check=True, cwd=REPO, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        (OUT_DIR / "replay.json").write_text(json.dumps(
+            {"wall_s": time.perf_counter() - start, "files": len(files)}))
 
 
 def machine() -> dict:
@@ -163,6 +178,17 @@ def page() -> str:
                      f"| {b['infer_scene12_ms']:.2f} ms | same |")
         lines.append(f"| inference, batch 256, {threads} threads "
                      f"| {b['infer_batch256_ms']:.1f} ms | same |")
+    bm_path = OUT_DIR / "bench-modes.json"
+    if bm_path.exists():
+        b = json.loads(bm_path.read_text())
+        threads = b.get("threads")
+        lines.append(f"| the same with the manoeuvre head (six modes decoded): training, "
+                     f"{threads} threads | {b['train_samples_per_s']:.0f} samples/s | "
+                     f"`{BENCH_MODES_CMD}` |")
+        lines.append(f"| inference of one scene (12 targets, six modes each), {threads} threads "
+                     f"| {b['infer_scene12_ms']:.2f} ms | same |")
+        lines.append(f"| inference, batch 256, six modes, {threads} threads "
+                     f"| {b['infer_batch256_ms']:.1f} ms | same |")
     p_path = OUT_DIR / "prepare.json"
     if p_path.exists():
         walls = json.loads(p_path.read_text())["wall_s"]
@@ -170,6 +196,13 @@ def page() -> str:
             f"| `prepare` of the embedded sample (`testdata/highd-sample`, 5 min of traffic), "
             f"release binary, median of {len(walls)} | {statistics.median(walls):.2f} s wall | "
             "`trajrisk prepare --format highd --input testdata/highd-sample --out OUT` |")
+    r_path = OUT_DIR / "replay.json"
+    if r_path.exists():
+        r = json.loads(r_path.read_text())
+        lines.append(
+            f"| `replay` of the {r['files']} real US-101 scenarios (all but the 2020a twins), "
+            f"shipped real-traffic model, K = 100, every 3 s | {r['wall_s']:.1f} s wall | "
+            "`trajrisk replay --format commonroad --input FILES --json` |")
     lines += [
         "",
         "Other figures, measured by hand with the commands given: the model against PyTorch in "
