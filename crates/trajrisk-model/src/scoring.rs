@@ -60,12 +60,6 @@ pub fn evaluate(
         Some(c) => c.apply(k, g),
         None => g,
     };
-    let tail = |k: usize| {
-        tails
-            .get(k)
-            .copied()
-            .unwrap_or(trajrisk_core::Tail::Gaussian)
-    };
     let mut mix = (engine.model.modes() > 1).then(|| MixtureSums {
         steps: horizons
             .iter()
@@ -99,16 +93,13 @@ pub fn evaluate(
                     failure.get_or_insert(e.into());
                 }
                 if let Some(mix) = mix.as_mut() {
-                    mix.add(
-                        model,
-                        ws,
+                    let window = Window {
                         row,
-                        i,
-                        arrays.manoeuvre,
-                        &truth,
-                        &calibrated,
-                        &tail,
-                    );
+                        sample: i,
+                        labels: arrays.manoeuvre,
+                        truth: &truth,
+                    };
+                    mix.add(model, ws, window, calibration);
                 }
             }
         });
@@ -130,21 +121,32 @@ pub fn evaluate(
     Ok(metrics)
 }
 
+/// One scored window: its row in the pass, its sample index, the labels and its true path.
+struct Window<'a> {
+    row: usize,
+    sample: usize,
+    labels: Option<&'a [u8]>,
+    truth: &'a [[f64; 2]],
+}
+
 impl MixtureSums {
-    /// Adds window `sample` (row `row` of the pass): the mixture's NLL and regions at each
-    /// horizon, and the modes' figures.
-    #[allow(clippy::too_many_arguments)]
+    /// Adds one window: the mixture's NLL and regions at each horizon (every mode with the
+    /// run's law, `calibration`), and the modes' figures.
     fn add(
         &mut self,
         model: &CspGanLstm,
         ws: &crate::model::Workspace,
-        row: usize,
-        sample: usize,
-        labels: Option<&[u8]>,
-        truth: &[[f64; 2]],
-        calibrated: &dyn Fn(usize, Gaussian2) -> Gaussian2,
-        tail: &dyn Fn(usize) -> trajrisk_core::Tail,
+        window: Window<'_>,
+        calibration: Option<&Calibration>,
     ) {
+        let Window {
+            row,
+            sample,
+            labels,
+            truth,
+        } = window;
+        let calibrated = |k: usize, g: Gaussian2| calibration.map_or(g, |c| c.apply(k, g));
+        let tail = |k: usize| calibration.map_or(trajrisk_core::Tail::Gaussian, |c| c.tail(k));
         let modes = CspGanLstm::decoded_modes(ws);
         // Draws seeded by the window, so a score does not depend on the batching.
         let mut rng = ChaCha8Rng::seed_from_u64(sample as u64);

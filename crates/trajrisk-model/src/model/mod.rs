@@ -52,6 +52,15 @@ pub const GRID: [[Option<usize>; 3]; 4] = [
 ];
 const GRID_HW: (usize, usize) = (4, 3);
 
+/// Which forward pass: training's (every SV slot encoded, the decoder conditioned on each
+/// window's true manoeuvre, whose label must then be known) or inference's (only the occupied
+/// slots encoded, every mode decoded).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    Training,
+    Inference,
+}
+
 /// Which loss a training step minimises.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -416,7 +425,7 @@ impl CspGanLstm {
         indices: &[usize],
         ws: &mut Workspace,
     ) {
-        self.forward_pass(params, norm, arrays, indices, ws, false);
+        self.forward_with(params, norm, arrays, indices, ws, Pass::Training);
     }
 
     /// The same outputs for inference: the SV encoder runs only over the slots occupied at t0
@@ -431,24 +440,9 @@ impl CspGanLstm {
         indices: &[usize],
         ws: &mut Workspace,
     ) {
-        self.forward_with(params, norm, arrays, indices, ws, true, true);
+        self.forward_with(params, norm, arrays, indices, ws, Pass::Inference);
     }
 
-    /// Training's pass: every SV slot encoded, the decoder conditioned on each window's true
-    /// manoeuvre (with the head; the labels must be known).
-    fn forward_pass(
-        &self,
-        params: &[f32],
-        norm: &Normalization,
-        arrays: &SampleArrays<'_>,
-        indices: &[usize],
-        ws: &mut Workspace,
-        present_only: bool,
-    ) {
-        self.forward_with(params, norm, arrays, indices, ws, present_only, false);
-    }
-
-    #[allow(clippy::too_many_arguments)]
     fn forward_with(
         &self,
         params: &[f32],
@@ -456,9 +450,9 @@ impl CspGanLstm {
         arrays: &SampleArrays<'_>,
         indices: &[usize],
         ws: &mut Workspace,
-        present_only: bool,
-        all_modes: bool,
+        pass: Pass,
     ) {
+        let (present_only, all_modes) = (pass == Pass::Inference, pass == Pass::Inference);
         let b = indices.len();
         assert!(
             b <= ws.max_rows,
