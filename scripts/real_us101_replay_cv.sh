@@ -6,6 +6,7 @@
 # test file with that fold's model. One JSON line per file on stdout ({"file", "replay"}):
 #   scripts/real_us101_replay_cv.sh ../shared/data/real-us101 > replay_cv.jsonl
 #   python3 scripts/replay_table.py replay_cv.jsonl
+# RISK_CONFIG (optional): a run configuration whose [risk] the replays use.
 set -euo pipefail
 R=${1:-../shared/data/real-us101}
 BASE=${2:-models/csp-gan-lstm-highd-sim}
@@ -21,7 +22,8 @@ for f in $INPUTS; do
   "$B" prepare --format commonroad --input $INPUTS --out "$TMP/cache" --config "$TMP/f.toml" --json > "$TMP/p.json"
   "$B" train --data "$TMP/cache" --out "$TMP/run" --config "$FT" --init "$BASE" --quiet 2> "$TMP/train.log" \
     || { cat "$TMP/train.log" >&2; exit 1; }
-  if "$B" replay --format commonroad --input "$f" --run "$TMP/run" --json > "$TMP/r.json" 2> "$TMP/r.err"; then
+  if "$B" replay --format commonroad --input "$f" --run "$TMP/run" ${RISK_CONFIG:+--config "$RISK_CONFIG"} \
+    --json > "$TMP/r.json" 2> "$TMP/r.err"; then
     printf '{"file": "%s", "replay": %s}\n' "$n" "$(cat "$TMP/r.json")"
   else
     printf '{"file": "%s", "error": "%s"}\n' "$n" "$(tr -d '"\n' < "$TMP/r.err")"
