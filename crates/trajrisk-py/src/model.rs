@@ -228,6 +228,13 @@ impl Predictor {
         let predictions = PyDict::new(py);
         for (v, p) in ps.scene.others.iter().zip(&ps.predictions) {
             if let Some(p) = p {
+                let full = prediction_array(py, std::slice::from_ref(p), p.steps.len())?;
+                predictions
+                    .set_item(v.id, full.reshape(vec![p.steps.len(), PREDICTION_COLUMNS])?)?;
+                // A vehicle with modes carries each mode's law in the scene.
+                if v.modes.is_some() {
+                    continue;
+                }
                 let columns = if p.dof.is_empty() { 3 } else { 4 };
                 let rows: Vec<f64> = p
                     .steps
@@ -244,9 +251,6 @@ impl Predictor {
                     rows.into_pyarray(py)
                         .reshape(vec![p.steps.len(), columns])?,
                 )?;
-                let full = prediction_array(py, std::slice::from_ref(p), p.steps.len())?;
-                predictions
-                    .set_item(v.id, full.reshape(vec![p.steps.len(), PREDICTION_COLUMNS])?)?;
             }
         }
         out.set_item("covariances", covariances)?;

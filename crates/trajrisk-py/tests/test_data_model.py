@@ -182,6 +182,10 @@ def test_predict_scene_and_assess_equal_the_command_s_assess(repo, cli, recordin
     step = 5  # 0.2 s at 25 Hz
     by_id = {v["id"]: v for v in theirs["vehicles"]}
     assert sorted(by_id) == sorted(v["id"] for v in ps["scene"]["others"])
+    # The shipped model predicts manoeuvre modes: every predicted vehicle carries them in the
+    # scene (each with its law), and only the others have a covariance.
+    with_modes = {v["id"] for v in ps["scene"]["others"] if v.get("modes")}
+    assert with_modes == set(ps["predictions"]) and not set(ps["covariances"]) & with_modes
     for vid, cov in ps["covariances"].items():
         # sigma_x, sigma_y, rho as in "predictions", and the Student t's dof last.
         assert cov.shape == (25, 4)

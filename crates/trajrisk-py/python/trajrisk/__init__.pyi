@@ -211,9 +211,10 @@ class Predictor:
         probability 1 for a model without modes."""
     def predict_scene(self, recording: Recording, ego_id: int, frame: int) -> Dict[str, Any]:
         """Every vehicle around the ego predicted as ``trajrisk assess`` does: "scene" (for
-        assess), "covariances" ({id: [F, 3]}, or [F, 4] with a Student t's dof last),
-        "predictions" ({id: [F, 5] road frame}),
-        "frame", "ego_id"."""
+        assess; with a model of modes each vehicle carries its "modes", each with its
+        probability, path and per-step law), "covariances" ({id: [F, 3]}, or [F, 4] with a
+        Student t's dof last; only the vehicles without modes), "predictions" ({id: [F, 5] road
+        frame; the most probable mode}), "frame", "ego_id"."""
 
 def screen_to_parquet(
     inputs: Union[str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]],
