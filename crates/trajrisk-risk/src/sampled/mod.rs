@@ -9,8 +9,8 @@
 //! opposite give the same box). That is the least a sampled trajectory says about the
 //! instants between its samples.
 //!
-//! The search is the conservative advancement of [`crate::ttc`] with the bounds of this
-//! motion: on a fixed unit axis `L` the gap between the boxes' projections shrinks over `h`
+//! The TTC search is the one of [`crate::ttc`] (conservative advancement), with the bounds
+//! of this motion: on a fixed unit axis `L` the gap between the boxes' projections shrinks over `h`
 //! by at most `(closing speed along L) h + (r_a |w_a| + r_b |w_b|) h` (`r` circumradius, `w`
 //! turn rate; no acceleration term, velocities being constant within a step). Whole stretches
 //! are skipped with the largest relative speed and turn rates from the current sample to the
@@ -22,7 +22,7 @@
 use rayon::prelude::*;
 
 use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb, distance_disjoint_obb_obb};
-use crate::ttc::TtcParams;
+use crate::ttc::{PairMotion, Probe, StepClock, TtcParams, first_contact};
 
 /// Values per sample in [`SampledTrajectory::from_rows`]: x_m, y_m, heading_rad, length_m,
 /// width_m.
@@ -387,12 +387,8 @@ fn contact_unchecked(
     params: &TtcParams,
     scratch: &mut (Vec<f64>, Vec<f64>),
 ) -> SampledContact {
-    let ttc_s = Search {
-        a: ego,
-        b: other,
-        params,
-    }
-    .run(&mut scratch.0);
+    let pair = SampledPair::new(ego, other, params, &mut scratch.0);
+    let ttc_s = first_contact(&pair, params, 0).0;
     let min_distance_m = if ttc_s.is_some() {
         0.0
     } else {
@@ -434,88 +430,132 @@ fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut V
     best
 }
 
-struct Search<'a> {
+/// Two trajectories sampled at the same times, as the TTC search sees them.
+struct SampledPair<'a> {
     a: &'a SampledTrajectory,
     b: &'a SampledTrajectory,
-    params: &'a TtcParams,
+    tol_m: f64,
+    /// Largest relative speed from each step to the end, squared, m²/s².
+    rel_speed_sq_ahead: &'a [f64],
 }
 
-impl Search<'_> {
-    fn run(&self, rel_speed_ahead: &mut Vec<f64>) -> Option<f64> {
-        let (a, b) = (self.a, self.b);
+impl<'a> SampledPair<'a> {
+    fn new(
+        a: &'a SampledTrajectory,
+        b: &'a SampledTrajectory,
+        params: &TtcParams,
+        rel_speed_sq_ahead: &'a mut Vec<f64>,
+    ) -> Self {
         let last = a.len() - 1;
-        let horizon_s = a.horizon_s();
-        let tol_m = self.params.contact_tolerance_m;
-        // Largest relative speed from each step to the end, m/s.
-        rel_speed_ahead.clear();
-        rel_speed_ahead.resize(last, 0.0);
+        rel_speed_sq_ahead.clear();
+        rel_speed_sq_ahead.resize(last, 0.0);
         let mut m = 0.0f64;
         for j in (0..last).rev() {
             let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
             let (dx, dy) = (vb[0] - va[0], vb[1] - va[1]);
             m = m.max(dx * dx + dy * dy);
-            rel_speed_ahead[j] = m;
+            rel_speed_sq_ahead[j] = m;
         }
-        let mut j = 0;
-        while j < last {
-            let t = a.time_s(j);
-            let gaps = axis_gaps_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-            if gaps.max_gap_m() <= tol_m {
-                return Some(t);
-            }
-            // Skip as far as the bounds from here to the end allow.
-            let rate = rel_speed_ahead[j].sqrt()
-                + a.radius_m * a.turn_ahead_radps[j]
-                + b.radius_m * b.turn_ahead_radps[j];
-            let safe_s = safe_duration(&gaps, [rate; 4], tol_m);
-            if t + safe_s > horizon_s {
-                return None;
-            }
-            let mut next = (((t + safe_s) / a.dt_s).floor() as usize).min(last);
-            while next > j && a.time_s(next) > t + safe_s {
-                next -= 1;
-            }
-            if next > j {
-                j = next;
-                continue;
-            }
-            if let Some(hit) = self.advance(j, gaps) {
-                return Some(hit);
-            }
-            j += 1;
+        Self {
+            a,
+            b,
+            tol_m: params.contact_tolerance_m,
+            rel_speed_sq_ahead,
         }
-        let gaps = axis_gaps_obb_obb(&a.obb_at_sample(last), &b.obb_at_sample(last));
-        (gaps.max_gap_m() <= tol_m).then_some(horizon_s)
     }
 
-    /// Earliest contact strictly inside step `j`, given the gaps at its start (apart): jump
-    /// by the certified safe duration; once that falls below the tolerance, probe one
-    /// tolerance ahead. The step's end is the next sample, checked by the caller.
-    fn advance(&self, j: usize, mut gaps: AxisGaps) -> Option<f64> {
+    #[inline]
+    fn v_rel(&self, j: usize) -> [f64; 2] {
+        let j = j.min(self.a.len() - 2);
+        let (va, vb) = (self.a.velocities_mps[j], self.b.velocities_mps[j]);
+        [vb[0] - va[0], vb[1] - va[1]]
+    }
+}
+
+impl PairMotion for SampledPair<'_> {
+    /// The step's turning term `r_a |w_a| + r_b |w_b|`, m/s.
+    type Step = f64;
+    // The next sample is the step's end: probed as a sample, the last one included.
+    const PROBES_STEP_END: bool = false;
+
+    #[inline]
+    fn n_steps(&self) -> usize {
+        self.a.len() - 1
+    }
+
+    #[inline]
+    fn time_s(&self, j: usize) -> f64 {
+        self.a.time_s(j)
+    }
+
+    #[inline]
+    fn horizon_s(&self) -> f64 {
+        self.a.horizon_s()
+    }
+
+    #[inline]
+    fn last_sample_at_or_before(&self, t_s: f64) -> usize {
+        let a = self.a;
+        let mut next = ((t_s / a.dt_s).floor() as usize).min(a.len() - 1);
+        while next > 0 && a.time_s(next) > t_s {
+            next -= 1;
+        }
+        next
+    }
+
+    #[inline]
+    fn at_sample(&self, j: usize) -> Probe {
+        Probe {
+            gaps: axis_gaps_obb_obb(&self.a.obb_at_sample(j), &self.b.obb_at_sample(j)),
+            v_rel_mps: self.v_rel(j),
+        }
+    }
+
+    #[inline]
+    fn safe_ahead_s(&self, j: usize, probe: &Probe, _limit_s: f64) -> f64 {
         let (a, b) = (self.a, self.b);
-        let tol_m = self.params.contact_tolerance_m;
-        let tol_s = self.params.tolerance_s;
-        let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
-        let v_rel = [vb[0] - va[0], vb[1] - va[1]];
-        let turn = a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs();
-        let mut s = 0.0;
-        loop {
-            let mut rates = [0.0; 4];
-            for (k, r) in rates.iter_mut().enumerate() {
-                *r = gaps.closing_speed(k, v_rel) + turn;
-            }
-            let safe = safe_duration(&gaps, rates, tol_m);
-            if s + safe >= a.dt_s {
-                return None;
-            }
-            s += safe.max(tol_s);
-            if s >= a.dt_s {
-                return None;
-            }
-            gaps = axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s));
-            if gaps.max_gap_m() <= tol_m {
-                return Some(a.time_s(j) + s);
-            }
+        let rate = self.rel_speed_sq_ahead[j].sqrt()
+            + a.radius_m * a.turn_ahead_radps[j]
+            + b.radius_m * b.turn_ahead_radps[j];
+        safe_duration(&probe.gaps, [rate; 4], self.tol_m)
+    }
+
+    #[inline]
+    fn step(&self, j: usize) -> f64 {
+        let (a, b) = (self.a, self.b);
+        a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs()
+    }
+
+    #[inline]
+    fn clock(&self, j: usize) -> StepClock {
+        // Time since the step's first sample: the poses within a step are functions of it.
+        StepClock {
+            origin_s: self.a.time_s(j),
+            start: 0.0,
+            end: self.a.dt_s,
+        }
+    }
+
+    #[inline]
+    fn safe_step_s(&self, turn: &f64, probe: &Probe, _limit_s: f64) -> f64 {
+        let mut rates = [0.0; 4];
+        for (k, r) in rates.iter_mut().enumerate() {
+            *r = probe.gaps.closing_speed(k, probe.v_rel_mps) + turn;
+        }
+        safe_duration(&probe.gaps, rates, self.tol_m)
+    }
+
+    #[inline]
+    fn skip_step_s(&self, _turn: &f64, _probe: &Probe, _limit_s: f64) -> Option<f64> {
+        None
+    }
+
+    #[inline]
+    fn probe(&self, j: usize, s: f64) -> Probe {
+        let (a, b) = (self.a, self.b);
+        Probe {
+            gaps: axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s)),
+            v_rel_mps: self.v_rel(j),
         }
     }
 }
