@@ -39,6 +39,7 @@ pub mod candidate;
 pub mod config;
 pub mod decision;
 pub(crate) mod kernel;
+pub(crate) mod min_distance;
 pub mod obb;
 pub mod reach;
 pub mod risk;

@@ -1,6 +1,8 @@
-//! The minimum distance of a pair that never touches, from the pair pass's margin norms.
+//! The minimum distance of a pair that never touches, from the pair pass's margin norms (the
+//! scan of [`crate::min_distance`]).
 
 use crate::candidate::EgoCandidate;
+use crate::min_distance::min_distance_over_samples;
 use crate::obb::{distance_disjoint_obb_obb, margins_obb_obb};
 use crate::track::{OtherMotion, Track};
 
@@ -46,25 +48,25 @@ pub(super) fn min_distance(
         let (x, y) = (m.longitudinal_m, m.lateral_m);
         return (x * x + y * y).sqrt();
     }
-    let mut best = dist(start);
     // The single-precision bounds are deflated by 1e-5 so that rounding cannot make them
     // exceed the distance. When the bound (nearly) meets the distance found, no other sample
     // can be closer by more than that, and the scan is skipped.
     let deflate = 1.0 - 1e-5;
-    let best_sq = best * best;
-    if best_sq <= f64::from(min_lb_sq) * deflate * (1.0 + 1e-6) {
-        return best;
-    }
-    // Collect first, then measure: keeps the scan free of calls (and register spills).
-    // In single precision, with the threshold rounded up: a superset of the samples whose
-    // deflated bound is below the distance found.
-    let threshold = ((best_sq / deflate) * (1.0 + 1e-6)) as f32;
-    candidates.clear();
-    scan(chunks, n, candidates, |v| v < threshold);
-    for &j in candidates.iter() {
-        if j != start && f64::from(lb_sq_m2[j]) * deflate < best * best {
-            best = best.min(dist(j));
-        }
-    }
-    best
+    min_distance_over_samples(
+        start,
+        f64::from(min_lb_sq) * deflate,
+        1e-6,
+        |j| f64::from(lb_sq_m2[j]) * deflate,
+        move |best_sq| {
+            // Collect first, then measure: keeps the scan free of calls (and register
+            // spills). In single precision, with the threshold rounded up: a superset of the
+            // samples whose deflated bound is below the distance found.
+            let threshold = ((best_sq / deflate) * (1.0 + 1e-6)) as f32;
+            candidates.clear();
+            scan(chunks, n, candidates, |v| v < threshold);
+            let found: &Vec<usize> = candidates;
+            found.iter().copied()
+        },
+        dist,
+    )
 }

@@ -21,6 +21,7 @@
 
 use rayon::prelude::*;
 
+use crate::min_distance::min_distance_over_samples;
 use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb, distance_disjoint_obb_obb};
 use crate::ttc::{PairMotion, Probe, StepClock, TtcParams, first_contact};
 
@@ -400,10 +401,9 @@ fn contact_unchecked(
     }
 }
 
-/// Smallest distance over the samples of two boxes that never touch: the distance between
-/// the boxes' axis-aligned bounding boxes is a lower bound of theirs (equal for boxes along
-/// the axes, the common case on a highway), so the exact distance is needed only from the
-/// sample with the smallest bound and where the bound can still beat the best so far.
+/// Smallest distance over the samples of two boxes that never touch, by the scan of
+/// [`crate::min_distance`]: the distance between the boxes' axis-aligned bounding boxes is a
+/// lower bound of theirs (equal for boxes along the axes, the common case on a highway).
 fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut Vec<f64>) -> f64 {
     bound_sq.clear();
     bound_sq.extend(
@@ -420,14 +420,14 @@ fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut V
     let start = (0..bound_sq.len())
         .min_by(|&i, &j| bound_sq[i].total_cmp(&bound_sq[j]))
         .unwrap_or(0);
-    let dist = |j: usize| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-    let mut best = dist(start);
-    for (j, &lb) in bound_sq.iter().enumerate() {
-        if j != start && lb < best * best {
-            best = best.min(dist(j));
-        }
-    }
-    best
+    min_distance_over_samples(
+        start,
+        bound_sq[start],
+        0.0,
+        |j| bound_sq[j],
+        |_| 0..bound_sq.len(),
+        |j| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j)),
+    )
 }
 
 /// Two trajectories sampled at the same times, as the TTC search sees them.
