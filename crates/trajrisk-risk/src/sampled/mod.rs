@@ -23,6 +23,7 @@ use rayon::prelude::*;
 
 use crate::min_distance::min_distance_over_samples;
 use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb, distance_disjoint_obb_obb};
+use crate::track::TimeGrid;
 use crate::ttc::{PairMotion, Probe, StepClock, TtcParams, first_contact};
 
 /// Values per sample in [`SampledTrajectory::from_rows`]: x_m, y_m, heading_rad, length_m,
@@ -110,7 +111,8 @@ pub enum SampledError {
 /// docs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampledTrajectory {
-    dt_s: f64,
+    /// The sample times.
+    grid: TimeGrid,
     /// Centres at the samples, m.
     centres_m: Vec<[f64; 2]>,
     /// Heading at the samples, rad (unwrapped: `heading[j + 1] = heading[j] + turn[j] dt`).
@@ -234,7 +236,7 @@ impl SampledTrajectory {
             })
             .collect();
         Self {
-            dt_s,
+            grid: TimeGrid::from_steps(dt_s, n - 1),
             centres_m,
             headings_rad,
             axes,
@@ -260,18 +262,12 @@ impl SampledTrajectory {
 
     /// The time step, s.
     pub fn dt_s(&self) -> f64 {
-        self.dt_s
+        self.grid.step_s()
     }
 
     /// Time of the last sample, s.
     pub fn horizon_s(&self) -> f64 {
-        (self.len() - 1) as f64 * self.dt_s
-    }
-
-    /// Time of sample `j`, s.
-    #[inline]
-    fn time_s(&self, j: usize) -> f64 {
-        j as f64 * self.dt_s
+        self.grid.horizon_s()
     }
 
     /// The box at sample `j`.
@@ -302,17 +298,17 @@ impl SampledTrajectory {
     pub fn obb_at(&self, t_s: f64) -> Obb {
         let last = self.len() - 1;
         let t = t_s.clamp(0.0, self.horizon_s());
-        let j = ((t / self.dt_s) as usize).min(last - 1);
-        self.obb_within_step(j, t - self.time_s(j))
+        let j = ((t / self.dt_s()) as usize).min(last - 1);
+        self.obb_within_step(j, t - self.grid.time_s(j))
     }
 
     fn check_same_times(&self, other: &Self) -> Result<(), SampledError> {
-        if other.len() != self.len() || other.dt_s != self.dt_s {
+        if other.grid != self.grid {
             return Err(SampledError::Mismatch {
                 steps: other.len(),
-                dt_s: other.dt_s,
+                dt_s: other.dt_s(),
                 expected_steps: self.len(),
-                expected_dt_s: self.dt_s,
+                expected_dt_s: self.dt_s(),
             });
         }
         Ok(())
@@ -479,28 +475,8 @@ impl PairMotion for SampledPair<'_> {
     const PROBES_STEP_END: bool = false;
 
     #[inline]
-    fn n_steps(&self) -> usize {
-        self.a.len() - 1
-    }
-
-    #[inline]
-    fn time_s(&self, j: usize) -> f64 {
-        self.a.time_s(j)
-    }
-
-    #[inline]
-    fn horizon_s(&self) -> f64 {
-        self.a.horizon_s()
-    }
-
-    #[inline]
-    fn last_sample_at_or_before(&self, t_s: f64) -> usize {
-        let a = self.a;
-        let mut next = ((t_s / a.dt_s).floor() as usize).min(a.len() - 1);
-        while next > 0 && a.time_s(next) > t_s {
-            next -= 1;
-        }
-        next
+    fn grid(&self) -> &TimeGrid {
+        &self.a.grid
     }
 
     #[inline]
@@ -530,9 +506,9 @@ impl PairMotion for SampledPair<'_> {
     fn clock(&self, j: usize) -> StepClock {
         // Time since the step's first sample: the poses within a step are functions of it.
         StepClock {
-            origin_s: self.a.time_s(j),
+            origin_s: self.a.grid.time_s(j),
             start: 0.0,
-            end: self.a.dt_s,
+            end: self.a.grid.step_s(),
         }
     }
 

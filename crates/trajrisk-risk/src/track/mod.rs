@@ -38,6 +38,30 @@ impl TimeGrid {
         }
     }
 
+    /// A grid of `n_steps` whole steps of `step_s` (positive; at least one step): the horizon
+    /// is `n_steps step_s`, as for trajectories sampled every `step_s`.
+    ///
+    /// ```
+    /// use trajrisk_risk::track::TimeGrid;
+    /// let g = TimeGrid::from_steps(0.1, 30);
+    /// assert_eq!((g.len(), g.horizon_s()), (31, 30.0 * 0.1));
+    /// ```
+    pub fn from_steps(step_s: f64, n_steps: usize) -> Self {
+        debug_assert!(step_s > 0.0 && n_steps >= 1);
+        Self {
+            step_s,
+            inv_step: 1.0 / step_s,
+            horizon_s: n_steps as f64 * step_s,
+            n_steps,
+        }
+    }
+
+    /// The step between samples, s (the last one shorter when the horizon is not a whole
+    /// number of steps).
+    pub fn step_s(&self) -> f64 {
+        self.step_s
+    }
+
     /// Number of sub-steps (samples minus one).
     pub fn n_steps(&self) -> usize {
         self.n_steps

@@ -139,9 +139,9 @@ pub(crate) struct StepClock {
     pub(crate) end: f64,
 }
 
-/// A pair of moving boxes as the TTC search sees it: samples at times `time_s(0) = 0 <
-/// ... < time_s(n_steps()) = horizon_s()`, poses at the samples and within each sub-step,
-/// and bounds on how long the boxes certainly stay apart.
+/// A pair of moving boxes as the TTC search sees it: samples at the times of a grid, poses
+/// at the samples and within each sub-step, and bounds on how long the boxes certainly stay
+/// apart.
 pub(crate) trait PairMotion {
     /// The bound valid over one sub-step, prepared once per sub-step.
     type Step;
@@ -149,14 +149,8 @@ pub(crate) trait PairMotion {
     /// the sub-step); otherwise the next sample's check does, the horizon's included.
     const PROBES_STEP_END: bool;
 
-    /// Number of sub-steps.
-    fn n_steps(&self) -> usize;
-    /// Time of sample `j`, s.
-    fn time_s(&self, j: usize) -> f64;
-    /// Time of the last sample, s.
-    fn horizon_s(&self) -> f64;
-    /// The last sample whose time is at most `t_s`.
-    fn last_sample_at_or_before(&self, t_s: f64) -> usize;
+    /// The sample times.
+    fn grid(&self) -> &TimeGrid;
     /// The pair at sample `j`.
     fn at_sample(&self, j: usize) -> Probe;
     /// How long (s) the boxes certainly stay apart after sample `j` (in the state `probe`),
@@ -195,13 +189,14 @@ fn run<P: PairMotion>(
     start_j: usize,
     stats: &mut TtcStats,
 ) -> Option<f64> {
-    let n = pair.n_steps();
-    let horizon_s = pair.horizon_s();
+    let grid = pair.grid();
+    let n = grid.n_steps();
+    let horizon_s = grid.horizon_s();
     let tol_m = params.contact_tolerance_m;
     let mut j = start_j.min(n - 1);
     while j < n {
         stats.samples += 1;
-        let t = pair.time_s(j);
+        let t = grid.time_s(j);
         let probe = pair.at_sample(j);
         if probe.gaps.max_gap_m() <= tol_m {
             return Some(t);
@@ -211,7 +206,7 @@ fn run<P: PairMotion>(
         if t + safe_s > horizon_s {
             return None;
         }
-        let next = pair.last_sample_at_or_before(t + safe_s);
+        let next = grid.last_index_at_or_before(t + safe_s);
         if next > j {
             j = next;
             continue;

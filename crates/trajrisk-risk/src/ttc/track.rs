@@ -57,23 +57,8 @@ impl<A: Motion, B: Motion, const SKIP: bool> PairMotion for TrackPair<'_, A, B, 
     const PROBES_STEP_END: bool = true;
 
     #[inline]
-    fn n_steps(&self) -> usize {
-        self.grid.n_steps()
-    }
-
-    #[inline]
-    fn time_s(&self, j: usize) -> f64 {
-        self.grid.time_s(j)
-    }
-
-    #[inline]
-    fn horizon_s(&self) -> f64 {
-        self.grid.horizon_s()
-    }
-
-    #[inline]
-    fn last_sample_at_or_before(&self, t_s: f64) -> usize {
-        self.grid.last_index_at_or_before(t_s)
+    fn grid(&self) -> &TimeGrid {
+        self.grid
     }
 
     #[inline]
