@@ -110,11 +110,19 @@ impl TimeGrid {
             return self.n_steps;
         }
         let mut j = ((t_s * self.inv_step).max(0.0) as usize).min(self.n_steps);
-        while j > 0 && self.time_s(j) > t_s {
+        // The product is within a few ulps of the quotient, so the walks below take a step
+        // at most, and rarely: each is entered only after a first step's test, which keeps
+        // the compiler's vectorised form of the loops (costly to set up) off the usual path.
+        if j > 0 && self.time_s(j) > t_s {
             j -= 1;
-        }
-        while j < self.n_steps && self.time_s(j + 1) <= t_s {
+            while j > 0 && self.time_s(j) > t_s {
+                j -= 1;
+            }
+        } else if j < self.n_steps && self.time_s(j + 1) <= t_s {
             j += 1;
+            while j < self.n_steps && self.time_s(j + 1) <= t_s {
+                j += 1;
+            }
         }
         j
     }
