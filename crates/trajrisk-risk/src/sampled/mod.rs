@@ -459,18 +459,18 @@ impl<'a> SampledPair<'a> {
             rel_speed_sq_ahead,
         }
     }
+}
 
-    #[inline]
-    fn v_rel(&self, j: usize) -> [f64; 2] {
-        let j = j.min(self.a.len() - 2);
-        let (va, vb) = (self.a.velocities_mps[j], self.b.velocities_mps[j]);
-        [vb[0] - va[0], vb[1] - va[1]]
-    }
+/// The bound over one step: the boxes move at constant velocities and turn rates.
+struct Step {
+    /// Relative velocity over the step, m/s.
+    v_rel_mps: [f64; 2],
+    /// The turning term `r_a |w_a| + r_b |w_b|`, m/s.
+    turn_mps: f64,
 }
 
 impl PairMotion for SampledPair<'_> {
-    /// The step's turning term `r_a |w_a| + r_b |w_b|`, m/s.
-    type Step = f64;
+    type Step = Step;
     // The next sample is the step's end: probed as a sample, the last one included.
     const PROBES_STEP_END: bool = false;
 
@@ -483,7 +483,8 @@ impl PairMotion for SampledPair<'_> {
     fn at_sample(&self, j: usize) -> Probe {
         Probe {
             gaps: axis_gaps_obb_obb(&self.a.obb_at_sample(j), &self.b.obb_at_sample(j)),
-            v_rel_mps: self.v_rel(j),
+            // Unused: the velocities are the step's (see `Step`).
+            v_rel_mps: [0.0; 2],
         }
     }
 
@@ -497,9 +498,13 @@ impl PairMotion for SampledPair<'_> {
     }
 
     #[inline]
-    fn step(&self, j: usize) -> f64 {
+    fn step(&self, j: usize) -> Step {
         let (a, b) = (self.a, self.b);
-        a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs()
+        let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
+        Step {
+            v_rel_mps: [vb[0] - va[0], vb[1] - va[1]],
+            turn_mps: a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs(),
+        }
     }
 
     #[inline]
@@ -513,16 +518,16 @@ impl PairMotion for SampledPair<'_> {
     }
 
     #[inline]
-    fn safe_step_s(&self, turn: &f64, probe: &Probe, _limit_s: f64) -> f64 {
+    fn safe_step_s(&self, step: &Step, probe: &Probe, _limit_s: f64) -> f64 {
         let mut rates = [0.0; 4];
         for (k, r) in rates.iter_mut().enumerate() {
-            *r = probe.gaps.closing_speed(k, probe.v_rel_mps) + turn;
+            *r = probe.gaps.closing_speed(k, step.v_rel_mps) + step.turn_mps;
         }
         safe_duration(&probe.gaps, rates, self.tol_m)
     }
 
     #[inline]
-    fn skip_step_s(&self, _turn: &f64, _probe: &Probe, _limit_s: f64) -> Option<f64> {
+    fn skip_step_s(&self, _step: &Step, _probe: &Probe, _limit_s: f64) -> Option<f64> {
         None
     }
 
@@ -531,7 +536,7 @@ impl PairMotion for SampledPair<'_> {
         let (a, b) = (self.a, self.b);
         Probe {
             gaps: axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s)),
-            v_rel_mps: self.v_rel(j),
+            v_rel_mps: [0.0; 2],
         }
     }
 }
