@@ -9,8 +9,8 @@
 //! opposite give the same box). That is the least a sampled trajectory says about the
 //! instants between its samples.
 //!
-//! The search is the conservative advancement of [`crate::ttc`] with the bounds of this
-//! motion: on a fixed unit axis `L` the gap between the boxes' projections shrinks over `h`
+//! The TTC search is the one of [`crate::ttc`] (conservative advancement), with the bounds
+//! of this motion: on a fixed unit axis `L` the gap between the boxes' projections shrinks over `h`
 //! by at most `(closing speed along L) h + (r_a |w_a| + r_b |w_b|) h` (`r` circumradius, `w`
 //! turn rate; no acceleration term, velocities being constant within a step). Whole stretches
 //! are skipped with the largest relative speed and turn rates from the current sample to the
@@ -21,8 +21,10 @@
 
 use rayon::prelude::*;
 
+use crate::min_distance::min_distance_over_samples;
 use crate::obb::{AxisGaps, Obb, axis_gaps_obb_obb, distance_disjoint_obb_obb};
-use crate::ttc::TtcParams;
+use crate::track::TimeGrid;
+use crate::ttc::{PairMotion, Probe, StepClock, TtcParams, first_contact};
 
 /// Values per sample in [`SampledTrajectory::from_rows`]: x_m, y_m, heading_rad, length_m,
 /// width_m.
@@ -109,7 +111,8 @@ pub enum SampledError {
 /// docs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampledTrajectory {
-    dt_s: f64,
+    /// The sample times.
+    grid: TimeGrid,
     /// Centres at the samples, m.
     centres_m: Vec<[f64; 2]>,
     /// Heading at the samples, rad (unwrapped: `heading[j + 1] = heading[j] + turn[j] dt`).
@@ -233,7 +236,7 @@ impl SampledTrajectory {
             })
             .collect();
         Self {
-            dt_s,
+            grid: TimeGrid::from_steps(dt_s, n - 1),
             centres_m,
             headings_rad,
             axes,
@@ -259,18 +262,12 @@ impl SampledTrajectory {
 
     /// The time step, s.
     pub fn dt_s(&self) -> f64 {
-        self.dt_s
+        self.grid.step_s()
     }
 
     /// Time of the last sample, s.
     pub fn horizon_s(&self) -> f64 {
-        (self.len() - 1) as f64 * self.dt_s
-    }
-
-    /// Time of sample `j`, s.
-    #[inline]
-    fn time_s(&self, j: usize) -> f64 {
-        j as f64 * self.dt_s
+        self.grid.horizon_s()
     }
 
     /// The box at sample `j`.
@@ -301,17 +298,17 @@ impl SampledTrajectory {
     pub fn obb_at(&self, t_s: f64) -> Obb {
         let last = self.len() - 1;
         let t = t_s.clamp(0.0, self.horizon_s());
-        let j = ((t / self.dt_s) as usize).min(last - 1);
-        self.obb_within_step(j, t - self.time_s(j))
+        let j = ((t / self.dt_s()) as usize).min(last - 1);
+        self.obb_within_step(j, t - self.grid.time_s(j))
     }
 
     fn check_same_times(&self, other: &Self) -> Result<(), SampledError> {
-        if other.len() != self.len() || other.dt_s != self.dt_s {
+        if other.grid != self.grid {
             return Err(SampledError::Mismatch {
                 steps: other.len(),
-                dt_s: other.dt_s,
+                dt_s: other.dt_s(),
                 expected_steps: self.len(),
-                expected_dt_s: self.dt_s,
+                expected_dt_s: self.dt_s(),
             });
         }
         Ok(())
@@ -387,12 +384,8 @@ fn contact_unchecked(
     params: &TtcParams,
     scratch: &mut (Vec<f64>, Vec<f64>),
 ) -> SampledContact {
-    let ttc_s = Search {
-        a: ego,
-        b: other,
-        params,
-    }
-    .run(&mut scratch.0);
+    let pair = SampledPair::new(ego, other, params, &mut scratch.0);
+    let ttc_s = first_contact(&pair, params, 0).0;
     let min_distance_m = if ttc_s.is_some() {
         0.0
     } else {
@@ -404,10 +397,9 @@ fn contact_unchecked(
     }
 }
 
-/// Smallest distance over the samples of two boxes that never touch: the distance between
-/// the boxes' axis-aligned bounding boxes is a lower bound of theirs (equal for boxes along
-/// the axes, the common case on a highway), so the exact distance is needed only from the
-/// sample with the smallest bound and where the bound can still beat the best so far.
+/// Smallest distance over the samples of two boxes that never touch, by the scan of
+/// [`crate::min_distance`]: the distance between the boxes' axis-aligned bounding boxes is a
+/// lower bound of theirs (equal for boxes along the axes, the common case on a highway).
 fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut Vec<f64>) -> f64 {
     bound_sq.clear();
     bound_sq.extend(
@@ -424,98 +416,127 @@ fn min_distance_m(a: &SampledTrajectory, b: &SampledTrajectory, bound_sq: &mut V
     let start = (0..bound_sq.len())
         .min_by(|&i, &j| bound_sq[i].total_cmp(&bound_sq[j]))
         .unwrap_or(0);
-    let dist = |j: usize| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-    let mut best = dist(start);
-    for (j, &lb) in bound_sq.iter().enumerate() {
-        if j != start && lb < best * best {
-            best = best.min(dist(j));
-        }
-    }
-    best
+    min_distance_over_samples(
+        start,
+        bound_sq[start],
+        0.0,
+        |j| bound_sq[j],
+        |_| 0..bound_sq.len(),
+        |j| distance_disjoint_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j)),
+    )
 }
 
-struct Search<'a> {
+/// Two trajectories sampled at the same times, as the TTC search sees them.
+struct SampledPair<'a> {
     a: &'a SampledTrajectory,
     b: &'a SampledTrajectory,
-    params: &'a TtcParams,
+    tol_m: f64,
+    /// Largest relative speed from each step to the end, squared, m²/s².
+    rel_speed_sq_ahead: &'a [f64],
 }
 
-impl Search<'_> {
-    fn run(&self, rel_speed_ahead: &mut Vec<f64>) -> Option<f64> {
-        let (a, b) = (self.a, self.b);
+impl<'a> SampledPair<'a> {
+    fn new(
+        a: &'a SampledTrajectory,
+        b: &'a SampledTrajectory,
+        params: &TtcParams,
+        rel_speed_sq_ahead: &'a mut Vec<f64>,
+    ) -> Self {
         let last = a.len() - 1;
-        let horizon_s = a.horizon_s();
-        let tol_m = self.params.contact_tolerance_m;
-        // Largest relative speed from each step to the end, m/s.
-        rel_speed_ahead.clear();
-        rel_speed_ahead.resize(last, 0.0);
+        rel_speed_sq_ahead.clear();
+        rel_speed_sq_ahead.resize(last, 0.0);
         let mut m = 0.0f64;
         for j in (0..last).rev() {
             let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
             let (dx, dy) = (vb[0] - va[0], vb[1] - va[1]);
             m = m.max(dx * dx + dy * dy);
-            rel_speed_ahead[j] = m;
+            rel_speed_sq_ahead[j] = m;
         }
-        let mut j = 0;
-        while j < last {
-            let t = a.time_s(j);
-            let gaps = axis_gaps_obb_obb(&a.obb_at_sample(j), &b.obb_at_sample(j));
-            if gaps.max_gap_m() <= tol_m {
-                return Some(t);
-            }
-            // Skip as far as the bounds from here to the end allow.
-            let rate = rel_speed_ahead[j].sqrt()
-                + a.radius_m * a.turn_ahead_radps[j]
-                + b.radius_m * b.turn_ahead_radps[j];
-            let safe_s = safe_duration(&gaps, [rate; 4], tol_m);
-            if t + safe_s > horizon_s {
-                return None;
-            }
-            let mut next = (((t + safe_s) / a.dt_s).floor() as usize).min(last);
-            while next > j && a.time_s(next) > t + safe_s {
-                next -= 1;
-            }
-            if next > j {
-                j = next;
-                continue;
-            }
-            if let Some(hit) = self.advance(j, gaps) {
-                return Some(hit);
-            }
-            j += 1;
+        Self {
+            a,
+            b,
+            tol_m: params.contact_tolerance_m,
+            rel_speed_sq_ahead,
         }
-        let gaps = axis_gaps_obb_obb(&a.obb_at_sample(last), &b.obb_at_sample(last));
-        (gaps.max_gap_m() <= tol_m).then_some(horizon_s)
+    }
+}
+
+/// The bound over one step: the boxes move at constant velocities and turn rates.
+struct Step {
+    /// Relative velocity over the step, m/s.
+    v_rel_mps: [f64; 2],
+    /// The turning term `r_a |w_a| + r_b |w_b|`, m/s.
+    turn_mps: f64,
+}
+
+impl PairMotion for SampledPair<'_> {
+    type Step = Step;
+    // The next sample is the step's end: probed as a sample, the last one included.
+    const PROBES_STEP_END: bool = false;
+
+    #[inline]
+    fn grid(&self) -> &TimeGrid {
+        &self.a.grid
     }
 
-    /// Earliest contact strictly inside step `j`, given the gaps at its start (apart): jump
-    /// by the certified safe duration; once that falls below the tolerance, probe one
-    /// tolerance ahead. The step's end is the next sample, checked by the caller.
-    fn advance(&self, j: usize, mut gaps: AxisGaps) -> Option<f64> {
+    #[inline]
+    fn at_sample(&self, j: usize) -> Probe {
+        Probe {
+            gaps: axis_gaps_obb_obb(&self.a.obb_at_sample(j), &self.b.obb_at_sample(j)),
+            // Unused: the velocities are the step's (see `Step`).
+            v_rel_mps: [0.0; 2],
+        }
+    }
+
+    #[inline]
+    fn safe_ahead_s(&self, j: usize, probe: &Probe, _limit_s: f64) -> f64 {
         let (a, b) = (self.a, self.b);
-        let tol_m = self.params.contact_tolerance_m;
-        let tol_s = self.params.tolerance_s;
+        let rate = self.rel_speed_sq_ahead[j].sqrt()
+            + a.radius_m * a.turn_ahead_radps[j]
+            + b.radius_m * b.turn_ahead_radps[j];
+        safe_duration(&probe.gaps, [rate; 4], self.tol_m)
+    }
+
+    #[inline]
+    fn step(&self, j: usize) -> Step {
+        let (a, b) = (self.a, self.b);
         let (va, vb) = (a.velocities_mps[j], b.velocities_mps[j]);
-        let v_rel = [vb[0] - va[0], vb[1] - va[1]];
-        let turn = a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs();
-        let mut s = 0.0;
-        loop {
-            let mut rates = [0.0; 4];
-            for (k, r) in rates.iter_mut().enumerate() {
-                *r = gaps.closing_speed(k, v_rel) + turn;
-            }
-            let safe = safe_duration(&gaps, rates, tol_m);
-            if s + safe >= a.dt_s {
-                return None;
-            }
-            s += safe.max(tol_s);
-            if s >= a.dt_s {
-                return None;
-            }
-            gaps = axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s));
-            if gaps.max_gap_m() <= tol_m {
-                return Some(a.time_s(j) + s);
-            }
+        Step {
+            v_rel_mps: [vb[0] - va[0], vb[1] - va[1]],
+            turn_mps: a.radius_m * a.turn_radps[j].abs() + b.radius_m * b.turn_radps[j].abs(),
+        }
+    }
+
+    #[inline]
+    fn clock(&self, j: usize) -> StepClock {
+        // Time since the step's first sample: the poses within a step are functions of it.
+        StepClock {
+            origin_s: self.a.grid.time_s(j),
+            start: 0.0,
+            end: self.a.grid.step_s(),
+        }
+    }
+
+    #[inline]
+    fn safe_step_s(&self, step: &Step, probe: &Probe, _limit_s: f64) -> f64 {
+        let mut rates = [0.0; 4];
+        for (k, r) in rates.iter_mut().enumerate() {
+            *r = probe.gaps.closing_speed(k, step.v_rel_mps) + step.turn_mps;
+        }
+        safe_duration(&probe.gaps, rates, self.tol_m)
+    }
+
+    #[inline]
+    fn skip_step_s(&self, _step: &Step, _probe: &Probe, _limit_s: f64) -> Option<f64> {
+        None
+    }
+
+    #[inline]
+    fn probe(&self, j: usize, s: f64) -> Probe {
+        let (a, b) = (self.a, self.b);
+        Probe {
+            gaps: axis_gaps_obb_obb(&a.obb_within_step(j, s), &b.obb_within_step(j, s)),
+            v_rel_mps: [0.0; 2],
         }
     }
 }
