@@ -65,7 +65,38 @@ fn the_summary_adds_up_and_does_not_depend_on_the_thread_count() {
             );
         }
     }
-    assert_eq!(v, replay_json("1"));
+    // The decisions do not depend on the thread count; the probabilities only to the rounding
+    // of the network's f32 outputs, whose batches are cut by thread (a mode's probability
+    // enters P(contact) directly).
+    assert_close(&v, &replay_json("1"), "replay");
+}
+
+/// `a` and `b` equal but for numbers within 1e-6 of each other.
+fn assert_close(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-6, "{at}: {x} vs {y}");
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}");
+            for (i, (x, y)) in x.iter().zip(y).enumerate() {
+                assert_close(x, y, &format!("{at}[{i}]"));
+            }
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(
+                x.keys().collect::<Vec<_>>(),
+                y.keys().collect::<Vec<_>>(),
+                "{at}"
+            );
+            for (k, x) in x {
+                assert_close(x, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
 }
 
 #[test]
