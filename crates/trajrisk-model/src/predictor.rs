@@ -153,6 +153,24 @@ impl Predictor {
         inputs: &SampleArrays<'_>,
         indices: &[usize],
     ) -> Result<Vec<Prediction>, ModelError> {
+        let mut out = self.each_target(inputs, indices, |model, ws, row| {
+            model.mode_prediction(ws, row, model.most_probable_mode(ws, row))
+        })?;
+        for (p, &sample) in out.iter_mut().zip(indices) {
+            self.apply_law(p, sample)?;
+        }
+        Ok(out)
+    }
+
+    /// Runs the inference pass over the samples `indices` of `inputs` (their `fut` ignored;
+    /// shapes, protocol and indices checked first) and reads each target's result with
+    /// `read(model, workspace, row)`, in order.
+    fn each_target<T>(
+        &mut self,
+        inputs: &SampleArrays<'_>,
+        indices: &[usize],
+        mut read: impl FnMut(&CspGanLstm, &crate::model::Workspace, usize) -> T,
+    ) -> Result<Vec<T>, ModelError> {
         let arrays = SampleArrays {
             fut: None,
             ..*inputs
@@ -164,26 +182,33 @@ impl Predictor {
         }
         let mut out = Vec::with_capacity(indices.len());
         for batch in indices.chunks(self.engine.max_batch()) {
-            self.engine
-                .forward_visit(&self.params, &self.norm, &arrays, batch, |model, ws, _| {
-                    out.extend(model.predictions(ws));
-                });
-        }
-        if let Some(c) = &self.calibration {
-            for p in &mut out {
-                c.apply_prediction(p);
-            }
-        }
-        if let Some(sample) = out
-            .iter()
-            .position(|p| !p.steps.iter().all(train::gaussian_is_finite))
-        {
-            return Err(ModelError::NonFinitePrediction {
-                path: self.weights_path.clone(),
-                sample: indices[sample],
-            });
+            self.engine.forward_visit(
+                &self.params,
+                &self.norm,
+                &arrays,
+                batch,
+                |model, ws, idx| {
+                    out.extend((0..idx.len()).map(|row| read(model, ws, row)));
+                },
+            );
         }
         Ok(out)
+    }
+
+    /// Applies the run's calibrated law to `p` (sample `sample`'s prediction), refusing a
+    /// prediction that is not finite.
+    fn apply_law(&self, p: &mut Prediction, sample: usize) -> Result<(), ModelError> {
+        if let Some(c) = &self.calibration {
+            c.apply_prediction(p);
+        }
+        if p.steps.iter().all(train::gaussian_is_finite) {
+            Ok(())
+        } else {
+            Err(ModelError::NonFinitePrediction {
+                path: self.weights_path.clone(),
+                sample,
+            })
+        }
     }
 
     /// Modes each prediction has: 6 with the manoeuvre head, else 1.
@@ -208,48 +233,27 @@ impl Predictor {
         &mut self,
         inputs: &SampleArrays<'_>,
     ) -> Result<Vec<ModePrediction>, ModelError> {
-        let arrays = SampleArrays {
-            fut: None,
-            ..*inputs
-        };
-        arrays.validate()?;
-        arrays.check_config(&self.config.model)?;
-        let all: Vec<usize> = (0..arrays.n).collect();
-        let mut out = Vec::with_capacity(arrays.n);
-        for batch in all.chunks(self.engine.max_batch()) {
-            self.engine.forward_visit(
-                &self.params,
-                &self.norm,
-                &arrays,
-                batch,
-                |model, ws, idx| {
-                    for row in 0..idx.len() {
-                        let m = CspGanLstm::decoded_modes(ws);
-                        out.push(ModePrediction {
-                            probability: (0..m)
-                                .map(|mode| model.mode_probability(ws, row, mode))
-                                .collect(),
-                            modes: (0..m)
-                                .map(|mode| model.mode_prediction(ws, row, mode))
-                                .collect(),
-                        });
-                    }
-                },
-            );
-        }
+        let all: Vec<usize> = (0..inputs.n).collect();
+        let mut out = self.each_target(inputs, &all, |model, ws, row| {
+            let m = CspGanLstm::decoded_modes(ws);
+            ModePrediction {
+                probability: (0..m)
+                    .map(|mode| model.mode_probability(ws, row, mode))
+                    .collect(),
+                modes: (0..m)
+                    .map(|mode| model.mode_prediction(ws, row, mode))
+                    .collect(),
+            }
+        })?;
         for (sample, target) in out.iter_mut().enumerate() {
+            if !target.probability.iter().all(|v| v.is_finite()) {
+                return Err(ModelError::NonFinitePrediction {
+                    path: self.weights_path.clone(),
+                    sample,
+                });
+            }
             for p in &mut target.modes {
-                if let Some(c) = &self.calibration {
-                    c.apply_prediction(p);
-                }
-                if !p.steps.iter().all(train::gaussian_is_finite)
-                    || !target.probability.iter().all(|v| v.is_finite())
-                {
-                    return Err(ModelError::NonFinitePrediction {
-                        path: self.weights_path.clone(),
-                        sample,
-                    });
-                }
+                self.apply_law(p, sample)?;
             }
         }
         Ok(out)

@@ -46,11 +46,7 @@ impl CspGanLstm {
             &mut ws.dh_dec,
         );
         let ctx = self.ctx_size;
-        let width = if self.manoeuvre.is_some() {
-            ctx + CODE
-        } else {
-            ctx
-        };
+        let width = self.dec.input_size;
         let dec_input = if self.manoeuvre.is_some() {
             &ws.dec_in[..b * width]
         } else {

@@ -294,7 +294,6 @@ impl CspGanLstm {
         let grid_len = if self.social.is_some() { b * 12 * h } else { 0 };
         // The decoder and head run over every mode's rows in inference.
         let m = self.modes();
-        let code = if self.manoeuvre.is_some() { CODE } else { 0 };
         Workspace {
             max_rows,
             rows: 0,
@@ -306,8 +305,8 @@ impl CspGanLstm {
             dlon: vec![0.0; b * LONGITUDINAL.len()],
             dec_in: vec![
                 0.0;
-                if code > 0 {
-                    m * b * (self.ctx_size + code)
+                if self.manoeuvre.is_some() {
+                    m * b * self.dec.input_size
                 } else {
                     0
                 }
@@ -452,7 +451,7 @@ impl CspGanLstm {
         ws: &mut Workspace,
         pass: Pass,
     ) {
-        let (present_only, all_modes) = (pass == Pass::Inference, pass == Pass::Inference);
+        let inference = pass == Pass::Inference;
         let b = indices.len();
         assert!(
             b <= ws.max_rows,
@@ -474,7 +473,7 @@ impl CspGanLstm {
             &mut ws.ov_lstm,
         );
         if let (Some((emb, enc)), Some(sv_ws)) = (&self.sv, ws.sv_lstm.as_mut()) {
-            if present_only {
+            if inference {
                 // Move the present slots' rows to the front of each step, in order (a row
                 // only ever moves down, so in place), encode those, scatter their states.
                 let f_sv = c.features.sv_columns().len();
@@ -578,11 +577,11 @@ impl CspGanLstm {
                 mh.lon.forward(params, &ws.ctx[..b * ctx], b, &mut ws.lon_p);
                 softmax_rows(&mut ws.lat_p[..b * nl], nl);
                 softmax_rows(&mut ws.lon_p[..b * ng], ng);
-                let modes = if all_modes { self.modes() } else { 1 };
-                let w = ctx + CODE;
+                let modes = if inference { self.modes() } else { 1 };
+                let w = self.dec.input_size;
                 for m in 0..modes {
                     for r in 0..b {
-                        let (lat, lon) = if all_modes {
+                        let (lat, lon) = if inference {
                             (m % nl, m / nl)
                         } else {
                             let (lat, lon) = (ws.labels[2 * r], ws.labels[2 * r + 1]);
@@ -607,7 +606,7 @@ impl CspGanLstm {
         let rows = modes * b;
         // Decoder and head (eqs. 11-13).
         let dec_input = if self.manoeuvre.is_some() {
-            &ws.dec_in[..rows * (ctx + CODE)]
+            &ws.dec_in[..rows * self.dec.input_size]
         } else {
             &ws.ctx[..b * ctx]
         };
