@@ -51,12 +51,7 @@ pub fn draw(mixture: &[Component], u_mode: f64, u_survival: f64, u_angle: f64) -
     let survival = (1.0 - u_survival).max(f64::EPSILON);
     let r = c.tail.radius_sq_for_survival(survival).sqrt();
     let (s, co) = (std::f64::consts::TAU * u_angle).sin_cos();
-    let g = &c.gaussian;
-    let cr = (1.0 - g.rho * g.rho).max(0.0).sqrt();
-    [
-        g.mu_x_m + g.sigma_x_m * r * co,
-        g.mu_y_m + g.sigma_y_m * (g.rho * r * co + cr * r * s),
-    ]
+    c.gaussian.at_whitened([r * co, r * s])
 }
 
 /// For each of `masses`, whether `(x_m, y_m)` lies in the mixture's highest-density region

@@ -82,6 +82,16 @@ impl Gaussian2 {
         }
     }
 
+    /// The point `mu + L z` for a point `z` of the whitened plane (`L` the Cholesky factor of
+    /// the scale matrix): how a draw of radius and direction becomes a position.
+    pub fn at_whitened(&self, z: [f64; 2]) -> [f64; 2] {
+        let cr = (1.0 - self.rho * self.rho).max(0.0).sqrt();
+        [
+            self.mu_x_m + self.sigma_x_m * z[0],
+            self.mu_y_m + self.sigma_y_m * (self.rho * z[0] + cr * z[1]),
+        ]
+    }
+
     /// True when the parameters describe a proper distribution.
     pub fn is_valid(&self) -> bool {
         self.mu_x_m.is_finite()
@@ -172,12 +182,7 @@ impl Prediction {
                     Tail::StudentT { .. } => survival.max(f64::EPSILON),
                 };
                 let radius = tail.radius_sq_for_survival(survival).sqrt();
-                let z = [radius * c, radius * s];
-                let cr = (1.0 - g.rho * g.rho).max(0.0).sqrt();
-                [
-                    g.mu_x_m + g.sigma_x_m * z[0],
-                    g.mu_y_m + g.sigma_y_m * (g.rho * z[0] + cr * z[1]),
-                ]
+                g.at_whitened([radius * c, radius * s])
             })
             .collect()
     }

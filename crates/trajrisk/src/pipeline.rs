@@ -148,15 +148,11 @@ pub fn predict_scene(
 /// A vehicle's modes as the risk scene holds them: path and per-step law of every mode at
 /// least [`MIN_SCENE_MODE_PROBABILITY`] probable, the probabilities renormalised to 1.
 pub fn scene_modes(m: &ModePrediction) -> Vec<SceneMode> {
+    // The most probable mode is always kept: the probabilities sum to 1, so it is at least
+    // 1/6, far above the threshold.
     let kept: Vec<usize> = (0..m.probability.len())
         .filter(|&i| m.probability[i] >= MIN_SCENE_MODE_PROBABILITY)
         .collect();
-    // The most probable mode is always kept (probabilities sum to 1, so it is >= 1/6).
-    let kept = if kept.is_empty() {
-        vec![m.most_probable()]
-    } else {
-        kept
-    };
     let total: f64 = kept.iter().map(|&i| m.probability[i]).sum();
     kept.iter()
         .map(|&i| SceneMode::from_prediction(m.probability[i] / total, &m.modes[i]))

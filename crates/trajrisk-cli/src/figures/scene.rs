@@ -240,15 +240,11 @@ fn velocity_panel<DB: DrawingBackend>(
 /// The ellipse of `g` reaching `radius` of its sigmas (1: the 1-σ ellipse of a Gaussian) as a
 /// closed polygon.
 fn ellipse(g: &Gaussian2, radius: f64) -> Vec<(f64, f64)> {
-    let c = (1.0 - g.rho * g.rho).max(0.0).sqrt();
     (0..=36)
         .map(|i| {
             let a = i as f64 / 36.0 * std::f64::consts::TAU;
-            let (z0, z1) = (radius * a.cos(), radius * a.sin());
-            (
-                g.mu_x_m + g.sigma_x_m * z0,
-                g.mu_y_m + g.sigma_y_m * (g.rho * z0 + c * z1),
-            )
+            let [x, y] = g.at_whitened([radius * a.cos(), radius * a.sin()]);
+            (x, y)
         })
         .collect()
 }
@@ -450,12 +446,19 @@ pub fn scene_figure<'a>(
                   modes: Option<&trajrisk::pipeline::ModePrediction>,
                   label: String| {
         let t = &rec.tracks[k];
-        let relative = |path: &trajrisk_core::Prediction| -> Vec<[f64; 2]> {
-            path.steps
+        // A prediction in the panel's frame, moving with the ego's speed at t0.
+        let relative = |p: &trajrisk_core::Prediction| Prediction {
+            step_s: p.step_s,
+            dof: p.dof.clone(),
+            steps: p
+                .steps
                 .iter()
                 .enumerate()
-                .map(|(j, g)| [g.mu_x_m - shift((j + 1) as f64 * path.step_s), g.mu_y_m])
-                .collect()
+                .map(|(j, g)| Gaussian2 {
+                    mu_x_m: g.mu_x_m - shift((j + 1) as f64 * p.step_s),
+                    ..*g
+                })
+                .collect(),
         };
         let modes = modes
             .filter(|m| m.modes.len() > 1)
@@ -463,7 +466,7 @@ pub fn scene_figure<'a>(
                 let best = m.most_probable();
                 (0..m.modes.len())
                     .filter(|&i| i != best && m.probability[i] >= MIN_DRAWN_MODE)
-                    .map(|i| (m.probability[i], relative(&m.modes[i])))
+                    .map(|i| (m.probability[i], relative(&m.modes[i]).means_m()))
                     .collect()
             })
             .unwrap_or_default();
@@ -486,19 +489,7 @@ pub fn scene_figure<'a>(
                 .enumerate()
                 .map(|(j, p)| p.map(|p| [p[0] - shift((j + 1) as f64 * step_s), p[1]]))
                 .collect(),
-            prediction: prediction.map(|p| Prediction {
-                step_s: p.step_s,
-                dof: p.dof.clone(),
-                steps: p
-                    .steps
-                    .iter()
-                    .enumerate()
-                    .map(|(j, g)| Gaussian2 {
-                        mu_x_m: g.mu_x_m - shift((j + 1) as f64 * p.step_s),
-                        ..*g
-                    })
-                    .collect(),
-            }),
+            prediction: prediction.map(relative),
         }
     };
     let ego = series(ps.ego, None, None, format!("ego {}", ego_track.track_id));
