@@ -338,9 +338,9 @@ fn a_run_with_modes_drops_unlabelled_windows_and_scores_its_modes() {
     assert!(err.to_string().contains("no manoeuvre labels"), "{err}");
 }
 
-#[test]
-fn a_unimodal_run_does_not_name_the_manoeuvre_head() {
-    // So binaries that predate the head keep reading unimodal runs.
+/// A unimodal run of one RMSE epoch on the tiny samples: its directory, configuration,
+/// samples and summary.
+fn one_epoch_run() -> (tempfile::TempDir, RunConfig, OwnedSamples, TrainSummary) {
     let (mut config, samples) = tiny_run();
     config.train.rmse_epochs = 1;
     config.train.nll_epochs = 0;
@@ -353,6 +353,13 @@ fn a_unimodal_run_does_not_name_the_manoeuvre_head() {
         &mut Silent,
     )
     .unwrap();
+    (dir, config, samples, summary)
+}
+
+#[test]
+fn a_unimodal_run_does_not_name_the_manoeuvre_head() {
+    // So binaries that predate the head keep reading unimodal runs.
+    let (dir, _, samples, summary) = one_epoch_run();
     assert_eq!(summary.unlabelled, [0, 0]);
     let text = fs::read_to_string(dir.path().join(files::CONFIG)).unwrap();
     assert!(!text.contains("manoeuvres"), "{text}");
@@ -375,18 +382,7 @@ fn a_unimodal_run_does_not_name_the_manoeuvre_head() {
 fn a_run_written_before_the_floor_existed_reads_as_the_papers_head() {
     // Such a run's config.toml has no `min_sigma_m` or `target_scale`: it trained without a
     // floor, whatever today's default.
-    let (mut config, samples) = tiny_run();
-    config.train.rmse_epochs = 1;
-    config.train.nll_epochs = 0;
-    let dir = tempfile::tempdir().unwrap();
-    train(
-        dir.path(),
-        &config,
-        &data(&samples),
-        &TrainOptions::default(),
-        &mut Silent,
-    )
-    .unwrap();
+    let (dir, ..) = one_epoch_run();
     let text = fs::read_to_string(dir.path().join(files::CONFIG)).unwrap();
     let old: String = text
         .lines()
