@@ -373,6 +373,10 @@ pub struct ReplayArgs {
     /// Print the summary and per-scene rows as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    /// List every candidate in each scene's row (its P(contact), criteria and what it met in
+    /// the recorded futures), to study a decision rule without assessing again.
+    #[arg(long)]
+    pub candidates: bool,
 }
 
 /// Which experiment to run.

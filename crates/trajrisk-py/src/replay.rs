@@ -21,10 +21,11 @@ use crate::{WithContext, compute, lib_error};
 /// format: "highd", "ngsim" or "commonroad".
 /// run: a run directory of `trajrisk train` (None: the shipped model for the input's traffic).
 /// config: None or a path to a TOML run configuration (its [data] and [risk] tables).
+/// candidates: list every candidate in each scene's row (`scenes[i]["candidates"]`).
 ///
 /// Returns {"summary": ..., "scenes": [...]}: the command's --json object.
 #[pyfunction]
-#[pyo3(signature = (inputs, format = "commonroad", *, run = None, config = None, every_s = 3.0, samples = 100, seed = 7, progress = true))]
+#[pyo3(signature = (inputs, format = "commonroad", *, run = None, config = None, every_s = 3.0, samples = 100, seed = 7, candidates = false, progress = true))]
 #[allow(clippy::too_many_arguments)]
 pub fn replay<'py>(
     py: Python<'py>,
@@ -35,6 +36,7 @@ pub fn replay<'py>(
     every_s: f64,
     samples: usize,
     seed: u64,
+    candidates: bool,
     progress: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let inputs = paths_from(inputs, "inputs")?;
@@ -51,6 +53,7 @@ pub fn replay<'py>(
             every_s,
             samples,
             seed,
+            candidates,
             ..ReplayOptions::default()
         };
         let bar = trajrisk::progress::Bar::new(!progress);

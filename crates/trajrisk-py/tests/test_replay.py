@@ -21,6 +21,22 @@ def test_replay_matches_the_command(repo, cli):
     assert sum(b["candidates"] for b in summary["reliability"]) >= 101 * summary["scenes"]
 
 
+def test_replay_lists_the_candidates_as_the_command_does(repo, cli):
+    fixture = repo / "testdata" / "real-us101" / "USA_US101-4_1_T-1.xml.gz"
+    result = trajrisk.replay(fixture, "commonroad", samples=4, candidates=True, progress=False)
+    run = subprocess.run(
+        [str(cli), "replay", "--format", "commonroad", "--input", str(fixture),
+         "--samples", "4", "--candidates", "--json"],
+        capture_output=True, text=True, check=True)
+    assert result == json.loads(run.stdout)
+    for scene in result["scenes"]:
+        chosen = scene["predicted"]
+        rows = [c for c in scene["candidates"]
+                if (c["lateral"], c["accel_mps2"]) == (chosen["lateral"], chosen["accel_mps2"])]
+        assert len(rows) == 1
+        assert rows[0]["touches_ahead"] == (chosen["touches_ahead"] is not None)
+
+
 def test_replay_without_a_complete_window_raises(repo):
     with pytest.raises(trajrisk.Error, match="no scene to replay"):
         trajrisk.replay(repo / "testdata" / "commonroad" / "straight_2018a.xml", "commonroad",

@@ -40,6 +40,9 @@ pub struct ReplayOptions {
     pub seed: u64,
     /// Which vehicles a scene holds.
     pub scene: SceneOptions,
+    /// Whether each scene's row lists every candidate (`ReplayScene::candidates`): what a
+    /// decision rule is studied on without assessing again.
+    pub candidates: bool,
 }
 
 impl Default for ReplayOptions {
@@ -49,6 +52,7 @@ impl Default for ReplayOptions {
             samples: 100,
             seed: 7,
             scene: SceneOptions::default(),
+            candidates: false,
         }
     }
 }
@@ -75,6 +79,37 @@ pub struct ReplayScene {
     pub constant_velocity: ReplayDecision,
     /// Whether some candidate is contact-free against the recorded futures.
     pub contact_free_exists: bool,
+    /// Every candidate, in the assessment's order, when the replay was asked for them.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub candidates: Vec<ReplayCandidate>,
+}
+
+/// One candidate of a replayed scene: what the decision saw, and what it met in the recorded
+/// futures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplayCandidate {
+    /// Lateral behaviour.
+    pub lateral: Lateral,
+    /// a_x, m/s².
+    pub accel_mps2: f64,
+    /// Predicted probability of contact.
+    pub collision_probability: f64,
+    /// Predicted probability of touching a vehicle ahead of the ego at t0.
+    pub collision_probability_ahead: f64,
+    /// First contact under the most probable prediction, s since t0.
+    pub first_contact_s: Option<f64>,
+    /// max_t Risk(t) - Risk(t0) of the assessment.
+    pub risk_rise: f64,
+    /// max_t Risk(t).
+    pub max_risk: f64,
+    /// Risk averaged over the horizon.
+    pub mean_risk: f64,
+    /// Whether the decision found it admissible.
+    pub admissible: bool,
+    /// Against the recorded futures: whether it touches a vehicle ahead of the ego at t0.
+    pub touches_ahead: bool,
+    /// The same for a vehicle behind (or alongside, not ahead).
+    pub touches_behind: bool,
 }
 
 /// A recommendation and what it met in the recorded futures.
@@ -431,6 +466,29 @@ fn replay_instant(
         .zip(&truth.candidates)
         .map(|(c, t)| (c.collision_probability, t.first_contact_s.is_some()))
         .collect();
+    let candidates = if options.candidates {
+        (0..mean.candidates.len())
+            .map(|i| {
+                let c = &mean.candidates[i];
+                let d = check(&ps.scene, &mean, i, &truth);
+                ReplayCandidate {
+                    lateral: c.lateral,
+                    accel_mps2: c.accel_mps2,
+                    collision_probability: c.collision_probability,
+                    collision_probability_ahead: c.collision_probability_ahead,
+                    first_contact_s: c.first_contact_s,
+                    risk_rise: c.risk_rise,
+                    max_risk: c.max_risk,
+                    mean_risk: c.mean_risk,
+                    admissible: c.admissible,
+                    touches_ahead: d.touches_ahead.is_some(),
+                    touches_behind: d.touches_behind.is_some(),
+                }
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let scene = ReplayScene {
         recording: rec.recording_id,
         ego_id,
@@ -440,6 +498,7 @@ fn replay_instant(
         predicted: check(&ps.scene, &mean, mean.recommended, &truth),
         constant_velocity: check(&ps.scene, &cv, cv.recommended, &truth),
         contact_free_exists: truth.candidates.iter().any(|c| c.first_contact_s.is_none()),
+        candidates,
     };
     Ok(Instant {
         scene,

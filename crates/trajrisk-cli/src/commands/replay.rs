@@ -31,6 +31,7 @@ pub fn run(args: &ReplayArgs) -> Result<()> {
         every_s: args.every_s,
         samples: args.samples,
         seed: args.seed,
+        candidates: args.candidates,
         ..ReplayOptions::default()
     };
     let bar = Bar::new(args.json);

@@ -6,22 +6,73 @@ use std::process::Command;
 use crate::{json_of, testdata, trajrisk};
 
 fn replay_json(threads: &str) -> serde_json::Value {
+    replay_with(threads, &[])
+}
+
+fn replay_with(threads: &str, more: &[&str]) -> serde_json::Value {
     let input = testdata("real-us101/USA_US101-4_1_T-1.xml.gz");
     let out = Command::new(env!("CARGO_BIN_EXE_trajrisk"))
         .env("RAYON_NUM_THREADS", threads)
-        .args([
-            "replay",
-            "--format",
-            "commonroad",
-            "--samples",
-            "4",
-            "--json",
-            "--input",
-        ])
+        .args(["replay", "--format", "commonroad", "--samples", "4", "--json"])
+        .args(more)
+        .arg("--input")
         .arg(&input)
         .output()
         .unwrap();
     json_of(&out)
+}
+
+#[test]
+fn the_candidate_rows_are_what_the_summary_and_the_recommendations_are_made_of() {
+    let v = replay_with("2", &["--candidates"]);
+    let scenes = v["scenes"].as_array().unwrap();
+    let mut pairs = Vec::new();
+    for row in scenes {
+        let candidates = row["candidates"].as_array().unwrap();
+        assert!(candidates.len() >= 101, "{}", candidates.len());
+        // The recommendation is one of the rows, with the same probability and the same
+        // contacts with the recorded futures.
+        let d = &row["predicted"];
+        let rec: Vec<&serde_json::Value> = candidates
+            .iter()
+            .filter(|c| c["lateral"] == d["lateral"] && c["accel_mps2"] == d["accel_mps2"])
+            .collect();
+        assert_eq!(rec.len(), 1, "{row}");
+        assert_eq!(rec[0]["collision_probability"], d["collision_probability"]);
+        assert_eq!(rec[0]["touches_ahead"].as_bool(), Some(!d["touches_ahead"].is_null()));
+        assert_eq!(rec[0]["touches_behind"].as_bool(), Some(!d["touches_behind"].is_null()));
+        // An admissible recommendation is a row marked admissible; P(contact ahead) is a
+        // part of P(contact).
+        assert!(!d["admissible"].as_bool().unwrap() || rec[0]["admissible"].as_bool().unwrap());
+        for c in candidates {
+            let (p, pa) = (
+                c["collision_probability"].as_f64().unwrap(),
+                c["collision_probability_ahead"].as_f64().unwrap(),
+            );
+            assert!((0.0..=p + 1e-12).contains(&pa), "{c}");
+            let touches =
+                c["touches_ahead"].as_bool().unwrap() || c["touches_behind"].as_bool().unwrap();
+            pairs.push((p, touches));
+        }
+    }
+    // The reliability bins are the rows binned.
+    let bins = v["summary"]["reliability"].as_array().unwrap();
+    let mut lo = 0.0;
+    for (b, bin) in bins.iter().enumerate() {
+        let hi = bin["p_max"].as_f64().unwrap();
+        let inside: Vec<&(f64, bool)> = pairs
+            .iter()
+            .filter(|(p, _)| (b == 0 || *p > lo + 1e-12) && *p <= hi + 1e-12)
+            .collect();
+        assert_eq!(bin["candidates"].as_u64().unwrap() as usize, inside.len());
+        let touching = inside.iter().filter(|(_, t)| *t).count();
+        assert_eq!(bin["touching"].as_u64().unwrap() as usize, touching);
+        lo = hi;
+    }
+    // Listing the candidates changes nothing else.
+    let plain = replay_json("2");
+    assert_eq!(v["summary"], plain["summary"]);
+    assert!(plain["scenes"][0].get("candidates").is_none());
 }
 
 #[test]
