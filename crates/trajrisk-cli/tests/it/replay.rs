@@ -13,7 +13,14 @@ fn replay_with(threads: &str, more: &[&str]) -> serde_json::Value {
     let input = testdata("real-us101/USA_US101-4_1_T-1.xml.gz");
     let out = Command::new(env!("CARGO_BIN_EXE_trajrisk"))
         .env("RAYON_NUM_THREADS", threads)
-        .args(["replay", "--format", "commonroad", "--samples", "4", "--json"])
+        .args([
+            "replay",
+            "--format",
+            "commonroad",
+            "--samples",
+            "4",
+            "--json",
+        ])
         .args(more)
         .arg("--input")
         .arg(&input)
@@ -39,8 +46,14 @@ fn the_candidate_rows_are_what_the_summary_and_the_recommendations_are_made_of()
             .collect();
         assert_eq!(rec.len(), 1, "{row}");
         assert_eq!(rec[0]["collision_probability"], d["collision_probability"]);
-        assert_eq!(rec[0]["touches_ahead"].as_bool(), Some(!d["touches_ahead"].is_null()));
-        assert_eq!(rec[0]["touches_behind"].as_bool(), Some(!d["touches_behind"].is_null()));
+        assert_eq!(
+            rec[0]["touches_ahead"].as_bool(),
+            Some(!d["touches_ahead"].is_null())
+        );
+        assert_eq!(
+            rec[0]["touches_behind"].as_bool(),
+            Some(!d["touches_behind"].is_null())
+        );
         // An admissible recommendation is a row marked admissible; P(contact ahead) is a
         // part of P(contact).
         assert!(!d["admissible"].as_bool().unwrap() || rec[0]["admissible"].as_bool().unwrap());
