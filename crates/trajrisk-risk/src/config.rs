@@ -75,9 +75,25 @@ pub struct RiskConfig {
     pub risk_criterion: RiskCriterion,
     /// When no candidate is admissible under the probability rule: the candidates within this
     /// of the lowest probability of contact are pooled, and of them the one with the lowest
-    /// probability of touching a vehicle ahead of the ego is taken (the contacts the ego is
-    /// answerable for); 0 takes the lowest probability alone (in [0, 1]).
+    /// probability of the contacts it is answerable for (`fallback_ranking`) is taken; 0 takes
+    /// the lowest probability alone (in [0, 1]).
     pub fallback_probability_margin: f64,
+    /// Which contacts a candidate answers for in the fallback's pool: `"lane"` (the default:
+    /// keeping the lane, those with the vehicles ahead of the ego; changing lanes, all of
+    /// them, since the followers in the target lane are the lane changer's to yield to) or
+    /// `"ahead"` (the vehicles ahead, whatever the candidate).
+    pub fallback_ranking: FallbackRanking,
+}
+
+/// Which contacts rank the fallback's pool (see [`RiskConfig::fallback_ranking`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FallbackRanking {
+    /// Keeping the lane answers for the vehicles ahead, changing lanes for every vehicle.
+    #[default]
+    Lane,
+    /// Every candidate answers for the vehicles ahead of the ego.
+    Ahead,
 }
 
 /// Default of [`RiskConfig::fallback_probability_margin`].
@@ -162,6 +178,7 @@ impl Default for RiskConfig {
             max_collision_probability: DEFAULT_MAX_COLLISION_PROBABILITY,
             risk_criterion: RiskCriterion::default(),
             fallback_probability_margin: DEFAULT_FALLBACK_PROBABILITY_MARGIN,
+            fallback_ranking: FallbackRanking::default(),
         }
     }
 }

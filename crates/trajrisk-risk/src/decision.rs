@@ -20,8 +20,10 @@
 //!   doing: keep the lane before changing it (keep, then left, then right), then the a_x
 //!   nearest the ego's current acceleration (on an exact tie, the lower a_x). When none is
 //!   admissible: of the candidates within `fallback_probability_margin` of the lowest
-//!   probability of contact, those with the lowest probability of touching a vehicle ahead of
-//!   the ego (the contacts it is answerable for; from behind, the follower is), then the lowest
+//!   probability of contact, those with the lowest probability of the contacts they are
+//!   answerable for (`fallback_ranking = "lane"`: keeping the lane, a vehicle ahead of the ego,
+//!   since from behind the follower is; changing lanes, any vehicle, since the followers in the
+//!   target lane are the lane changer's to yield to; `"ahead"`: a vehicle ahead), then the lowest
 //!   probability of contact (within `tie_tolerance`), then the latest first contact under the
 //!   most probable prediction (a contact-free candidate counts as
 //!   latest; contacts within `ttc_tolerance_s` tie), then the lowest criterion value (within
@@ -36,7 +38,7 @@
 use serde::Serialize;
 
 use crate::candidate::Lateral;
-use crate::config::{DecisionRule, RiskConfig, RiskCriterion};
+use crate::config::{DecisionRule, FallbackRanking, RiskConfig, RiskCriterion};
 use crate::{CandidateRisk, RiskMap};
 
 /// The admissible a_x interval of one lateral behaviour (an optional behaviour of the paper).
@@ -169,12 +171,18 @@ pub fn recommend(
             pool.iter().map(|(_, c)| p(c)).fold(f64::INFINITY, f64::min)
         };
         let total = |c: &CandidateRisk| c.collision_probability;
-        let ahead = |c: &CandidateRisk| c.collision_probability_ahead;
+        let answerable: fn(&CandidateRisk) -> f64 = match config.fallback_ranking {
+            FallbackRanking::Lane => |c| match c.lateral {
+                Lateral::Keep => c.collision_probability_ahead,
+                Lateral::Left | Lateral::Right => c.collision_probability,
+            },
+            FallbackRanking::Ahead => |c| c.collision_probability_ahead,
+        };
         let low = lowest(&pool, total);
         let margin = config.fallback_probability_margin.max(config.tie_tolerance);
         pool.retain(|(_, c)| c.collision_probability <= low + margin);
-        let low = lowest(&pool, ahead);
-        pool.retain(|(_, c)| c.collision_probability_ahead <= low + config.tie_tolerance);
+        let low = lowest(&pool, answerable);
+        pool.retain(|(_, c)| answerable(c) <= low + config.tie_tolerance);
         let low = lowest(&pool, total);
         pool.retain(|(_, c)| c.collision_probability <= low + config.tie_tolerance);
     }

@@ -54,7 +54,9 @@ pub use assessment::{
     assess_draws, assess_expected,
 };
 pub use candidate::{Lateral, Longitudinal};
-pub use config::{ConfigError, DecisionRule, NoContactTtc, RiskConfig, RiskCriterion};
+pub use config::{
+    ConfigError, DecisionRule, FallbackRanking, NoContactTtc, RiskConfig, RiskCriterion,
+};
 pub use decision::{OptionalBehaviour, Recommendation};
 pub use uncertain::{
     UncertainAssessment, UncertainCandidate, assess_uncertain, decide_uncertain, mode_draws,

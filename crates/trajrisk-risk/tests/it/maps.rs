@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use trajrisk_risk::decision::recommend;
-use trajrisk_risk::{CandidateRisk, Lateral, Longitudinal, RiskConfig, assess};
+use trajrisk_risk::{CandidateRisk, FallbackRanking, Lateral, Longitudinal, RiskConfig, assess};
 
 use crate::analytic::scene_with;
 use crate::scene12::scene12;
@@ -99,6 +99,34 @@ fn the_admissible_candidate_that_changes_least_is_recommended() {
         cand(Lateral::Left, 0.0, true, None),
     ];
     assert_eq!(recommend(&list, 0.0, &config).index, 1);
+}
+
+#[test]
+fn a_lane_change_answers_in_the_fallback_for_the_followers_it_cuts_in_front_of() {
+    let with = |lateral, accel, p: f64, p_ahead: f64| CandidateRisk {
+        collision_probability: p,
+        collision_probability_ahead: p_ahead,
+        ..cand(lateral, accel, false, None)
+    };
+    // Nothing admissible. Braking in the lane risks its own follower (P 0.30, of which 0.05 a
+    // vehicle ahead); changing left risks only the follower in the left lane (P 0.20, nothing
+    // ahead); keeping speed risks the leader (P 0.6, outside the pool of the lowest P + 0.2).
+    let list = [
+        with(Lateral::Keep, -2.0, 0.30, 0.05),
+        with(Lateral::Left, 0.0, 0.20, 0.0),
+        with(Lateral::Keep, 0.0, 0.60, 0.60),
+    ];
+    let config = RiskConfig::default();
+    // The lane change would cut in front of the left lane's follower: its contact is the
+    // ego's to answer for, more likely than the 0.05 of braking in the lane.
+    let r = recommend(&list, 0.0, &config);
+    assert_eq!((r.index, r.admissible), (0, false));
+    // Counting only the vehicles ahead, the lane change looks free of blame.
+    let ahead = RiskConfig {
+        fallback_ranking: FallbackRanking::Ahead,
+        ..RiskConfig::default()
+    };
+    assert_eq!(recommend(&list, 0.0, &ahead).index, 1);
 }
 
 #[test]
