@@ -5,7 +5,8 @@
 (docs/risk.md, the decision) reproduces every recommendation of the replay, then prints the
 contacts with the recorded futures of the fallback variants it replaces, and the reliability of
 P(contact) split by where the touched vehicle was (ahead, or behind and alongside) and by
-lateral behaviour.
+lateral behaviour (P(contact behind) is 1 - (1 - P) / (1 - P(ahead)), so a candidate certain to
+touch a vehicle ahead has none and is left out of the behind rows).
 
     scripts/decision_study.py replay_cv.jsonl
 
@@ -44,8 +45,9 @@ def change(c, a_now):
 
 
 def p_other(p, part):
-    """P(contact with the vehicles outside `part`), the vehicles independent."""
-    return 1 - (1 - p) / (1 - part) if part < 1 else 0.0
+    """P(contact with the vehicles outside `part`), the vehicles independent; None when `part`
+    is certain (1 - p over 1 - part tells nothing then)."""
+    return 1 - (1 - p) / (1 - part) if part < 1 - 1e-12 else None
 
 
 def first_contact(c):
@@ -68,7 +70,7 @@ def decide(cs, a_now, margin=0.2, answerable="lane", lam=0.0):
         return c["collision_probability_ahead"]
 
     def key(c):
-        return ans(c) + lam * p_other(c["collision_probability"], ans(c))
+        return ans(c) + lam * (p_other(c["collision_probability"], ans(c)) or 0.0)
 
     pool = list(cs)
     for value, slack in [(lambda c: c["collision_probability"], max(margin, TIE)),
@@ -159,7 +161,8 @@ def main(path):
         for lateral in ["keep", "change"]:
             for lo, hi in zip(edges, edges[1:]):
                 xs = [(p(c), c[touched]) for s in scenes for c in s["candidates"]
-                      if lo <= p(c) < hi and (c["lateral"] == "keep") == (lateral == "keep")]
+                      if p(c) is not None and lo <= p(c) < hi
+                      and (c["lateral"] == "keep") == (lateral == "keep")]
                 if xs:
                     mean = sum(q for q, _ in xs) / len(xs)
                     obs = sum(t for _, t in xs) / len(xs)
