@@ -71,9 +71,13 @@ pub struct Event {
     pub dv_mps: f64,
 }
 
+/// What the search for events reads: the recording, its frame index, the time protocol whose
+/// windows an event must cover, and the events' thresholds.
 struct Finder<'a> {
     rec: &'a Recording,
     index: FrameIndex,
+    proto: &'a FrameProtocol,
+    cfg: &'a EventConfig,
 }
 
 impl Finder<'_> {
@@ -104,6 +108,15 @@ impl Finder<'_> {
         let (sa, sb) = (a.state_at(frame)?, b.state_at(frame)?);
         Some((sb.x_m - sa.x_m).abs() - 0.5 * (a.size.length_m + b.size.length_m))
     }
+
+    /// Whether `t` is recorded over the whole window of t0 (history and future).
+    fn covers_window(&self, t: &RecordedTrack, t0: i64) -> bool {
+        covers(
+            t,
+            t0 - self.proto.history_frames(),
+            t0 + self.proto.future_frames(),
+        )
+    }
 }
 
 fn covers(t: &RecordedTrack, first: i64, last: i64) -> bool {
@@ -121,13 +134,12 @@ pub fn find_events(
     let finder = Finder {
         rec,
         index: FrameIndex::new(rec),
+        proto,
+        cfg,
     };
-    let step = proto.step_frames;
-    let hist = proto.history_frames();
-    let fut = proto.future_frames();
-    let fps = rec.frame_rate_hz;
+    let (hist, fut) = (proto.history_frames(), proto.future_frames());
     let mut found = Vec::new();
-    let lead = (cfg.lead_s * fps).round() as i64;
+    let lead = (cfg.lead_s * rec.frame_rate_hz).round() as i64;
     for (ei, ego) in rec.tracks.iter().enumerate() {
         let ei = ei as u32;
         let (first_t0, last_t0) = (ego.first_frame + hist, ego.last_frame() - fut);
@@ -135,7 +147,7 @@ pub fn find_events(
             // t0 on the stride grid, as the samples.
             EventKind::CarFollowing => (first_t0..=last_t0)
                 .step_by(proto.stride_frames.max(1) as usize)
-                .find_map(|t0| car_following(&finder, ei, t0, hist, fut, step, cfg)),
+                .find_map(|t0| car_following(&finder, ei, t0)),
             // Every frame: the moment a vehicle becomes the leader is not on any grid.
             EventKind::CutIn => {
                 let mut previous = finder.leader(ei, first_t0 + lead - 1);
@@ -144,7 +156,7 @@ pub fn find_events(
                     let changed = leader.is_some() && leader != previous;
                     previous = leader;
                     if changed {
-                        cut_in(&finder, ei, tc - lead, tc, hist, fut, fps, cfg)
+                        cut_in(&finder, ei, tc - lead, tc)
                     } else {
                         None
                     }
@@ -160,32 +172,26 @@ pub fn find_events(
     found
 }
 
-fn car_following(
-    f: &Finder<'_>,
-    ego_i: u32,
-    t0: i64,
-    hist: i64,
-    fut: i64,
-    step: i64,
-    cfg: &EventConfig,
-) -> Option<Event> {
+/// The car-following event of the ego at `t0`: the same leader and lane over the whole window.
+fn car_following(f: &Finder<'_>, ego_i: u32, t0: i64) -> Option<Event> {
+    let cfg = f.cfg;
     let ego = &f.rec.tracks[ego_i as usize];
     let lane = ego.lane_at(t0)?;
     let leader_i = f.leader(ego_i, t0)?;
     let leader = &f.rec.tracks[leader_i as usize];
-    if !covers(leader, t0 - hist, t0 + fut) {
+    if !f.covers_window(leader, t0) {
         return None;
     }
     let mut dv_sum = 0.0;
     let mut n = 0.0;
-    let mut frame = t0 - hist;
-    while frame <= t0 + fut {
+    let mut frame = t0 - f.proto.history_frames();
+    while frame <= t0 + f.proto.future_frames() {
         if ego.lane_at(frame)? != lane || f.leader(ego_i, frame)? != leader_i {
             return None;
         }
         dv_sum += ego.state_at(frame)?.vx_mps - leader.state_at(frame)?.vx_mps;
         n += 1.0;
-        frame += step;
+        frame += f.proto.step_frames;
     }
     let gap_m = f.gap_m(ego, leader, t0)?;
     let mean_dv = dv_sum / n;
@@ -202,26 +208,17 @@ fn car_following(
 }
 
 /// A cut-in where the ego's leader changes at frame `tc` (t0 = `tc` - lead).
-#[allow(clippy::too_many_arguments)]
-fn cut_in(
-    f: &Finder<'_>,
-    ego_i: u32,
-    t0: i64,
-    tc: i64,
-    hist: i64,
-    fut: i64,
-    fps: f64,
-    cfg: &EventConfig,
-) -> Option<Event> {
+fn cut_in(f: &Finder<'_>, ego_i: u32, t0: i64, tc: i64) -> Option<Event> {
+    let cfg = f.cfg;
     let ego = &f.rec.tracks[ego_i as usize];
     let lane = ego.lane_at(t0)?;
-    let before = tc - (cfg.cut_in_from_lane_s * fps).round() as i64;
+    let before = tc - (cfg.cut_in_from_lane_s * f.rec.frame_rate_hz).round() as i64;
     if ego.lane_at(tc)? != lane {
         return None;
     }
     let c_i = f.leader(ego_i, tc)?;
     let c = &f.rec.tracks[c_i as usize];
-    if !covers(c, t0 - hist, t0 + fut) {
+    if !f.covers_window(c, t0) {
         return None;
     }
     let from = c.lane_at(before)?;

@@ -125,12 +125,9 @@ pub fn read_file(
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn push_row(
-    path: &Path,
-    line: u64,
-    groups: &mut Groups,
-    location: &str,
+/// One row as the file spells it (feet, NGSIM's names), either layout.
+struct FileRow<'a> {
+    location: &'a str,
     vehicle_id: i64,
     frame: i64,
     global_time_ms: i64,
@@ -139,7 +136,21 @@ fn push_row(
     length_ft: f64,
     width_ft: f64,
     lane_id: i64,
-) -> Result<()> {
+}
+
+/// Checks the row at `line` of `path` and adds it to its recording's group.
+fn push_row(path: &Path, line: u64, groups: &mut Groups, row: FileRow<'_>) -> Result<()> {
+    let FileRow {
+        location,
+        vehicle_id,
+        frame,
+        global_time_ms,
+        local_x_ft,
+        local_y_ft,
+        length_ft,
+        width_ft,
+        lane_id,
+    } = row;
     let invalid = |field: &str, message: String| DataError::InvalidValue {
         path: path.to_owned(),
         line,
@@ -216,20 +227,19 @@ fn read_whitespace(path: &Path, bytes: &[u8], groups: &mut Groups) -> Result<()>
         }
         let f = |k: usize| parse_f64(path, line_no, RAW_COLUMNS[k], fields[k]);
         let int = |k: usize| parse_i64(path, line_no, RAW_COLUMNS[k], fields[k]);
-        push_row(
-            path,
-            line_no,
-            groups,
-            "",
-            int(0)?,
-            int(1)?,
-            int(3)?,
-            f(4)?,
-            f(5)?,
-            f(8)?,
-            f(9)?,
-            int(13)?,
-        )?;
+        // The raw layout's columns: RAW_COLUMNS.
+        let row = FileRow {
+            location: "",
+            vehicle_id: int(0)?,
+            frame: int(1)?,
+            global_time_ms: int(3)?,
+            local_x_ft: f(4)?,
+            local_y_ft: f(5)?,
+            length_ft: f(8)?,
+            width_ft: f(9)?,
+            lane_id: int(13)?,
+        };
+        push_row(path, line_no, groups, row)?;
     }
     Ok(())
 }
@@ -255,20 +265,18 @@ fn read_csv(path: &Path, bytes: &[u8], groups: &mut Groups) -> Result<()> {
             Some(c) => row.text(c, 0)?,
             None => "",
         };
-        push_row(
-            path,
-            row.line,
-            groups,
-            loc,
-            row.i64(&cols, 0)?,
-            row.i64(&cols, 1)?,
-            row.i64(&cols, 2)?,
-            row.f64(&cols, 3)?,
-            row.f64(&cols, 4)?,
-            row.f64(&cols, 5)?,
-            row.f64(&cols, 6)?,
-            row.i64(&cols, 7)?,
-        )
+        let file_row = FileRow {
+            location: loc,
+            vehicle_id: row.i64(&cols, 0)?,
+            frame: row.i64(&cols, 1)?,
+            global_time_ms: row.i64(&cols, 2)?,
+            local_x_ft: row.f64(&cols, 3)?,
+            local_y_ft: row.f64(&cols, 4)?,
+            length_ft: row.f64(&cols, 5)?,
+            width_ft: row.f64(&cols, 6)?,
+            lane_id: row.i64(&cols, 7)?,
+        };
+        push_row(path, row.line, groups, file_row)
     })?;
     Ok(())
 }
