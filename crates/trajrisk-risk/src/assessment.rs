@@ -513,6 +513,10 @@ fn draws_impl(
             let mut vehicle_keep = vec![0f64; rows * n];
             let mut hits = vec![0usize; nb];
             let mut vehicle_hits = vec![0f64; nb];
+            // Per candidate: whether every draw of the vehicle touched it so far, and whether
+            // the vehicle is left out (below).
+            let mut every_draw_hit = vec![true; nb];
+            let mut settled = vec![false; nb];
             let terms = (
                 ctx.step_s.as_slice(),
                 ctx.ttc.contact_tolerance_m as f32,
@@ -521,6 +525,15 @@ fn draws_impl(
             for (draws, groups, offset, ahead) in &per_vehicle {
                 vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
                 vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
+                every_draw_hit.iter_mut().for_each(|h| *h = true);
+                // For the probabilities alone, a candidate whose P(contact) and P(contact
+                // ahead) this vehicle can no longer change is left out: both already 1 (a
+                // vehicle ahead touched it in every draw), or P already 1 and the vehicle not
+                // ahead. Its factor would multiply an exact 0.
+                for b in 0..nb {
+                    settled[b] = !maps_wanted
+                        && (no_collision_ahead[b] == 0.0 || (!*ahead && no_collision[b] == 0.0));
+                }
                 // One run of equally weighted draws at a time: the kernel sums its factors,
                 // the run's weight scales the sum.
                 let mut first = 0;
@@ -529,6 +542,9 @@ fn draws_impl(
                     mean_keep.iter_mut().for_each(|v| *v = 0.0);
                     for (k, other) in draws.iter().enumerate().skip(first).take(count) {
                         for (b, track) in tracks.iter().enumerate() {
+                            if settled[b] {
+                                continue;
+                            }
                             let pairs = (&ctx.weights, *track, *other);
                             let hit = if !maps_wanted {
                                 let pass = pair_pass_contact(pairs.0, pairs.1, pairs.2, terms);
@@ -576,6 +592,7 @@ fn draws_impl(
                         }
                     }
                     for b in 0..nb {
+                        every_draw_hit[b] &= hits[b] == count;
                         vehicle_hits[b] += weight * (hits[b] as f64 / count as f64);
                         if !maps_wanted {
                             continue;
@@ -601,9 +618,19 @@ fn draws_impl(
                             *a *= s;
                         }
                     }
-                    no_collision[b] *= (1.0 - vehicle_hits[b]).max(0.0);
+                    if settled[b] {
+                        continue;
+                    }
+                    // Every draw of every run touched: P_i is 1 exactly, whatever the rounding
+                    // of the runs' weights.
+                    let miss = if every_draw_hit[b] {
+                        0.0
+                    } else {
+                        (1.0 - vehicle_hits[b]).max(0.0)
+                    };
+                    no_collision[b] *= miss;
                     if *ahead {
-                        no_collision_ahead[b] *= (1.0 - vehicle_hits[b]).max(0.0);
+                        no_collision_ahead[b] *= miss;
                     }
                 }
             }

@@ -102,41 +102,88 @@ fn expected_results_do_not_depend_on_the_thread_count() {
 }
 
 /// The decision alone over the draws (`decide_uncertain`, what the replay keeps) is the one of
-/// `assess_uncertain`, probabilities included, bit for bit.
+/// `assess_uncertain`, probabilities included, bit for bit, although it leaves out the pairs
+/// that can no longer change a candidate's probabilities.
 #[test]
 fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
+    use trajrisk_core::scene::SceneVehicle;
     use trajrisk_core::{Gaussian2, Prediction};
     use trajrisk_risk::{assess_uncertain, decide_uncertain};
-    let scene = scene12();
     let config = RiskConfig::default();
-    let laws: Vec<Option<Prediction>> = scene
-        .others
-        .iter()
-        .map(|v| {
-            let path = v.predicted.as_ref()?;
-            let steps = path
-                .iter()
-                .enumerate()
-                .map(|(k, p)| Gaussian2 {
-                    mu_x_m: p[0],
-                    mu_y_m: p[1],
-                    sigma_x_m: 0.4 * (k + 1) as f64,
-                    sigma_y_m: 0.15 * (k + 1) as f64,
-                    rho: 0.2,
-                })
-                .collect();
-            Some(Prediction::gaussian(scene.dt_s, steps))
-        })
-        .collect();
-    let mut full = assess(&scene, &config).unwrap();
-    let u = assess_uncertain(&scene, &laws, &mut full, &config, 40, 3).unwrap();
-    let mut alone = assess(&scene, &config).unwrap();
-    decide_uncertain(&scene, &laws, &mut alone, &config, 40, 3).unwrap();
-    assert_eq!(alone, full);
-    let between = u
-        .candidates
-        .iter()
-        .filter(|c| c.collision_probability > 0.0 && c.collision_probability < 1.0)
-        .count();
+    let check = |scene: &trajrisk_core::scene::Scene| {
+        let laws: Vec<Option<Prediction>> = scene
+            .others
+            .iter()
+            .map(|v| {
+                let path = v.predicted.as_ref()?;
+                let steps = path
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| Gaussian2 {
+                        mu_x_m: p[0],
+                        mu_y_m: p[1],
+                        sigma_x_m: 0.4 * (k + 1) as f64,
+                        sigma_y_m: 0.15 * (k + 1) as f64,
+                        rho: 0.2,
+                    })
+                    .collect();
+                Some(Prediction::gaussian(scene.dt_s, steps))
+            })
+            .collect();
+        let mut full = assess(scene, &config).unwrap();
+        let u = assess_uncertain(scene, &laws, &mut full, &config, 40, 3).unwrap();
+        let mut alone = assess(scene, &config).unwrap();
+        decide_uncertain(scene, &laws, &mut alone, &config, 40, 3).unwrap();
+        assert_eq!(alone, full);
+        let between = u
+            .candidates
+            .iter()
+            .filter(|c| c.collision_probability > 0.0 && c.collision_probability < 1.0)
+            .count();
+        let certain = full
+            .candidates
+            .iter()
+            .filter(|c| c.collision_probability_ahead == 1.0)
+            .count();
+        (between, certain)
+    };
+    let scene = scene12();
+    let (between, _) = check(&scene);
     assert!(between > 10, "{between} candidates with 0 < P < 1");
+    // A car stopped 120 m ahead in the ego's lane, first of the vehicles: at 30 m/s the ego
+    // stops within 115 m only braking at 3.9 m/s² or more, so every candidate that keeps the
+    // lane braking less touches it in every draw, and the decision alone leaves out the other
+    // vehicles' pairs of those candidates.
+    let mut blocked = scene12();
+    let ego = blocked.ego;
+    let stopped = SceneVehicle {
+        id: 999,
+        x_m: ego.x_m + 120.0,
+        y_m: ego.y_m,
+        vx_mps: 0.0,
+        vy_mps: 0.0,
+        ax_mps2: 0.0,
+        ay_mps2: 0.0,
+        length_m: Some(4.5),
+        width_m: Some(1.8),
+        slot: None,
+        predicted: None,
+        modes: None,
+    };
+    // And a follower without a law, 15 m behind at 33 m/s, second: hard braking meets it in
+    // every draw, so P is 1 while P(contact ahead) still depends on the vehicles after it.
+    let follower = SceneVehicle {
+        id: 998,
+        x_m: ego.x_m - 15.0,
+        vx_mps: 33.0,
+        ..stopped.clone()
+    };
+    blocked.others.insert(0, stopped);
+    blocked.others.insert(1, follower);
+    let (between, certain) = check(&blocked);
+    assert!(between > 10, "{between} candidates with 0 < P < 1");
+    assert!(
+        certain > 10,
+        "{certain} candidates certain to touch a vehicle ahead"
+    );
 }
