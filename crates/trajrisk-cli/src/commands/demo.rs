@@ -15,6 +15,7 @@ use trajrisk_cli::figures::write_reliability_diagram;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table, replay_report};
 use trajrisk_data::DataConfig;
 use trajrisk_data::baseline::{Baseline, score};
+use trajrisk_data::cache::SampleCache;
 use trajrisk_data::events::{EventConfig, EventKind, find_events};
 use trajrisk_data::prepare::{Format, prepare};
 use trajrisk_data::samples::FrameIndex;
@@ -80,7 +81,6 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let started = Instant::now();
     let out = &args.out;
     let input = out.join("input");
-    let cache_dir = out.join("cache");
     write_sample(&input)?;
     eprintln!(
         "demo: embedded highD-format sample written to {}",
@@ -93,8 +93,59 @@ pub fn run(args: &DemoArgs) -> Result<()> {
          protocol (3 s history, 5 s future, 0.2 s steps, t0 every 1 s for validation and test, \
          every 0.2 s for training) and the default leak-free time-block split.\n\n",
     );
+    let cache = samples(&input, &out.join("cache"), &mut md)?;
+    // The shipped model is embedded in the binary, so it is always there.
+    let shipped = ModelSource::from_arg(None);
+    let run_dir = out.join("run");
+    let trained = train_here(&cache, &run_dir)?;
+    test_table(&cache, &run_dir, &trained, &shipped, &mut md)?;
+    let mut predictor = shipped.predictor(64)?;
+    let (units, _) = trajrisk_data::prepare::read_recordings(
+        Format::Highd,
+        &[input],
+        &DataConfig::default(),
+        &trajrisk_data::prepare::NoProgress,
+        false,
+    )?;
+    let risk_config = RiskConfig::default();
+    let model_note = format!("the shipped model ({})", shipped.label());
+    scenes(
+        &units[0].recording,
+        &shipped,
+        &mut predictor,
+        &risk_config,
+        out,
+        &model_note,
+        &mut md,
+    )?;
+    replayed(
+        &units,
+        &shipped,
+        &mut predictor,
+        &risk_config,
+        out,
+        &model_note,
+        &mut md,
+    )?;
+    md.push_str(&format!(
+        "Demo finished in {:.0} s.\n",
+        started.elapsed().as_secs_f64()
+    ));
+    let md_path = out.join("report.md");
+    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+    let html_path: PathBuf = out.join("report.html");
+    std::fs::write(&html_path, html(&md, out))
+        .with_context(|| format!("writing {}", html_path.display()))?;
+    println!(
+        "report: {} (and {})",
+        html_path.display(),
+        md_path.display()
+    );
+    Ok(())
+}
 
-    // 1. Samples.
+/// Step 1, the samples: the cache of `input` in `cache_dir`, its table printed and added to `md`.
+fn samples(input: &Path, cache_dir: &Path, md: &mut String) -> Result<SampleCache> {
     let config = DataConfig {
         train_stride_s: Some(0.2),
         ..DataConfig::default()
@@ -102,8 +153,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let bar = Bar::new(false);
     let summary = prepare(
         Format::Highd,
-        std::slice::from_ref(&input),
-        &cache_dir,
+        std::slice::from_ref(&input.to_path_buf()),
+        cache_dir,
         &config,
         &bar,
     );
@@ -114,17 +165,24 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     md.push_str("## Samples\n\n```\n");
     md.push_str(&prepare_table);
     md.push_str("```\n\n");
-    let cache = open_cache(&cache_dir)?;
+    open_cache(cache_dir)
+}
 
-    // 2. A model trained here, for a short budget.
-    let run_dir = out.join("run");
+/// A model trained by the demo: its epochs and its training time.
+struct Trained {
+    epochs: usize,
+    seconds: f64,
+}
+
+/// Step 2: a model trained on the cache into `run_dir`, for a short budget.
+fn train_here(cache: &SampleCache, run_dir: &Path) -> Result<Trained> {
     // A demo run again starts its training afresh: the run directory of an earlier demo (it
     // holds a checkpoint) is replaced; anything else there is refused by `train`.
     if run_dir
         .join(trajrisk_model::train::files::CHECKPOINT)
         .is_file()
     {
-        std::fs::remove_dir_all(&run_dir)
+        std::fs::remove_dir_all(run_dir)
             .with_context(|| format!("removing the previous demo run {}", run_dir.display()))?;
     }
     let run_config = demo_run_config();
@@ -133,37 +191,46 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         run_config.train.rmse_epochs, run_config.train.nll_epochs
     );
     let t = Instant::now();
-    let trained = train_on_cache(&cache, &run_dir, &run_config, false, None, None, false)?;
-    let train_s = t.elapsed().as_secs_f64();
+    let trained = train_on_cache(cache, run_dir, &run_config, false, None, None, false)?;
+    Ok(Trained {
+        epochs: trained.epochs,
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
 
-    // 3. Test-split table: baselines, the model trained here, the shipped model.
+/// Step 3, the test-split table: baselines, the model trained here, the shipped model.
+fn test_table(
+    cache: &SampleCache,
+    run_dir: &Path,
+    trained: &Trained,
+    shipped: &ModelSource,
+    md: &mut String,
+) -> Result<()> {
     let test = Some(trajrisk_data::Split::Test);
-    let mut rows = vec![
+    let rows = vec![
         MetricsRow {
             name: "constant velocity".into(),
-            metrics: score(&cache, Baseline::Cv, test)?,
+            metrics: score(cache, Baseline::Cv, test)?,
         },
         MetricsRow {
             name: "constant acceleration".into(),
-            metrics: score(&cache, Baseline::Ca, test)?,
+            metrics: score(cache, Baseline::Ca, test)?,
         },
         MetricsRow {
             name: format!(
-                "CSP-GAN-LSTM trained here ({} epochs, {train_s:.0} s)",
-                trained.epochs
+                "CSP-GAN-LSTM trained here ({} epochs, {:.0} s)",
+                trained.epochs, trained.seconds
             ),
-            metrics: evaluate_run(&ModelSource::Run(run_dir.clone()), &cache, test, None)?,
+            metrics: evaluate_run(&ModelSource::Run(run_dir.to_path_buf()), cache, test, None)?,
+        },
+        MetricsRow {
+            name: format!(
+                "CSP-GAN-LSTM shipped ({}, never saw the sample)",
+                shipped.label()
+            ),
+            metrics: evaluate_run(shipped, cache, test, None)?,
         },
     ];
-    // The shipped model is embedded in the binary, so it is always there.
-    let shipped = ModelSource::from_arg(None);
-    rows.push(MetricsRow {
-        name: format!(
-            "CSP-GAN-LSTM shipped ({}, never saw the sample)",
-            shipped.label()
-        ),
-        metrics: evaluate_run(&shipped, &cache, test, None)?,
-    });
     let table = metrics_markdown(&rows);
     println!("\nTest split, RMSE in metres:\n{table}");
     md.push_str("## Prediction on the test split (RMSE in metres)\n\n");
@@ -180,23 +247,24 @@ pub fn run(args: &DemoArgs) -> Result<()> {
          (highd-sim 01 from frame 7501 on, and 03, 04 and 05; see models/{}/README.md), so \
          the whole sample, its test split included, is traffic it never saw.\n\n",
         rows[0].metrics.samples,
-        shipped_name(&shipped)
+        shipped_name(shipped)
     ));
+    Ok(())
+}
 
-    // 4. Scenes, assessed with the shipped model.
-    let model_note = format!("the shipped model ({})", shipped.label());
-    let mut predictor = shipped.predictor(64)?;
-    let (units, _) = trajrisk_data::prepare::read_recordings(
-        Format::Highd,
-        &[input],
-        &DataConfig::default(),
-        &trajrisk_data::prepare::NoProgress,
-        false,
-    )?;
-    let rec = &units[0].recording;
+/// Step 4, the scenes: a car-following and a cut-in scene of `rec`, assessed with the shipped model: figures
+/// and JSON in `out`, a section each in `md`.
+fn scenes(
+    rec: &trajrisk_core::Recording,
+    shipped: &ModelSource,
+    predictor: &mut trajrisk_model::predictor::Predictor,
+    risk_config: &RiskConfig,
+    out: &Path,
+    model_note: &str,
+    md: &mut String,
+) -> Result<()> {
     let proto = DataConfig::default().protocol(rec.frame_rate_hz)?;
     let index = FrameIndex::new(rec);
-    let risk_config = RiskConfig::default();
     md.push_str(&format!(
         "## Scenes\n\nPredictions by {model_note}; risk maps with the paper's Table IV parameters; \
          the third row of each figure is the uncertainty-aware expected risk (100 trajectories \
@@ -220,9 +288,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             &proto,
             scene.ego_id,
             scene.frame,
-            &mut predictor,
+            predictor,
             &shipped.label(),
-            &risk_config,
+            risk_config,
             100,
             7,
             out,
@@ -280,7 +348,20 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             errors.join("; ")
         ));
     }
-    // 5. The decisions replayed against the sample's recorded traffic.
+    Ok(())
+}
+
+/// Step 5: the decisions replayed against the sample's recorded traffic: the reliability diagram
+/// in `out`, the tables printed and added to `md`.
+fn replayed(
+    units: &[trajrisk_data::read::ReadUnit],
+    shipped: &ModelSource,
+    predictor: &mut trajrisk_model::predictor::Predictor,
+    risk_config: &RiskConfig,
+    out: &Path,
+    model_note: &str,
+    md: &mut String,
+) -> Result<()> {
     let options = ReplayOptions {
         every_s: 10.0,
         ..ReplayOptions::default()
@@ -288,10 +369,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let bar = Bar::new(false);
     let t = Instant::now();
     let replayed = replay(
-        &units,
+        units,
         &DataConfig::default(),
-        &mut predictor,
-        &risk_config,
+        predictor,
+        risk_config,
         &options,
         &bar,
     );
@@ -306,19 +387,5 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         t.elapsed().as_secs_f64(),
         options.samples,
     ));
-    md.push_str(&format!(
-        "Demo finished in {:.0} s.\n",
-        started.elapsed().as_secs_f64()
-    ));
-    let md_path = out.join("report.md");
-    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
-    let html_path: PathBuf = out.join("report.html");
-    std::fs::write(&html_path, html(&md, out))
-        .with_context(|| format!("writing {}", html_path.display()))?;
-    println!(
-        "report: {} (and {})",
-        html_path.display(),
-        md_path.display()
-    );
     Ok(())
 }
