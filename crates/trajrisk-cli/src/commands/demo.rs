@@ -99,7 +99,6 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let run_dir = out.join("run");
     let trained = train_here(&cache, &run_dir)?;
     test_table(&cache, &run_dir, &trained, &shipped, &mut md)?;
-    let mut predictor = shipped.predictor(64)?;
     let (units, _) = trajrisk_data::prepare::read_recordings(
         Format::Highd,
         &[input],
@@ -107,26 +106,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         &trajrisk_data::prepare::NoProgress,
         false,
     )?;
-    let risk_config = RiskConfig::default();
-    let model_note = format!("the shipped model ({})", shipped.label());
-    scenes(
-        &units[0].recording,
-        &shipped,
-        &mut predictor,
-        &risk_config,
+    let mut with = Shipped {
+        predictor: shipped.predictor(64)?,
+        label: shipped.label(),
+        risk: RiskConfig::default(),
         out,
-        &model_note,
-        &mut md,
-    )?;
-    replayed(
-        &units,
-        &shipped,
-        &mut predictor,
-        &risk_config,
-        out,
-        &model_note,
-        &mut md,
-    )?;
+    };
+    scenes(&units[0].recording, &mut with, &mut md)?;
+    replayed(&units, &mut with, &mut md)?;
     md.push_str(&format!(
         "Demo finished in {:.0} s.\n",
         started.elapsed().as_secs_f64()
@@ -252,17 +239,26 @@ fn test_table(
     Ok(())
 }
 
-/// Step 4, the scenes: a car-following and a cut-in scene of `rec`, assessed with the shipped model: figures
-/// and JSON in `out`, a section each in `md`.
-fn scenes(
-    rec: &trajrisk_core::Recording,
-    shipped: &ModelSource,
-    predictor: &mut trajrisk_model::predictor::Predictor,
-    risk_config: &RiskConfig,
-    out: &Path,
-    model_note: &str,
-    md: &mut String,
-) -> Result<()> {
+/// What steps 4 and 5 assess with: the shipped model, the default risk configuration, and
+/// where their files go.
+struct Shipped<'a> {
+    predictor: trajrisk_model::predictor::Predictor,
+    label: String,
+    risk: RiskConfig,
+    out: &'a Path,
+}
+
+impl Shipped<'_> {
+    /// How the report names the model.
+    fn note(&self) -> String {
+        format!("the shipped model ({})", self.label)
+    }
+}
+
+/// Step 4, the scenes: a car-following and a cut-in scene of `rec`, assessed with the shipped
+/// model: figures and JSON in its `out`, a section each in `md`.
+fn scenes(rec: &trajrisk_core::Recording, with: &mut Shipped<'_>, md: &mut String) -> Result<()> {
+    let model_note = with.note();
     let proto = DataConfig::default().protocol(rec.frame_rate_hz)?;
     let index = FrameIndex::new(rec);
     md.push_str(&format!(
@@ -288,12 +284,12 @@ fn scenes(
             &proto,
             scene.ego_id,
             scene.frame,
-            predictor,
-            &shipped.label(),
-            risk_config,
+            &mut with.predictor,
+            &with.label,
+            &with.risk,
             100,
             7,
-            out,
+            with.out,
         )?;
         let png = o.stem.with_extension("png");
         let file = png
@@ -351,17 +347,14 @@ fn scenes(
     Ok(())
 }
 
-/// Step 5: the decisions replayed against the sample's recorded traffic: the reliability diagram
-/// in `out`, the tables printed and added to `md`.
+/// Step 5: the decisions replayed against the sample's recorded traffic: the reliability
+/// diagram in its `out`, the tables printed and added to `md`.
 fn replayed(
     units: &[trajrisk_data::read::ReadUnit],
-    shipped: &ModelSource,
-    predictor: &mut trajrisk_model::predictor::Predictor,
-    risk_config: &RiskConfig,
-    out: &Path,
-    model_note: &str,
+    with: &mut Shipped<'_>,
     md: &mut String,
 ) -> Result<()> {
+    let model_note = with.note();
     let options = ReplayOptions {
         every_s: 10.0,
         ..ReplayOptions::default()
@@ -371,15 +364,15 @@ fn replayed(
     let replayed = replay(
         units,
         &DataConfig::default(),
-        predictor,
-        risk_config,
+        &mut with.predictor,
+        &with.risk,
         &options,
         &bar,
     );
     bar.finish();
     let replayed = replayed.context("replaying the embedded sample")?;
-    write_reliability_diagram(out, &replayed.summary)?;
-    let report = replay_report(&replayed.summary, &shipped.label());
+    write_reliability_diagram(with.out, &replayed.summary)?;
+    let report = replay_report(&replayed.summary, &with.label);
     print!("\n{report}");
     md.push_str(&format!(
         "## Decisions replayed against the recorded traffic\n\nEvery ego every {:.0} s with a full history and future ({:.0} s): assessed with {model_note} and {} draws per vehicle, then its recommended candidate checked against the other vehicles' recorded futures (`trajrisk replay`; open loop: the others react to the ego that really drove, so contacts from behind are partly artefacts of replaying).\n\n{report}\n![reliability](reliability.png)\n\n",
