@@ -24,6 +24,8 @@ import math
 import statistics
 import sys
 
+from replay_table import EDGES
+
 LATERAL = {"keep": 0, "left": 1, "right": 2}
 TIE = 1e-3
 
@@ -149,7 +151,6 @@ def main(path):
                 r = row(scenes, margin=margin, answerable=answerable, lam=lam)
                 print(f"| {answerable} | {margin} | {lam} | {r} |")
     chosen_by_file(scenes)
-    edges = [0.0, 0.001, 0.01, 0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0 + 1e-9]
     print("\n| contact | candidates | predicted P | candidates | mean predicted | observed |")
     print("|---|---|---|---|---|---|")
     parts = [
@@ -159,15 +160,25 @@ def main(path):
     ]
     for name, p, touched in parts:
         for lateral in ["keep", "change"]:
-            for lo, hi in zip(edges, edges[1:]):
-                xs = [(p(c), c[touched]) for s in scenes for c in s["candidates"]
-                      if p(c) is not None and lo <= p(c) < hi
-                      and (c["lateral"] == "keep") == (lateral == "keep")]
+            rows = [(p(c), c[touched]) for s in scenes for c in s["candidates"]
+                    if p(c) is not None and (c["lateral"] == "keep") == (lateral == "keep")]
+            for lo, hi, xs in reliability_bins(rows):
                 if xs:
                     mean = sum(q for q, _ in xs) / len(xs)
                     obs = sum(t for _, t in xs) / len(xs)
-                    print(f"| {name} | {lateral} | {lo:.3f} - {min(hi, 1):.3f} | {len(xs)} | "
+                    print(f"| {name} | {lateral} | {lo:.3f} - {hi:.3f} | {len(xs)} | "
                           f"{mean:.3f} | {obs:.3f} |")
+
+
+def reliability_bins(rows):
+    """(p_min, p_max, rows inside) per bin of `trajrisk replay`'s reliability table (its upper
+    edges, EDGES of replay_table.py): the first bin is [0, 0.001], the others (lo, hi], a
+    probability within 1e-12 of an edge on it."""
+    lo = 0.0
+    for b, hi in enumerate(EDGES):
+        yield lo, hi, [(q, t) for q, t in rows
+                       if (b == 0 or q > lo + 1e-12) and q <= hi + 1e-12]
+        lo = hi
 
 
 if __name__ == "__main__":
