@@ -7,7 +7,7 @@ time steps, both under constant velocity (not in CI).
         ../shared/data/real-us101/USA_US101-4_1_T-1.2020a.xml.gz [--every 10] [--horizon-s 10]
 
 trajrisk is called through its Python package (`import trajrisk`; build it with
-`pip install ./crates/trajrisk-py`): `trajrisk.ttc(ego[T, 5], others[M, T, 5], dt_s)`, the
+`pip install ./crates/trajrisk-py`): `trajrisk.ttc(ego[T, 5], others[M, T, 5], step_s)`, the
 continuous TTC of oriented boxes between samples. CriMe: `commonroad_crime.measure.TTC` (the
 closed-form TTC of the headway along the ego's lanelet, eq. 5.26 of Jansson's thesis), with
 every acceleration in the scenario set to zero so both assume constant velocity.

@@ -22,7 +22,7 @@ def car(i, x, y, vx, slot=None, predicted=None):
 
 
 def scene(others):
-    return {"horizon_s": 5.0, "dt_s": DT, "lanes_y_m": [2.0, 6.0, 10.0],
+    return {"horizon_s": 5.0, "step_s": DT, "lanes_y_m": [2.0, 6.0, 10.0],
             "ego": {"x_m": 0.0, "y_m": 6.0, "vx_mps": 30.0, "vy_mps": 0.0, "ax_mps2": 0.0,
                     "ay_mps2": 0.0, "length_m": 5.21, "width_m": 2.04},
             "others": others}

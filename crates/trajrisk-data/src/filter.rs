@@ -72,9 +72,9 @@ impl Butterworth1 {
     }
 }
 
-/// Derivative of uniformly sampled `x` with step `dt_s`: central differences inside,
+/// Derivative of uniformly sampled `x` with step `step_s`: central differences inside,
 /// one-sided at the ends (as numpy's `gradient`).
-pub fn derivative(x: &[f64], dt_s: f64) -> Vec<f64> {
+pub fn derivative(x: &[f64], step_s: f64) -> Vec<f64> {
     let n = x.len();
     match n {
         0 => Vec::new(),
@@ -82,11 +82,11 @@ pub fn derivative(x: &[f64], dt_s: f64) -> Vec<f64> {
         _ => (0..n)
             .map(|i| {
                 if i == 0 {
-                    (x[1] - x[0]) / dt_s
+                    (x[1] - x[0]) / step_s
                 } else if i == n - 1 {
-                    (x[n - 1] - x[n - 2]) / dt_s
+                    (x[n - 1] - x[n - 2]) / step_s
                 } else {
-                    (x[i + 1] - x[i - 1]) / (2.0 * dt_s)
+                    (x[i + 1] - x[i - 1]) / (2.0 * step_s)
                 }
             })
             .collect(),

@@ -37,7 +37,7 @@ def _lateral(y0, target, t):
 
 
 def ttc_workload():
-    """(ego [300, 51, 5], others [12, 51, 5], dt_s)."""
+    """(ego [300, 51, 5], others [12, 51, 5], step_s)."""
     dt, n = 0.1, 51
     t = np.arange(n) * dt
     egos = []
@@ -74,7 +74,7 @@ def scene12():
             "predicted": np.stack([x, y], -1).tolist(),
         })
     return {
-        "horizon_s": 5.0, "dt_s": dt, "lanes_y_m": [2.0, 6.0, 10.0],
+        "horizon_s": 5.0, "step_s": dt, "lanes_y_m": [2.0, 6.0, 10.0],
         "ego": {"x_m": 0.0, "y_m": 6.0, "vx_mps": 30.0, "vy_mps": 0.0, "ax_mps2": 0.0,
                 "ay_mps2": 0.0, "length_m": LENGTH_M, "width_m": WIDTH_M},
         "others": others,

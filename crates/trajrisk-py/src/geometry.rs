@@ -20,33 +20,33 @@ const OTHERS_SHAPE: &str = "[M, T, 5] (x_m, y_m, heading_rad, length_m, width_m)
 /// trajectories.
 ///
 /// ego: float array [T, 5] (or [C, T, 5] for C ego candidates at once), rows
-///     (x_m, y_m, heading_rad, length_m, width_m) at times 0, dt_s, ..., (T-1) dt_s.
+///     (x_m, y_m, heading_rad, length_m, width_m) at times 0, step_s, ..., (T-1) step_s.
 /// others: float array [M, T, 5], the other vehicles at the same times.
-/// dt_s: time step of the samples, s.
+/// step_s: time step of the samples, s.
 /// tolerance_s: a reported contact is at most this much later than the first one, s.
 ///
 /// Between samples a box moves at constant velocity and turns at a constant rate (the
 /// heading along the smaller rotation of the box). Sizes must be constant per vehicle.
 ///
 /// Returns (ttc_s, min_distance_m), float arrays [M] (or [C, M]): the first instant the
-/// boxes touch, s since the first sample (inf when they do not touch within (T-1) dt_s), and
+/// boxes touch, s since the first sample (inf when they do not touch within (T-1) step_s), and
 /// the smallest distance between the boxes over the samples, m (0 when they touch).
 #[pyfunction]
-#[pyo3(signature = (ego, others, dt_s, *, tolerance_s = 1e-3))]
+#[pyo3(signature = (ego, others, step_s, *, tolerance_s = 1e-3))]
 pub fn ttc<'py>(
     py: Python<'py>,
     ego: &Bound<'py, PyAny>,
     others: &Bound<'py, PyAny>,
-    dt_s: f64,
+    step_s: f64,
     tolerance_s: f64,
 ) -> PyResult<(F64Array<'py>, F64Array<'py>)> {
-    let dt_s = positive(dt_s, "dt_s", "s")?;
+    let step_s = positive(step_s, "step_s", "s")?;
     let tolerance_s = positive(tolerance_s, "tolerance_s", "s")?;
     // Below the tolerance the search probes one tolerance ahead: bounded below so that a
     // call cannot be made to probe forever.
-    if !(1e-6..=dt_s).contains(&tolerance_s) {
+    if !(1e-6..=step_s).contains(&tolerance_s) {
         return Err(PyValueError::new_err(format!(
-            "tolerance_s = {tolerance_s} s (must be between 1e-6 s and dt_s = {dt_s} s)"
+            "tolerance_s = {tolerance_s} s (must be between 1e-6 s and step_s = {step_s} s)"
         )));
     }
     let ego = f64_array(ego, "ego")?;
@@ -80,7 +80,7 @@ pub fn ttc<'py>(
             data.chunks_exact(rows)
                 .enumerate()
                 .map(|(k, r)| {
-                    SampledTrajectory::from_rows(r, dt_s).map_err(|e: SampledError| {
+                    SampledTrajectory::from_rows(r, step_s).map_err(|e: SampledError| {
                         if indexed {
                             format!("{name}[{k}]: {e}")
                         } else {

@@ -212,7 +212,7 @@ fn predictions_from(
             })
             .collect::<PyResult<Vec<_>>>()?;
         out[k] = Some(Prediction {
-            step_s: scene.dt_s,
+            step_s: scene.step_s,
             steps,
             dof,
         });

@@ -163,7 +163,7 @@ def test_bad_scenes_name_the_field(repo, mutate, error, message):
 
 def test_json_errors_have_line_and_column_as_the_command(repo, cli, tmp_path):
     bad = tmp_path / "bad.json"
-    bad.write_text('{\n  "horizon_s": 5.0,\n  "dt_s": oops\n}\n')
+    bad.write_text('{\n  "horizon_s": 5.0,\n  "step_s": oops\n}\n')
     with pytest.raises(ValueError) as info:
         trajrisk.assess(bad)
     run = subprocess.run([str(cli), "risk", "--scene", str(bad)], capture_output=True, text=True)

@@ -31,7 +31,7 @@ def _random_scenes(seed):
     candidates touch whom."""
     rng = np.random.default_rng(seed)
     base = workloads.scene12()
-    dt, n = base["dt_s"], len(base["others"][0]["predicted"])
+    dt, n = base["step_s"], len(base["others"][0]["predicted"])
     t = dt * np.arange(1, n + 1)
     scenes = []
     for _ in range(SCENES):

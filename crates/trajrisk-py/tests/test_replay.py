@@ -55,7 +55,7 @@ def _scene(probability_cut_in):
            "ay_mps2": 0, "length_m": 5.21, "width_m": 2.04, "slot": "lf",
            "modes": [{"probability": probability_cut_in, "predicted": cut},
                      {"probability": 1 - probability_cut_in, "predicted": keep}]}
-    return {"horizon_s": 5.0, "dt_s": 0.2, "lanes_y_m": [2.0, 6.0, 10.0],
+    return {"horizon_s": 5.0, "step_s": 0.2, "lanes_y_m": [2.0, 6.0, 10.0],
             "ego": {"x_m": 0, "y_m": 6, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0,
                     "ay_mps2": 0, "length_m": 5.21, "width_m": 2.04},
             "others": [car]}

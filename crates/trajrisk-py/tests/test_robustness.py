@@ -40,7 +40,7 @@ def test_extreme_but_finite_trajectories_give_numbers():
         other = np.stack([scale * (1 - t), 0 * t + 1, 0 * t + 1.0, 0 * t + 5, 0 * t + 2], -1)
         ttc_s, dist_m = trajrisk.ttc(ego, other[None], 0.1)
         assert not np.isnan(ttc_s).any() and not np.isnan(dist_m).any()
-    with pytest.raises(ValueError, match=r"tolerance_s = .* s \(must be between 1e-6 s and dt_s"):
+    with pytest.raises(ValueError, match=r"tolerance_s = .* s \(must be between 1e-6 s and step_s"):
         trajrisk.ttc(ego, other[None], 0.1, tolerance_s=1e-12)
 
 

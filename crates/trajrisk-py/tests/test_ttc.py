@@ -98,24 +98,24 @@ def test_random_encounters_agree_with_the_numpy_oracle():
 
 
 @pytest.mark.parametrize(
-    "ego, others, dt_s, error, message",
+    "ego, others, step_s, error, message",
     [
         (np.zeros((51, 4)), np.zeros((1, 51, 5)), 0.1, ValueError,
          "ego: expected shape [T, 5] or [C, T, 5]"),
         (straight(0, 0, 1, 0), np.zeros((51, 5)), 0.1, ValueError, "others: expected shape [M, T, 5]"),
         (straight(0, 0, 1, 0), straight(0, 0, 1, 0, steps=50)[None], 0.1, ValueError,
          "others: 50 time steps, ego has 51"),
-        (straight(0, 0, 1, 0), straight(9, 0, 1, 0)[None], 0.0, ValueError, "dt_s = 0"),
-        (straight(0, 0, 1, 0), straight(9, 0, 1, 0)[None], float("nan"), ValueError, "dt_s = NaN"),
+        (straight(0, 0, 1, 0), straight(9, 0, 1, 0)[None], 0.0, ValueError, "step_s = 0"),
+        (straight(0, 0, 1, 0), straight(9, 0, 1, 0)[None], float("nan"), ValueError, "step_s = NaN"),
         (straight(0, 0, 1, 0, steps=1), straight(9, 0, 1, 0, steps=1)[None], 0.1, ValueError,
          "ego: needs at least 2 time steps"),
         ("ego", straight(9, 0, 1, 0)[None], 0.1, TypeError, "ego: expected an array of real numbers"),
         (None, straight(9, 0, 1, 0)[None], 0.1, TypeError, "ego: expected an array of numbers, got None"),
     ],
 )
-def test_bad_arguments_name_the_argument(ego, others, dt_s, error, message):
+def test_bad_arguments_name_the_argument(ego, others, step_s, error, message):
     with pytest.raises(error) as info:
-        trajrisk.ttc(ego, others, dt_s)
+        trajrisk.ttc(ego, others, step_s)
     assert message in str(info.value)
 
 

@@ -2,6 +2,7 @@
 //! centres 2, 6 and 10 m), the ego in the middle lane at 30 m/s, and 12 other vehicles with
 //! 5 s of predictions at 0.2 s, one of them cutting in from the left lane.
 
+use trajrisk_core::VehicleState;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneVehicle};
 
 /// `(x_m, y_m, vx_mps, ax_mps2, target_y_m)` of the other vehicles at t0 (also the `sampled`
@@ -57,12 +58,14 @@ pub fn scene12() -> Scene {
                 .collect();
             SceneVehicle {
                 id: i as u64 + 1,
-                x_m: x,
-                y_m: y,
-                vx_mps: vx,
-                vy_mps: 0.0,
-                ax_mps2: ax,
-                ay_mps2: 0.0,
+                state: VehicleState {
+                    x_m: x,
+                    y_m: y,
+                    vx_mps: vx,
+                    vy_mps: 0.0,
+                    ax_mps2: ax,
+                    ay_mps2: 0.0,
+                },
                 length_m: Some(5.21),
                 width_m: Some(2.04),
                 slot: SLOTS[i].map(str::to_owned),
@@ -73,15 +76,17 @@ pub fn scene12() -> Scene {
         .collect();
     Scene {
         horizon_s: 5.0,
-        dt_s: dt,
+        step_s: dt,
         lanes_y_m: Some(vec![2.0, 6.0, 10.0]),
         ego: SceneEgo {
-            x_m: 0.0,
-            y_m: 6.0,
-            vx_mps: 30.0,
-            vy_mps: 0.0,
-            ax_mps2: 0.0,
-            ay_mps2: 0.0,
+            state: VehicleState {
+                x_m: 0.0,
+                y_m: 6.0,
+                vx_mps: 30.0,
+                vy_mps: 0.0,
+                ax_mps2: 0.0,
+                ay_mps2: 0.0,
+            },
             length_m: Some(5.21),
             width_m: Some(2.04),
         },

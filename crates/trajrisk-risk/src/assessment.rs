@@ -165,7 +165,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
     let others = PreparedOthers::new(scene, config, &grid);
     let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
-    let targets = lateral_targets(scene.ego.y_m, lanes, config.max_lane_change_m);
+    let targets = lateral_targets(scene.ego.state.y_m, lanes, config.max_lane_change_m);
     let accels = config.accel_grid_mps2();
     let ego_size = scene.ego.size_or(config.default_size);
     let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
@@ -179,7 +179,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     let ahead_ids: Vec<u64> = scene
         .others
         .iter()
-        .filter(|v| v.x_m > ego.x_m)
+        .filter(|v| v.state.x_m > ego.state.x_m)
         .map(|v| v.id)
         .collect();
     let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch),
@@ -278,7 +278,7 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
         in_union,
         out_of_reach,
     };
-    assessment.decide(scene.ego.ax_mps2, config);
+    assessment.decide(scene.ego.state.ax_mps2, config);
     Ok(assessment)
 }
 
@@ -438,7 +438,7 @@ fn draws_impl(
         samples.par_iter().with_min_len(4).map(prepare).collect()
     };
     let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
-    let targets = lateral_targets(scene.ego.y_m, lanes, config.max_lane_change_m);
+    let targets = lateral_targets(scene.ego.state.y_m, lanes, config.max_lane_change_m);
     let accels = config.accel_grid_mps2();
     let ego_size = scene.ego.size_or(config.default_size);
     let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
@@ -460,7 +460,7 @@ fn draws_impl(
             let groups = draws.groups[i].as_slice();
             let n: usize = groups.iter().map(|&(n, _)| n).sum();
             let offset = draws.offsets.get(i).copied().unwrap_or(0) % n_scenes;
-            let ahead = scene.others[i].x_m > scene.ego.x_m;
+            let ahead = scene.others[i].state.x_m > scene.ego.state.x_m;
             if n > 0 {
                 let tracks = (0..n)
                     .map(|d| &drawn[(d + offset) % n_scenes].tracks[i])

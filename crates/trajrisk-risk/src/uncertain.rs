@@ -33,14 +33,14 @@ struct Mode<'a> {
 }
 
 /// The modes of `v`: the scene's, or `predicted` with `law` as one mode of probability 1.
-fn modes_of<'a>(v: &'a SceneVehicle, law: Option<&Prediction>, dt_s: f64) -> Vec<Mode<'a>> {
+fn modes_of<'a>(v: &'a SceneVehicle, law: Option<&Prediction>, step_s: f64) -> Vec<Mode<'a>> {
     match (&v.modes, &v.predicted) {
         (Some(modes), _) => modes
             .iter()
             .map(|m| Mode {
                 probability: m.probability,
                 path: &m.predicted,
-                law: m.law(dt_s),
+                law: m.law(step_s),
             })
             .collect(),
         (None, Some(path)) => vec![Mode {
@@ -93,7 +93,7 @@ pub fn mode_draws(scene: &Scene, laws: &[Option<Prediction>], k: usize, seed: u6
         .others
         .iter()
         .enumerate()
-        .map(|(i, v)| modes_of(v, laws.get(i).and_then(Option::as_ref), scene.dt_s))
+        .map(|(i, v)| modes_of(v, laws.get(i).and_then(Option::as_ref), scene.step_s))
         .collect();
     // Per vehicle: its draws, one entry per draw (the mode it comes from), and its runs.
     let mut plan: Vec<Vec<usize>> = Vec::with_capacity(modes.len());
@@ -236,7 +236,7 @@ pub fn assess_uncertain(
         c.collision_probability = e.collision_probability[i];
         c.collision_probability_ahead = e.collision_probability_ahead[i];
     }
-    mean.decide(scene.ego.ax_mps2, config);
+    mean.decide(scene.ego.state.ax_mps2, config);
     let candidates = mean
         .candidates
         .iter()
@@ -277,7 +277,7 @@ pub fn decide_uncertain(
         c.collision_probability = p;
         c.collision_probability_ahead = p_ahead;
     }
-    mean.decide(scene.ego.ax_mps2, config);
+    mean.decide(scene.ego.state.ax_mps2, config);
     Ok(())
 }
 

@@ -236,7 +236,11 @@ fn recorded_scene(
     let mut truncated = 0;
     for (v, &k) in truth.others.iter_mut().zip(others) {
         let track = &rec.tracks[k];
-        let mut last = (frame, [v.x_m, v.y_m], [v.vx_mps, v.vy_mps]);
+        let mut last = (
+            frame,
+            [v.state.x_m, v.state.y_m],
+            [v.state.vx_mps, v.state.vy_mps],
+        );
         let mut cut = false;
         let path = (1..=proto.future_len as i64)
             .map(|j| {
@@ -266,8 +270,14 @@ fn recorded_scene(
 fn check(scene: &Scene, a: &Assessment, index: usize, truth: &Assessment) -> ReplayDecision {
     let c = &a.candidates[index];
     let t = &truth.candidates[index];
-    let x_of = |id: u64| scene.others.iter().find(|v| v.id == id).map(|v| v.x_m);
-    let ego_x = scene.ego.x_m;
+    let x_of = |id: u64| {
+        scene
+            .others
+            .iter()
+            .find(|v| v.id == id)
+            .map(|v| v.state.x_m)
+    };
+    let ego_x = scene.ego.state.x_m;
     let mut touches_ahead = None;
     let mut touches_behind = None;
     for v in t.vehicles.iter().filter(|v| v.collides) {
@@ -494,7 +504,7 @@ fn replay_instant(
         ego_id,
         frame,
         vehicles: ps.scene.others.len(),
-        accel_now_mps2: ps.scene.ego.ax_mps2,
+        accel_now_mps2: ps.scene.ego.state.ax_mps2,
         predicted: check(&ps.scene, &mean, mean.recommended, &truth),
         constant_velocity: check(&ps.scene, &cv, cv.recommended, &truth),
         contact_free_exists: truth.candidates.iter().any(|c| c.first_contact_s.is_none()),
@@ -600,6 +610,7 @@ impl Replay {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use trajrisk_core::VehicleState;
     use trajrisk_core::scene::{SceneEgo, SceneVehicle};
 
     #[test]
@@ -623,12 +634,12 @@ mod tests {
     fn vehicle(id: u64, x_m: f64, vx_mps: f64) -> SceneVehicle {
         SceneVehicle {
             id,
-            x_m,
-            y_m: 6.0,
-            vx_mps,
-            vy_mps: 0.0,
-            ax_mps2: 0.0,
-            ay_mps2: 0.0,
+            state: VehicleState {
+                x_m,
+                y_m: 6.0,
+                vx_mps,
+                ..VehicleState::default()
+            },
             length_m: Some(5.0),
             width_m: Some(2.0),
             slot: None,
@@ -644,15 +655,17 @@ mod tests {
         // (40 - 5) / 30 = 1.17 s and is caught from behind after (20 - 5) / 10 = 1.5 s.
         let scene = Scene {
             horizon_s: 5.0,
-            dt_s: 0.2,
+            step_s: 0.2,
             lanes_y_m: Some(vec![6.0]),
             ego: SceneEgo {
-                x_m: 0.0,
-                y_m: 6.0,
-                vx_mps: 30.0,
-                vy_mps: 0.0,
-                ax_mps2: 0.0,
-                ay_mps2: 0.0,
+                state: VehicleState {
+                    x_m: 0.0,
+                    y_m: 6.0,
+                    vx_mps: 30.0,
+                    vy_mps: 0.0,
+                    ax_mps2: 0.0,
+                    ay_mps2: 0.0,
+                },
                 length_m: Some(5.0),
                 width_m: Some(2.0),
             },

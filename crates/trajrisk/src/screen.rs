@@ -505,7 +505,7 @@ pub fn screen_recording(
                         match assess(&scene, config) {
                             Ok(a) => {
                                 let (risk_max, p, best, lateral, accel) =
-                                    predictive(&a, scene.ego.ax_mps2);
+                                    predictive(&a, scene.ego.state.ax_mps2);
                                 row.risk_max = Some(risk_max);
                                 row.p_contact = Some(p);
                                 row.risk_best = Some(best);

@@ -211,7 +211,7 @@ fn error_for(edit: impl Fn(&str) -> String) -> String {
 
 #[test]
 fn malformed_scenes_get_errors_naming_the_field() {
-    let err = error_for(|s| s.replacen("\"dt_s\": 0.2,", "\"dt_s\": 0.2", 1));
+    let err = error_for(|s| s.replacen("\"step_s\": 0.2,", "\"step_s\": 0.2", 1));
     assert!(err.contains("expected `,` or `}` at line 4"), "{err}");
 
     let err = error_for(|s| s.replacen("\"vx_mps\": 28.0,", "", 1));

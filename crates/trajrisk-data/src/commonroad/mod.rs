@@ -139,7 +139,7 @@ pub fn read_file(
     let dt_text = root
         .attribute("timeStepSize")
         .ok_or_else(|| ctx.err(root, "missing attribute `timeStepSize`"))?;
-    let dt_s: f64 = dt_text
+    let frame_s: f64 = dt_text
         .trim()
         .parse()
         .ok()
@@ -157,13 +157,13 @@ pub fn read_file(
     let lanes = build_lanes(&ctx, root, lanelets)?;
 
     // Native rate, or the protocol's step when the file's step does not divide it.
-    let ratio = step_s / dt_s;
+    let ratio = step_s / frame_s;
     let resample_to =
         ((ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0).then_some(step_s);
-    let out_dt_s = resample_to.unwrap_or(dt_s);
+    let out_frame_s = resample_to.unwrap_or(frame_s);
     let filter = smoothing_cutoff_hz
-        .filter(|&fc| fc < 0.5 / out_dt_s)
-        .map(|fc| Butterworth1::new(fc, 1.0 / out_dt_s));
+        .filter(|&fc| fc < 0.5 / out_frame_s)
+        .map(|fc| Butterworth1::new(fc, 1.0 / out_frame_s));
 
     let mut stats = ReadStats::default();
     let mut tracks = Vec::new();
@@ -214,7 +214,7 @@ pub fn read_file(
         };
         let mut raw: Vec<RawState> = Vec::with_capacity(state_nodes.len());
         for s in &state_nodes {
-            let st = read_state(&ctx, *s, old_layout, dt_s)?;
+            let st = read_state(&ctx, *s, old_layout, frame_s)?;
             if let Some(prev) = raw.last()
                 && st.step <= prev.step
             {
@@ -232,7 +232,15 @@ pub fn read_file(
         if raw.is_empty() {
             continue;
         }
-        let built = build_tracks(id, size, &raw, &lanes, dt_s, resample_to, filter.as_ref());
+        let built = build_tracks(
+            id,
+            size,
+            &raw,
+            &lanes,
+            frame_s,
+            resample_to,
+            filter.as_ref(),
+        );
         let mean_vx = {
             let (sum, n) = built
                 .iter()
@@ -258,7 +266,7 @@ pub fn read_file(
     }
     let recording = Recording {
         recording_id,
-        frame_rate_hz: 1.0 / out_dt_s,
+        frame_rate_hz: 1.0 / out_frame_s,
         carriageways: vec![Carriageway {
             direction: 0,
             lane_centres_y_m: lanes.centres_y_m.clone(),

@@ -35,7 +35,7 @@ pub(super) fn build_tracks(
     size: VehicleSize,
     raw: &[RawState],
     lanes: &Lanes,
-    dt_s: f64,
+    frame_s: f64,
     resample_to: Option<f64>,
     filter: Option<&Butterworth1>,
 ) -> Vec<RecordedTrack> {
@@ -48,13 +48,13 @@ pub(super) fn build_tracks(
         let seg = &raw[start..i];
         start = i;
         let conv: Vec<([f64; 6], bool, i16)> = seg.iter().map(|s| to_road(lanes, s)).collect();
-        let times: Vec<f64> = seg.iter().map(|s| s.step as f64 * dt_s).collect();
+        let times: Vec<f64> = seg.iter().map(|s| s.step as f64 * frame_s).collect();
         let (first_frame, values, lane, out_dt) = match resample_to {
             None => (
                 seg[0].step,
                 conv.iter().map(|c| c.0).collect::<Vec<_>>(),
                 conv.iter().map(|c| c.2).collect::<Vec<_>>(),
-                dt_s,
+                frame_s,
             ),
             Some(step) => {
                 let (Some(&t_first), Some(&t_last)) = (times.first(), times.last()) else {

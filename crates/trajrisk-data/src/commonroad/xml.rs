@@ -104,7 +104,12 @@ pub(super) struct RawState {
     pub(super) accel_mps2: Option<f64>,
 }
 
-pub(super) fn read_state(ctx: &Ctx, node: Node, old_layout: bool, dt_s: f64) -> Result<RawState> {
+pub(super) fn read_state(
+    ctx: &Ctx,
+    node: Node,
+    old_layout: bool,
+    frame_s: f64,
+) -> Result<RawState> {
     let pos = ctx.child(node, "position")?;
     let xy = match child(pos, "point") {
         Some(p) => ctx.point(p)?,
@@ -122,7 +127,7 @@ pub(super) fn read_state(ctx: &Ctx, node: Node, old_layout: bool, dt_s: f64) -> 
         }
     };
     let time = ctx.required_exact(node, "time")?;
-    let step_f = if old_layout { time / dt_s } else { time };
+    let step_f = if old_layout { time / frame_s } else { time };
     let step = step_f.round();
     if !(0.0..=MAX_TIME_STEP).contains(&step) {
         let time_node = child(node, "time").unwrap_or(node);
@@ -136,7 +141,7 @@ pub(super) fn read_state(ctx: &Ctx, node: Node, old_layout: bool, dt_s: f64) -> 
         return Err(ctx.err(
             time_node,
             if old_layout {
-                format!("time {time} s is not a whole number of timeStepSize {dt_s} s")
+                format!("time {time} s is not a whole number of timeStepSize {frame_s} s")
             } else {
                 format!("time {time} is not an integer time step")
             },

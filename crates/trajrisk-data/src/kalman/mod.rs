@@ -117,9 +117,9 @@ impl KalmanModel {
     }
 
     /// Transition and process covariance per unit density (`Singer`: per unit variance of
-    /// the acceleration) over one step of `dt_s`.
-    fn transition(self, dt_s: f64, tau_s: f64) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
-        let t = dt_s;
+    /// the acceleration) over one step of `step_s`.
+    fn transition(self, step_s: f64, tau_s: f64) -> ([[f64; 3]; 3], [[f64; 3]; 3]) {
+        let t = step_s;
         match self {
             KalmanModel::ConstantAcceleration => (
                 [[1.0, t, t * t / 2.0], [0.0, 1.0, t], [0.0, 0.0, 1.0]],
@@ -534,11 +534,11 @@ const PRIOR_ACCEL_SD_MPS2: f64 = 30.0;
 /// One filtered state of an axis: position, velocity, acceleration.
 pub type AxisState = [f64; 3];
 
-/// Runs the filter forward over positions `z` sampled every `dt_s`: each output is the
+/// Runs the filter forward over positions `z` sampled every `step_s`: each output is the
 /// estimate from `z[..=k]` alone. The first state is the first position with a wide prior on
 /// velocity and acceleration.
-pub fn filter(model: KalmanModel, noise: AxisNoise, dt_s: f64, z: &[f64]) -> Vec<AxisState> {
-    let (f, q_unit) = model.transition(dt_s, noise.accel_time_constant_s);
+pub fn filter(model: KalmanModel, noise: AxisNoise, step_s: f64, z: &[f64]) -> Vec<AxisState> {
+    let (f, q_unit) = model.transition(step_s, noise.accel_time_constant_s);
     let q = q_unit.map(|row| row.map(|v| v * noise.process_psd));
     let r = noise.measurement_var_m2;
     let Some(&z0) = z.first() else {
@@ -625,10 +625,10 @@ fn update(x: AxisState, p: &[[f64; 3]; 3], z: f64, r: f64) -> (AxisState, [[f64;
 pub fn steady_state_covariance(
     model: KalmanModel,
     noise: AxisNoise,
-    dt_s: f64,
+    step_s: f64,
     steps: usize,
 ) -> [[f64; 3]; 3] {
-    let (f, q_unit) = model.transition(dt_s, noise.accel_time_constant_s);
+    let (f, q_unit) = model.transition(step_s, noise.accel_time_constant_s);
     let q = q_unit.map(|row| row.map(|v| v * noise.process_psd));
     let mut p = [[0.0; 3]; 3];
     p[0][0] = noise.measurement_var_m2;

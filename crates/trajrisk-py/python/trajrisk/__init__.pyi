@@ -24,7 +24,7 @@ def get_num_threads() -> int:
 def ttc(
     ego: npt.ArrayLike,
     others: npt.ArrayLike,
-    dt_s: float,
+    step_s: float,
     *,
     tolerance_s: float = 1e-3,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -32,11 +32,11 @@ def ttc(
     trajectories.
 
     ego: [T, 5] (or [C, T, 5] for C candidates), rows (x_m, y_m, heading_rad, length_m,
-    width_m) at times 0, dt_s, ..., (T-1) dt_s; others: [M, T, 5] at the same times.
+    width_m) at times 0, step_s, ..., (T-1) step_s; others: [M, T, 5] at the same times.
     Between samples a box moves at constant velocity and turns at a constant rate.
 
     Returns (ttc_s, min_distance_m), each [M] (or [C, M]): the first instant the boxes touch
-    (inf when they do not within (T-1) dt_s; at most tolerance_s late) and the smallest box
+    (inf when they do not within (T-1) step_s; at most tolerance_s late) and the smallest box
     distance over the samples (0 when they touch)."""
 
 SceneLike = Union[Mapping[str, Any], str, "os.PathLike[str]"]

@@ -27,14 +27,14 @@ impl PreparedOthers {
         let mut tracks = Vec::with_capacity(scene.others.len());
         let mut arrays = StateArrays::default();
         for other in &scene.others {
-            let p0 = [other.x_m, other.y_m];
-            let v0 = [other.vx_mps, other.vy_mps];
+            let p0 = [other.state.x_m, other.state.y_m];
+            let v0 = [other.state.vx_mps, other.state.vy_mps];
             // A vehicle with modes moves along its most probable one.
             let spline = other.most_probable_path().and_then(|pts| {
                 let mut knots = Vec::with_capacity(pts.len() + 1);
                 knots.push(p0);
                 knots.extend_from_slice(pts);
-                CubicSpline2::new(scene.dt_s, &knots, v0)
+                CubicSpline2::new(scene.step_s, &knots, v0)
             });
             let motion = match spline {
                 Some(s) => OtherMotion::Spline(s),
@@ -76,9 +76,9 @@ pub(crate) fn candidate_grid(
         .iter()
         .map(|t| {
             let q = Quintic::new(
-                ego.y_m,
-                ego.vy_mps,
-                ego.ay_mps2,
+                ego.state.y_m,
+                ego.state.vy_mps,
+                ego.state.ay_mps2,
                 t.target_y_m,
                 scene.horizon_s,
             );
@@ -110,7 +110,7 @@ pub(crate) fn ego_track<'t>(
     grid: &TimeGrid,
     config: &RiskConfig,
 ) -> &'t Track<EgoCandidate> {
-    let motion = EgoCandidate::new(ego.x_m, ego.vx_mps, accel, table.quintic);
+    let motion = EgoCandidate::new(ego.state.x_m, ego.state.vx_mps, accel, table.quintic);
     let EgoSlot { track, state } = slot;
     let track = match track {
         Some(track) => track,
@@ -201,10 +201,10 @@ pub(crate) fn ego_envelope(
     let size = ego.size_or(config.default_size);
     let x_at = |a: f64, t: f64| {
         let q = laterals.first().map_or(
-            Quintic::new(ego.y_m, 0.0, 0.0, ego.y_m, scene.horizon_s),
+            Quintic::new(ego.state.y_m, 0.0, 0.0, ego.state.y_m, scene.horizon_s),
             |l| l.quintic,
         );
-        EgoCandidate::new(ego.x_m, ego.vx_mps, a, q)
+        EgoCandidate::new(ego.state.x_m, ego.state.vx_mps, a, q)
             .longitudinal(t)
             .0
     };

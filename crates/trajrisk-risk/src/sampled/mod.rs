@@ -85,28 +85,28 @@ pub enum SampledError {
         first: f64,
     },
     /// The time step is not a positive finite number.
-    #[error("dt_s = {dt_s} s (must be positive and finite)")]
+    #[error("step_s = {step_s} s (must be positive and finite)")]
     TimeStep {
         /// The time step given, s.
-        dt_s: f64,
+        step_s: f64,
     },
     /// Two trajectories are not sampled at the same times.
     #[error(
-        "trajectories sampled differently: {steps} steps of {dt_s} s against {expected_steps} steps of {expected_dt_s} s"
+        "trajectories sampled differently: {steps} steps of {step_s} s against {expected_steps} steps of {expected_step_s} s"
     )]
     Mismatch {
         /// Samples of the other trajectory.
         steps: usize,
         /// Its step, s.
-        dt_s: f64,
+        step_s: f64,
         /// Samples of the first trajectory.
         expected_steps: usize,
         /// Its step, s.
-        expected_dt_s: f64,
+        expected_step_s: f64,
     },
 }
 
-/// A box of fixed size moving through sampled poses at `t_j = j dt_s` (s since the first
+/// A box of fixed size moving through sampled poses at `t_j = j step_s` (s since the first
 /// sample), with the per-step velocities and turn rates of the interpolation in the module
 /// docs.
 #[derive(Debug, Clone, PartialEq)]
@@ -143,7 +143,7 @@ impl SampledTrajectory {
     /// assert_eq!(t.len(), 2);
     /// # Ok::<(), trajrisk_risk::sampled::SampledError>(())
     /// ```
-    pub fn from_rows(rows: &[f64], dt_s: f64) -> Result<Self, SampledError> {
+    pub fn from_rows(rows: &[f64], step_s: f64) -> Result<Self, SampledError> {
         if !rows.len().is_multiple_of(ROW_LEN) {
             return Err(SampledError::RowLength { values: rows.len() });
         }
@@ -151,8 +151,8 @@ impl SampledTrajectory {
         if n < 2 {
             return Err(SampledError::TooFewSteps { steps: n });
         }
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(SampledError::TimeStep { dt_s });
+        if !(step_s.is_finite() && step_s > 0.0) {
+            return Err(SampledError::TimeStep { step_s });
         }
         for (step, row) in rows.chunks_exact(ROW_LEN).enumerate() {
             for (k, &value) in row.iter().enumerate() {
@@ -189,12 +189,12 @@ impl SampledTrajectory {
             .chunks_exact(ROW_LEN)
             .map(|r| [r[0], r[1], r[2]])
             .collect();
-        Ok(Self::build(&poses, length_m, width_m, dt_s))
+        Ok(Self::build(&poses, length_m, width_m, step_s))
     }
 
-    fn build(poses: &[[f64; 3]], length_m: f64, width_m: f64, dt_s: f64) -> Self {
+    fn build(poses: &[[f64; 3]], length_m: f64, width_m: f64, step_s: f64) -> Self {
         let n = poses.len();
-        let inv_dt = 1.0 / dt_s;
+        let inv_dt = 1.0 / step_s;
         let centres_m: Vec<[f64; 2]> = poses.iter().map(|p| [p[0], p[1]]).collect();
         let mut headings_rad = Vec::with_capacity(n);
         let mut turn_radps = Vec::with_capacity(n - 1);
@@ -236,7 +236,7 @@ impl SampledTrajectory {
             })
             .collect();
         Self {
-            grid: TimeGrid::from_steps(dt_s, n - 1),
+            grid: TimeGrid::from_steps(step_s, n - 1),
             centres_m,
             headings_rad,
             axes,
@@ -261,7 +261,7 @@ impl SampledTrajectory {
     }
 
     /// The time step, s.
-    pub fn dt_s(&self) -> f64 {
+    pub fn step_s(&self) -> f64 {
         self.grid.step_s()
     }
 
@@ -281,7 +281,7 @@ impl SampledTrajectory {
         }
     }
 
-    /// The box at `s` seconds after sample `j` (`0 <= s <= dt_s`, j below the last sample).
+    /// The box at `s` seconds after sample `j` (`0 <= s <= step_s`, j below the last sample).
     #[inline]
     fn obb_within_step(&self, j: usize, s: f64) -> Obb {
         let (c, v) = (self.centres_m[j], self.velocities_mps[j]);
@@ -298,7 +298,7 @@ impl SampledTrajectory {
     pub fn obb_at(&self, t_s: f64) -> Obb {
         let last = self.len() - 1;
         let t = t_s.clamp(0.0, self.horizon_s());
-        let j = ((t / self.dt_s()) as usize).min(last - 1);
+        let j = ((t / self.step_s()) as usize).min(last - 1);
         self.obb_within_step(j, t - self.grid.time_s(j))
     }
 
@@ -306,9 +306,9 @@ impl SampledTrajectory {
         if other.grid != self.grid {
             return Err(SampledError::Mismatch {
                 steps: other.len(),
-                dt_s: other.dt_s(),
+                step_s: other.step_s(),
                 expected_steps: self.len(),
-                expected_dt_s: self.dt_s(),
+                expected_step_s: self.step_s(),
             });
         }
         Ok(())

@@ -6,7 +6,7 @@ use trajrisk_risk::{Assessment, CandidateRisk, Lateral, RiskConfig, assess};
 /// A scene with the ego at 30 m/s in lane y = 2 and the given other vehicles (JSON objects).
 pub fn scene_with(others: &str) -> Scene {
     let text = format!(
-        r#"{{ "horizon_s": 5.0, "dt_s": 0.2, "lanes_y_m": [2.0, 6.0],
+        r#"{{ "horizon_s": 5.0, "step_s": 0.2, "lanes_y_m": [2.0, 6.0],
               "ego": {{ "x_m": 0, "y_m": 2, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0,
                         "length_m": 5.21, "width_m": 2.04 }},
               "others": [{others}] }}"#

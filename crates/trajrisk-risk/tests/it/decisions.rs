@@ -183,15 +183,15 @@ proptest! {
         ego_v in 5.0..40.0f64, ego_a in -2.0..2.0f64,
     ) {
         let mut scene = fixture("decision_following.json");
-        scene.ego.vx_mps = ego_v;
-        scene.ego.ax_mps2 = ego_a;
+        scene.ego.state.vx_mps = ego_v;
+        scene.ego.state.ax_mps2 = ego_a;
         let template = scene.others[0].clone();
         scene.others = cars
             .iter()
             .enumerate()
             .map(|(i, &(x, lane, vx, vy))| {
                 let mut v = template.clone();
-                (v.id, v.x_m, v.y_m, v.vx_mps, v.vy_mps) = (i as u64 + 1, x, [2.0, 6.0, 10.0][lane], vx, vy);
+                (v.id, v.state.x_m, v.state.y_m, v.state.vx_mps, v.state.vy_mps) = (i as u64 + 1, x, [2.0, 6.0, 10.0][lane], vx, vy);
                 v.slot = None;
                 v
             })

@@ -33,18 +33,27 @@ fn draws_equal_to_the_mean_give_the_mean_mode() {
 fn collision_probability_counts_the_colliding_draws() {
     let mut scene = scene12();
     scene.others.truncate(1);
-    scene.lanes_y_m = Some(vec![scene.ego.y_m]);
+    scene.lanes_y_m = Some(vec![scene.ego.state.y_m]);
     let config = RiskConfig::default();
-    let (ex, ey, v) = (scene.ego.x_m, scene.ego.y_m, scene.ego.vx_mps);
-    let n = (scene.horizon_s / scene.dt_s).round() as usize;
+    let (ex, ey, v) = (
+        scene.ego.state.x_m,
+        scene.ego.state.y_m,
+        scene.ego.state.vx_mps,
+    );
+    let n = (scene.horizon_s / scene.step_s).round() as usize;
     let other = &mut scene.others[0];
-    (other.x_m, other.y_m, other.vx_mps, other.vy_mps) = (ex + 30.0, ey, v, 0.0);
-    (other.ax_mps2, other.ay_mps2) = (0.0, 0.0);
+    (
+        other.state.x_m,
+        other.state.y_m,
+        other.state.vx_mps,
+        other.state.vy_mps,
+    ) = (ex + 30.0, ey, v, 0.0);
+    (other.state.ax_mps2, other.state.ay_mps2) = (0.0, 0.0);
     let draw = |speed: f64| {
         let mut s = scene.clone();
         s.others[0].predicted = Some(
             (1..=n)
-                .map(|k| [ex + 30.0 + speed * k as f64 * scene.dt_s, ey])
+                .map(|k| [ex + 30.0 + speed * k as f64 * scene.step_s, ey])
                 .collect(),
         );
         s
@@ -72,7 +81,7 @@ fn collision_probability_counts_the_colliding_draws() {
     }
     // A draw with another ego is refused.
     let mut other_ego = draw(v);
-    other_ego.ego.vx_mps += 1.0;
+    other_ego.ego.state.vx_mps += 1.0;
     assert_eq!(
         assess_expected(&base, &[other_ego], &config),
         Err(RiskError::Samples)
@@ -107,7 +116,7 @@ fn expected_results_do_not_depend_on_the_thread_count() {
 #[test]
 fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
     use trajrisk_core::scene::SceneVehicle;
-    use trajrisk_core::{Gaussian2, Prediction};
+    use trajrisk_core::{Gaussian2, Prediction, VehicleState};
     use trajrisk_risk::{assess_uncertain, decide_uncertain};
     let config = RiskConfig::default();
     let check = |scene: &trajrisk_core::scene::Scene| {
@@ -127,7 +136,7 @@ fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
                         rho: 0.2,
                     })
                     .collect();
-                Some(Prediction::gaussian(scene.dt_s, steps))
+                Some(Prediction::gaussian(scene.step_s, steps))
             })
             .collect();
         let mut full = assess(scene, &config).unwrap();
@@ -158,12 +167,14 @@ fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
     let ego = blocked.ego;
     let stopped = SceneVehicle {
         id: 999,
-        x_m: ego.x_m + 120.0,
-        y_m: ego.y_m,
-        vx_mps: 0.0,
-        vy_mps: 0.0,
-        ax_mps2: 0.0,
-        ay_mps2: 0.0,
+        state: VehicleState {
+            x_m: ego.state.x_m + 120.0,
+            y_m: ego.state.y_m,
+            vx_mps: 0.0,
+            vy_mps: 0.0,
+            ax_mps2: 0.0,
+            ay_mps2: 0.0,
+        },
         length_m: Some(4.5),
         width_m: Some(1.8),
         slot: None,
@@ -174,8 +185,11 @@ fn the_decision_alone_is_the_one_of_the_full_uncertain_assessment() {
     // every draw, so P is 1 while P(contact ahead) still depends on the vehicles after it.
     let follower = SceneVehicle {
         id: 998,
-        x_m: ego.x_m - 15.0,
-        vx_mps: 33.0,
+        state: VehicleState {
+            x_m: ego.state.x_m - 15.0,
+            vx_mps: 33.0,
+            ..stopped.state
+        },
         ..stopped.clone()
     };
     blocked.others.insert(0, stopped);

@@ -172,8 +172,8 @@ proptest! {
                {{ "id": 2, "x_m": {x2}, "y_m": {y2}, "vx_mps": {vx2}, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0 }}"#
         );
         let mut scene = scene_with(&others);
-        scene.ego.vx_mps = ego_v;
-        scene.ego.vy_mps = ego_vy;
+        scene.ego.state.vx_mps = ego_v;
+        scene.ego.state.vy_mps = ego_vy;
         let config = RiskConfig { accel_step_mps2: 1.0, ..RiskConfig::default() };
         let result = assess(&scene, &config).unwrap();
         for map in &result.maps {
@@ -211,9 +211,10 @@ fn maps_match_the_formula_evaluated_directly() {
             .others
             .iter()
             .map(|o| {
-                let mut knots = vec![[o.x_m, o.y_m]];
+                let mut knots = vec![[o.state.x_m, o.state.y_m]];
                 knots.extend_from_slice(o.predicted.as_ref().unwrap());
-                let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
+                let s = CubicSpline2::new(scene.step_s, &knots, [o.state.vx_mps, o.state.vy_mps])
+                    .unwrap();
                 Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5)
             })
             .collect();
@@ -222,9 +223,15 @@ fn maps_match_the_formula_evaluated_directly() {
             for a in [0, 13, 50, 77, 100] {
                 let accel = result.accel_mps2[a];
                 let ego = &scene.ego;
-                let lat = Quintic::new(ego.y_m, ego.vy_mps, ego.ay_mps2, map.target_y_m, 5.0);
+                let lat = Quintic::new(
+                    ego.state.y_m,
+                    ego.state.vy_mps,
+                    ego.state.ay_mps2,
+                    map.target_y_m,
+                    5.0,
+                );
                 let track = Track::new(
-                    EgoCandidate::new(ego.x_m, ego.vx_mps, accel, lat),
+                    EgoCandidate::new(ego.state.x_m, ego.state.vx_mps, accel, lat),
                     5.21,
                     2.04,
                     &grid,
@@ -299,9 +306,10 @@ fn min_distances_match_a_scan_of_every_sample() {
         .others
         .iter()
         .map(|o| {
-            let mut knots = vec![[o.x_m, o.y_m]];
+            let mut knots = vec![[o.state.x_m, o.state.y_m]];
             knots.extend_from_slice(o.predicted.as_ref().unwrap());
-            let s = CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps]).unwrap();
+            let s =
+                CubicSpline2::new(scene.step_s, &knots, [o.state.vx_mps, o.state.vy_mps]).unwrap();
             (
                 o.id,
                 Track::new(OtherMotion::Spline(s), 5.21, 2.04, &grid, 0.5),
@@ -311,9 +319,15 @@ fn min_distances_match_a_scan_of_every_sample() {
     let (mut apart, mut tilted) = (0, 0);
     for c in &result.candidates {
         let e = &scene.ego;
-        let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, c.target_y_m, scene.horizon_s);
+        let lat = Quintic::new(
+            e.state.y_m,
+            e.state.vy_mps,
+            e.state.ay_mps2,
+            c.target_y_m,
+            scene.horizon_s,
+        );
         let ego = Track::new(
-            EgoCandidate::new(e.x_m, e.vx_mps, c.accel_mps2, lat),
+            EgoCandidate::new(e.state.x_m, e.state.vx_mps, c.accel_mps2, lat),
             5.21,
             2.04,
             &grid,
@@ -359,9 +373,9 @@ proptest! {
             r#"{{ "id": 1, "x_m": {x}, "y_m": {y}, "vx_mps": {vx}, "vy_mps": {vy}, "ax_mps2": 0, "ay_mps2": 0 }}"#
         );
         let mut scene = scene_with(&others);
-        scene.ego.vx_mps = ego_v;
-        scene.ego.vy_mps = ego_vy;
-        scene.ego.ay_mps2 = ego_ay;
+        scene.ego.state.vx_mps = ego_v;
+        scene.ego.state.vy_mps = ego_vy;
+        scene.ego.state.ay_mps2 = ego_ay;
         let config = RiskConfig { accel_step_mps2: 0.5, ..RiskConfig::default() };
         let result = assess(&scene, &config).unwrap();
         let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
@@ -371,8 +385,8 @@ proptest! {
         );
         for c in &result.candidates {
             let e = &scene.ego;
-            let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, c.target_y_m, scene.horizon_s);
-            let ego = Track::new(EgoCandidate::new(e.x_m, e.vx_mps, c.accel_mps2, lat), 5.21, 2.04, &grid, 0.5);
+            let lat = Quintic::new(e.state.y_m, e.state.vy_mps, e.state.ay_mps2, c.target_y_m, scene.horizon_s);
+            let ego = Track::new(EgoCandidate::new(e.state.x_m, e.state.vx_mps, c.accel_mps2, lat), 5.21, 2.04, &grid, 0.5);
             let direct = time_to_collision(&grid, &ego, &other, &TtcParams::default());
             let engine = c.vehicles.iter().find(|v| v.id == 1);
             match (direct, engine) {

@@ -2,6 +2,7 @@
 //! three lanes at y = 2 / 6 / 10 m, the ego in the middle lane at 30 m/s, every box
 //! 5.21 x 2.04 m (bumper gap = centre gap - 5.21 m), predictions every 0.2 s over 5 s.
 
+use trajrisk_core::VehicleState;
 use trajrisk_core::scene::{Scene, SceneEgo, SceneMode, SceneVehicle};
 use trajrisk_risk::{Assessment, Lateral, RiskConfig, assess, assess_uncertain};
 
@@ -10,12 +11,14 @@ const STEPS: usize = 25;
 
 fn ego() -> SceneEgo {
     SceneEgo {
-        x_m: 0.0,
-        y_m: 6.0,
-        vx_mps: 30.0,
-        vy_mps: 0.0,
-        ax_mps2: 0.0,
-        ay_mps2: 0.0,
+        state: VehicleState {
+            x_m: 0.0,
+            y_m: 6.0,
+            vx_mps: 30.0,
+            vy_mps: 0.0,
+            ax_mps2: 0.0,
+            ay_mps2: 0.0,
+        },
         length_m: Some(5.21),
         width_m: Some(2.04),
     }
@@ -24,12 +27,12 @@ fn ego() -> SceneEgo {
 fn vehicle(id: u64, slot: &str, x_m: f64, y_m: f64, vx_mps: f64) -> SceneVehicle {
     SceneVehicle {
         id,
-        x_m,
-        y_m,
-        vx_mps,
-        vy_mps: 0.0,
-        ax_mps2: 0.0,
-        ay_mps2: 0.0,
+        state: VehicleState {
+            x_m,
+            y_m,
+            vx_mps,
+            ..VehicleState::default()
+        },
         length_m: Some(5.21),
         width_m: Some(2.04),
         slot: Some(slot.to_owned()),
@@ -53,7 +56,7 @@ fn mode(probability: f64, predicted: Vec<[f64; 2]>) -> SceneMode {
 fn scene(others: Vec<SceneVehicle>) -> Scene {
     let s = Scene {
         horizon_s: STEPS as f64 * DT_S,
-        dt_s: DT_S,
+        step_s: DT_S,
         lanes_y_m: Some(vec![2.0, 6.0, 10.0]),
         ego: ego(),
         others,

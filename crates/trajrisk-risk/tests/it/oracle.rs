@@ -11,6 +11,7 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
+use trajrisk_core::VehicleState;
 use trajrisk_core::scene::{CONTEXT_SLOTS, Scene, SceneEgo, SceneVehicle};
 use trajrisk_risk::candidate::{EgoCandidate, Quintic};
 use trajrisk_risk::obb::{distance_obb_obb, margins_obb_obb};
@@ -42,14 +43,14 @@ fn other_track(
         .predicted
         .as_ref()
         .and_then(|pts| {
-            let mut knots = vec![[o.x_m, o.y_m]];
+            let mut knots = vec![[o.state.x_m, o.state.y_m]];
             knots.extend_from_slice(pts);
-            CubicSpline2::new(scene.dt_s, &knots, [o.vx_mps, o.vy_mps])
+            CubicSpline2::new(scene.step_s, &knots, [o.state.vx_mps, o.state.vy_mps])
         })
         .map_or(
             OtherMotion::ConstantVelocity {
-                position_m: [o.x_m, o.y_m],
-                velocity_mps: [o.vx_mps, o.vy_mps],
+                position_m: [o.state.x_m, o.state.y_m],
+                velocity_mps: [o.state.vx_mps, o.state.vy_mps],
             },
             OtherMotion::Spline,
         );
@@ -97,9 +98,15 @@ pub fn exact(
     candidates
         .iter()
         .map(|&(target_y_m, accel_mps2)| {
-            let lat = Quintic::new(e.y_m, e.vy_mps, e.ay_mps2, target_y_m, scene.horizon_s);
+            let lat = Quintic::new(
+                e.state.y_m,
+                e.state.vy_mps,
+                e.state.ay_mps2,
+                target_y_m,
+                scene.horizon_s,
+            );
             let ego = Track::new(
-                EgoCandidate::new(e.x_m, e.vx_mps, accel_mps2, lat),
+                EgoCandidate::new(e.state.x_m, e.state.vx_mps, accel_mps2, lat),
                 size.length_m,
                 size.width_m,
                 &grid,
@@ -215,12 +222,14 @@ fn vehicle(
         .collect();
     SceneVehicle {
         id,
-        x_m: x,
-        y_m: y,
-        vx_mps: vx,
-        vy_mps: 0.0,
-        ax_mps2: ax,
-        ay_mps2: 0.0,
+        state: VehicleState {
+            x_m: x,
+            y_m: y,
+            vx_mps: vx,
+            vy_mps: 0.0,
+            ax_mps2: ax,
+            ay_mps2: 0.0,
+        },
         length_m: Some(4.0 + (id % 3) as f64),
         width_m: Some(1.8 + 0.1 * (id % 3) as f64),
         slot: id
@@ -235,15 +244,17 @@ fn random_scene(ego: (f64, f64, f64, f64), others: &[(f64, f64, f64, f64, f64, f
     let (vx, y, vy, ay) = ego;
     Scene {
         horizon_s: 5.0,
-        dt_s: 0.2,
+        step_s: 0.2,
         lanes_y_m: Some(vec![2.0, 6.0, 10.0]),
         ego: SceneEgo {
-            x_m: 0.0,
-            y_m: y,
-            vx_mps: vx,
-            vy_mps: vy,
-            ax_mps2: 0.0,
-            ay_mps2: ay,
+            state: VehicleState {
+                x_m: 0.0,
+                y_m: y,
+                vx_mps: vx,
+                vy_mps: vy,
+                ax_mps2: 0.0,
+                ay_mps2: ay,
+            },
             length_m: Some(5.21),
             width_m: Some(2.04),
         },

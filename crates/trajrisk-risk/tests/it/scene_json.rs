@@ -2,7 +2,7 @@
 
 use trajrisk_core::scene::{Scene, SceneError};
 
-const EXAMPLE: &str = r#"{ "horizon_s": 5.0, "dt_s": 0.2, "lanes_y_m": [2.0, 6.0],
+const EXAMPLE: &str = r#"{ "horizon_s": 5.0, "step_s": 0.2, "lanes_y_m": [2.0, 6.0],
   "ego": { "x_m": 0, "y_m": 2, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0,
            "length_m": 5.21, "width_m": 2.04 },
   "others": [ { "id": 7, "x_m": 40, "y_m": 2, "vx_mps": 20, "vy_mps": 0, "ax_mps2": 0,
@@ -20,16 +20,35 @@ fn example_parses_validates_and_round_trips() {
 
 #[test]
 fn optional_fields_may_be_omitted() {
-    let text = r#"{ "horizon_s": 1.0, "dt_s": 0.5,
+    let text = r#"{ "horizon_s": 1.0, "step_s": 0.5,
         "ego": { "x_m": 0, "y_m": 2, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0 } }"#;
     let scene: Scene = serde_json::from_str(text).unwrap();
     scene.validate().unwrap();
     assert!(scene.others.is_empty() && scene.lanes_y_m.is_none());
 }
 
+/// Scene files spelled the step `dt_s` before it was `step_s` everywhere: they still read, and
+/// are written back with the one name.
+#[test]
+fn the_step_reads_under_its_older_name_and_is_written_under_one() {
+    let old = EXAMPLE.replace("\"step_s\"", "\"dt_s\"");
+    let scene: Scene = serde_json::from_str(&old).unwrap();
+    assert_eq!(scene.step_s, 0.2);
+    let written = serde_json::to_string(&scene).unwrap();
+    assert!(
+        written.contains("\"step_s\":0.2") && !written.contains("dt_s"),
+        "{written}"
+    );
+    let both = EXAMPLE.replace("\"step_s\": 0.2", "\"step_s\": 0.2, \"dt_s\": 0.2");
+    let err = serde_json::from_str::<Scene>(&both)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("duplicate field `step_s`"), "{err}");
+}
+
 #[test]
 fn malformed_scenes_are_rejected_naming_the_field() {
-    let unknown = EXAMPLE.replace("\"dt_s\"", "\"dt\": 1, \"dt_s\"");
+    let unknown = EXAMPLE.replace("\"step_s\"", "\"dt\": 1, \"step_s\"");
     let err = serde_json::from_str::<Scene>(&unknown)
         .unwrap_err()
         .to_string();
@@ -56,7 +75,7 @@ fn malformed_scenes_are_rejected_naming_the_field() {
     let err = scene.validate().unwrap_err().to_string();
     assert_eq!(
         err,
-        "others[0].predicted has 2 points, expected 25 (horizon_s / dt_s)"
+        "others[0].predicted has 2 points, expected 25 (horizon_s / step_s)"
     );
 }
 

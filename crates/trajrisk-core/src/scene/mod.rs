@@ -4,7 +4,7 @@
 //! This is the JSON scene schema of `trajrisk risk`; any predictor can produce it. Example:
 //!
 //! ```json
-//! { "horizon_s": 5.0, "dt_s": 0.2, "lanes_y_m": [2.0, 6.0],
+//! { "horizon_s": 5.0, "step_s": 0.2, "lanes_y_m": [2.0, 6.0],
 //!   "ego":    { "x_m": 0, "y_m": 2, "vx_mps": 30, "vy_mps": 0, "ax_mps2": 0, "ay_mps2": 0,
 //!               "length_m": 5.21, "width_m": 2.04 },
 //!   "others": [ { "id": 7, "x_m": 40, "y_m": 2, "vx_mps": 20, "vy_mps": 0, "ax_mps2": 0,
@@ -13,10 +13,10 @@
 //! ```
 //!
 //! Times are relative to the scene's current instant t0. `predicted[k]` is the position at
-//! `t0 + (k + 1) * dt_s`, so a vehicle with predictions has exactly `horizon_s / dt_s` points.
+//! `t0 + (k + 1) * step_s`, so a vehicle with predictions has exactly `horizon_s / step_s` points.
 //!
 //! A multimodal predictor gives `modes` instead of `predicted`: each mode a probability (> 0,
-//! the modes' summing to 1 within 1e-6), a path of `horizon_s / dt_s` points and, optionally,
+//! the modes' summing to 1 within 1e-6), a path of `horizon_s / step_s` points and, optionally,
 //! per point the law around it, `[sigma_x_m, sigma_y_m, rho]` (a bivariate Gaussian) or
 //! `[sigma_x_m, sigma_y_m, rho, dof]` (a bivariate Student t with `dof` degrees of freedom on
 //! those scales):
@@ -34,6 +34,8 @@ use serde::{Deserialize, Serialize};
 use crate::prediction::{Gaussian2, Prediction};
 use crate::state::{VehicleSize, VehicleState};
 
+mod wire;
+
 /// The names of the 11 lane-adjacency slots around a vehicle (the paper's social tensor, in
 /// storage order): own lane ahead, second ahead, behind; left lane ahead, second ahead,
 /// alongside, behind; the same on the right.
@@ -41,7 +43,7 @@ pub const CONTEXT_SLOTS: [&str; 11] = [
     "ef", "eff", "eb", "lf", "lff", "la", "lb", "rf", "rff", "ra", "rb",
 ];
 
-/// Relative tolerance when checking that `horizon_s` is a whole number of `dt_s` steps.
+/// Relative tolerance when checking that `horizon_s` is a whole number of `step_s` steps.
 const STEP_TOLERANCE: f64 = 1e-6;
 
 /// A scene that fails [`Scene::validate`]; `field` is the JSON path of the offending value,
@@ -55,14 +57,14 @@ pub enum SceneError {
     #[error("{field} must be positive, got {value}")]
     NotPositive { field: String, value: f64 },
     /// The horizon is not a whole number of prediction steps.
-    #[error("horizon_s ({horizon_s} s) must be a whole number of dt_s ({dt_s} s) steps")]
-    HorizonNotMultiple { horizon_s: f64, dt_s: f64 },
+    #[error("horizon_s ({horizon_s} s) must be a whole number of step_s ({step_s} s) steps")]
+    HorizonNotMultiple { horizon_s: f64, step_s: f64 },
     /// A vehicle's modes are malformed: an empty list, a probability that is not positive, or
     /// probabilities that do not sum to 1, both `predicted` and `modes`, a bad covariance.
     #[error("{field}: {reason}")]
     Modes { field: String, reason: String },
     /// A vehicle's prediction does not have one point per step of the horizon.
-    #[error("{field} has {got} points, expected {expected} (horizon_s / dt_s)")]
+    #[error("{field} has {got} points, expected {expected} (horizon_s / step_s)")]
     PredictedCount {
         field: String,
         expected: usize,
@@ -94,70 +96,44 @@ pub enum SceneError {
 pub const MAX_SCENE_VEHICLES: usize = 10_000;
 /// Longest assessment horizon, s (the paper's is 5 s; the engine's time grid grows with it).
 pub const MAX_HORIZON_S: f64 = 60.0;
-/// Most prediction steps (`horizon_s / dt_s`) a scene may hold.
+/// Most prediction steps (`horizon_s / step_s`) a scene may hold.
 pub const MAX_SCENE_STEPS: usize = 10_000;
 
 /// The ego vehicle (the automated vehicle whose candidates are assessed) at t0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "wire::Ego", into = "wire::Ego")]
 pub struct SceneEgo {
-    /// Longitudinal position of the box centre, m.
-    pub x_m: f64,
-    /// Lateral position of the box centre (left positive), m.
-    pub y_m: f64,
-    /// Longitudinal velocity, m/s.
-    pub vx_mps: f64,
-    /// Lateral velocity, m/s.
-    pub vy_mps: f64,
-    /// Longitudinal acceleration, m/s².
-    pub ax_mps2: f64,
-    /// Lateral acceleration, m/s².
-    pub ay_mps2: f64,
+    /// Kinematic state of the box centre at t0.
+    pub state: VehicleState,
     /// Box length along the heading, m (> 0); the consumer's default when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub length_m: Option<f64>,
     /// Box width across the heading, m (> 0); the consumer's default when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub width_m: Option<f64>,
 }
 
 /// Another vehicle at t0, with its predicted positions when a predictor supplied them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "wire::Vehicle", into = "wire::Vehicle")]
 pub struct SceneVehicle {
     /// Identifier, unique within the scene (e.g. the dataset's track id).
     pub id: u64,
-    /// Longitudinal position of the box centre, m.
-    pub x_m: f64,
-    /// Lateral position of the box centre (left positive), m.
-    pub y_m: f64,
-    /// Longitudinal velocity, m/s.
-    pub vx_mps: f64,
-    /// Lateral velocity, m/s.
-    pub vy_mps: f64,
-    /// Longitudinal acceleration, m/s².
-    pub ax_mps2: f64,
-    /// Lateral acceleration, m/s².
-    pub ay_mps2: f64,
+    /// Kinematic state of the box centre at t0.
+    pub state: VehicleState,
     /// Box length along the heading, m (> 0); the consumer's default when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub length_m: Option<f64>,
     /// Box width across the heading, m (> 0); the consumer's default when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub width_m: Option<f64>,
     /// The lane-adjacency slot the vehicle occupies around the ego at t0 (one of
     /// [`CONTEXT_SLOTS`]: the paper's local traffic context), when the scene's producer knows
     /// it; a risk engine always counts such a vehicle, and may leave out others that cannot
     /// reach the ego.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slot: Option<String>,
-    /// Predicted centre positions `[x_m, y_m]` at `t0 + dt_s, t0 + 2 dt_s, ..., t0 + horizon_s`
-    /// (for example the means of a [`crate::Prediction`]); absent means "no prediction".
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Predicted centre positions `[x_m, y_m]` at `t0 + step_s, t0 + 2 step_s, ..., t0 +
+    /// horizon_s` (for example the means of a [`crate::Prediction`]); absent means "no
+    /// prediction".
     pub predicted: Option<Vec<[f64; 2]>>,
     /// Manoeuvre modes of a multimodal predictor (exclusive with `predicted`): each with its
     /// probability, its path and optionally its per-step law; absent means "no modes".
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub modes: Option<Vec<SceneMode>>,
 }
 
@@ -170,7 +146,7 @@ pub const MODE_PROBABILITY_TOLERANCE: f64 = 1e-6;
 pub struct SceneMode {
     /// Probability of the mode, in (0, 1]; a vehicle's modes sum to 1.
     pub probability: f64,
-    /// Predicted centre positions `[x_m, y_m]` at `t0 + dt_s, ..., t0 + horizon_s`.
+    /// Predicted centre positions `[x_m, y_m]` at `t0 + step_s, ..., t0 + horizon_s`.
     pub predicted: Vec<[f64; 2]>,
     /// Per point, `[sigma_x_m, sigma_y_m, rho]` or `[sigma_x_m, sigma_y_m, rho, dof]` (a
     /// Student t's degrees of freedom, >= 1); absent: the path is taken as certain.
@@ -184,8 +160,10 @@ pub struct SceneMode {
 pub struct Scene {
     /// Assessment horizon t_f, s (> 0).
     pub horizon_s: f64,
-    /// Step between predicted positions, s (> 0; `horizon_s` is a whole number of steps).
-    pub dt_s: f64,
+    /// Step between predicted positions, s (> 0; `horizon_s` is a whole number of steps). Files
+    /// may spell it `dt_s`, the name it had before the step was called `step_s` everywhere.
+    #[serde(alias = "dt_s")]
+    pub step_s: f64,
     /// Lateral positions of the lane centres of the ego's carriageway, m; the consumer's
     /// default lanes when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -198,18 +176,6 @@ pub struct Scene {
 }
 
 impl SceneEgo {
-    /// The kinematic state at t0.
-    pub fn state(&self) -> VehicleState {
-        VehicleState {
-            x_m: self.x_m,
-            y_m: self.y_m,
-            vx_mps: self.vx_mps,
-            vy_mps: self.vy_mps,
-            ax_mps2: self.ax_mps2,
-            ay_mps2: self.ay_mps2,
-        }
-    }
-
     /// The box size, with `default` filling in what the scene leaves out.
     pub fn size_or(&self, default: VehicleSize) -> VehicleSize {
         VehicleSize {
@@ -220,18 +186,6 @@ impl SceneEgo {
 }
 
 impl SceneVehicle {
-    /// The kinematic state at t0.
-    pub fn state(&self) -> VehicleState {
-        VehicleState {
-            x_m: self.x_m,
-            y_m: self.y_m,
-            vx_mps: self.vx_mps,
-            vy_mps: self.vy_mps,
-            ax_mps2: self.ax_mps2,
-            ay_mps2: self.ay_mps2,
-        }
-    }
-
     /// The box size, with `default` filling in what the scene leaves out.
     pub fn size_or(&self, default: VehicleSize) -> VehicleSize {
         VehicleSize {
@@ -265,9 +219,9 @@ impl SceneMode {
         }
     }
 
-    /// The mode's per-step law around its path (steps `dt_s` apart), `None` without a
+    /// The mode's per-step law around its path (steps `step_s` apart), `None` without a
     /// covariance (a certain path). Meaningful once the scene is validated.
-    pub fn law(&self, dt_s: f64) -> Option<Prediction> {
+    pub fn law(&self, step_s: f64) -> Option<Prediction> {
         let cov = self.covariance.as_ref()?;
         let steps = self
             .predicted
@@ -290,7 +244,7 @@ impl SceneMode {
             Vec::new()
         };
         Some(Prediction {
-            step_s: dt_s,
+            step_s,
             steps,
             dof,
         })
@@ -320,15 +274,15 @@ impl SceneVehicle {
 }
 
 impl Scene {
-    /// Number of prediction steps, `horizon_s / dt_s` (meaningful once validated).
+    /// Number of prediction steps, `horizon_s / step_s` (meaningful once validated).
     pub fn n_steps(&self) -> usize {
-        (self.horizon_s / self.dt_s).round() as usize
+        (self.horizon_s / self.step_s).round() as usize
     }
 
     /// Checks every number and count; the first problem found is returned, naming its field.
     pub fn validate(&self) -> Result<(), SceneError> {
         positive("horizon_s", self.horizon_s)?;
-        positive("dt_s", self.dt_s)?;
+        positive("step_s", self.step_s)?;
         let too_large = |field: &str, value: f64, limit: f64| {
             if value > limit {
                 Err(SceneError::TooLarge {
@@ -346,12 +300,12 @@ impl Scene {
             self.others.len() as f64,
             MAX_SCENE_VEHICLES as f64,
         )?;
-        let steps = self.horizon_s / self.dt_s;
-        too_large("horizon_s / dt_s", steps, MAX_SCENE_STEPS as f64)?;
+        let steps = self.horizon_s / self.step_s;
+        too_large("horizon_s / step_s", steps, MAX_SCENE_STEPS as f64)?;
         if (steps - steps.round()).abs() > STEP_TOLERANCE * steps.max(1.0) || steps.round() < 1.0 {
             return Err(SceneError::HorizonNotMultiple {
                 horizon_s: self.horizon_s,
-                dt_s: self.dt_s,
+                step_s: self.step_s,
             });
         }
         if let Some(lanes) = &self.lanes_y_m {
@@ -363,7 +317,7 @@ impl Scene {
             }
         }
         let ego = &self.ego;
-        check_state("ego", &ego.state())?;
+        check_state("ego", &ego.state)?;
         check_size("ego", ego.length_m, ego.width_m)?;
         let n_steps = self.n_steps();
         let mut ids = std::collections::HashSet::with_capacity(self.others.len());
@@ -384,7 +338,7 @@ impl Scene {
                     slot: slot.clone(),
                 });
             }
-            check_state(&prefix, &other.state())?;
+            check_state(&prefix, &other.state)?;
             check_size(&prefix, other.length_m, other.width_m)?;
             if let Some(points) = &other.predicted {
                 check_path(&format!("{prefix}.predicted"), points, n_steps)?;
@@ -544,26 +498,30 @@ mod tests {
     fn scene() -> Scene {
         Scene {
             horizon_s: 1.0,
-            dt_s: 0.2,
+            step_s: 0.2,
             lanes_y_m: Some(vec![2.0, 6.0]),
             ego: SceneEgo {
-                x_m: 0.0,
-                y_m: 2.0,
-                vx_mps: 30.0,
-                vy_mps: 0.0,
-                ax_mps2: 0.0,
-                ay_mps2: 0.0,
+                state: VehicleState {
+                    x_m: 0.0,
+                    y_m: 2.0,
+                    vx_mps: 30.0,
+                    vy_mps: 0.0,
+                    ax_mps2: 0.0,
+                    ay_mps2: 0.0,
+                },
                 length_m: None,
                 width_m: None,
             },
             others: vec![SceneVehicle {
                 id: 7,
-                x_m: 40.0,
-                y_m: 2.0,
-                vx_mps: 20.0,
-                vy_mps: 0.0,
-                ax_mps2: 0.0,
-                ay_mps2: 0.0,
+                state: VehicleState {
+                    x_m: 40.0,
+                    y_m: 2.0,
+                    vx_mps: 20.0,
+                    vy_mps: 0.0,
+                    ax_mps2: 0.0,
+                    ay_mps2: 0.0,
+                },
                 length_m: Some(5.21),
                 width_m: Some(2.04),
                 slot: Some("ef".into()),
@@ -595,13 +553,13 @@ mod tests {
                 .contains("horizon_s = 1000000")
         );
         let mut s = scene();
-        s.dt_s = 1e-5;
+        s.step_s = 1e-5;
         s.others[0].predicted = None;
         assert!(
             s.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("horizon_s / dt_s")
+                .contains("horizon_s / step_s")
         );
     }
 
@@ -713,7 +671,7 @@ mod tests {
         );
 
         let mut s = scene();
-        s.ego.vx_mps = f64::INFINITY;
+        s.ego.state.vx_mps = f64::INFINITY;
         assert!(
             s.validate()
                 .unwrap_err()
@@ -722,7 +680,7 @@ mod tests {
         );
 
         let mut s = scene();
-        s.dt_s = 0.3;
+        s.step_s = 0.3;
         assert!(matches!(
             s.validate(),
             Err(SceneError::HorizonNotMultiple { .. })
