@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crate::{testdata, trajrisk};
+use crate::{s, sample_cache, testdata, trajrisk};
 
 const CONFIG: &str = "[data]\nhistory_s = 0.6\nfuture_s = 1.0\nstride_s = 10.0\n\
     [data.split]\nkind = \"legacy\"\n\
@@ -17,36 +17,11 @@ const CONFIG: &str = "[data]\nhistory_s = 0.6\nfuture_s = 1.0\nstride_s = 10.0\n
     [train]\nbatch_size = 16\nshard_size = 8\nrmse_epochs = 1\nnll_epochs = 1\n\
     max_train_samples = 32\nmax_val_samples = 16\n";
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// A cache of the embedded sample and a tiny run trained on it, made once per test process.
 fn pristine() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("artefacts-it");
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("config.toml"), CONFIG).unwrap();
-        let config = dir.join("config.toml");
-        let sample = testdata("highd-sample");
-        let out = trajrisk(&[
-            "prepare",
-            "--format",
-            "highd",
-            "--input",
-            s(&sample),
-            "--out",
-            s(&dir.join("cache")),
-            "--config",
-            s(&config),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let (dir, _) = sample_cache("artefacts-it", CONFIG);
         let out = trajrisk(&[
             "train",
             "--data",
@@ -54,7 +29,7 @@ fn pristine() -> &'static Path {
             "--out",
             s(&dir.join("run")),
             "--config",
-            s(&config),
+            s(&dir.join("config.toml")),
         ]);
         assert!(
             out.status.success(),

@@ -1,10 +1,6 @@
 //! `assess` through the binary, with the shipped model, on the embedded sample's cut-in scene.
 
-use crate::{json_of, testdata, trajrisk};
-
-fn shipped() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/csp-gan-lstm-highd-sim")
-}
+use crate::{json_of, shipped, testdata, trajrisk};
 
 fn assess(extra: &[&str]) -> std::process::Output {
     let sample = testdata("highd-sample");

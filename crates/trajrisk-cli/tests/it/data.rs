@@ -1,6 +1,6 @@
 //! `prepare` and `baseline` through the binary.
 
-use crate::{json_of, testdata, trajrisk};
+use crate::{json_of, prepare_highd, testdata, trajrisk};
 
 const SHORT: &str =
     "[data]\nhistory_s = 0.4\nfuture_s = 0.6\nstride_s = 0.2\n[data.split]\nkind = \"legacy\"\n";
@@ -8,19 +8,7 @@ const SHORT: &str =
 fn prepare_tiny(dir: &std::path::Path) -> serde_json::Value {
     let config = dir.join("short.toml");
     std::fs::write(&config, SHORT).unwrap();
-    let out = dir.join("cache");
-    json_of(&trajrisk(&[
-        "prepare",
-        "--format",
-        "highd",
-        "--input",
-        testdata("highd-tiny").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--config",
-        config.to_str().unwrap(),
-        "--json",
-    ]))
+    prepare_highd(&testdata("highd-tiny"), &dir.join("cache"), Some(&config))
 }
 
 #[test]

@@ -7,11 +7,7 @@ use std::time::{Duration, Instant};
 
 use trajrisk_data::cache::{MANIFEST_FILE, SAMPLES_FILE, SampleCache};
 
-use crate::{testdata, trajrisk};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::{prepare_highd, s, testdata, trajrisk};
 
 fn files_of(dir: &Path) -> (Vec<u8>, Vec<u8>) {
     (
@@ -35,21 +31,8 @@ fn prepare_killed_at_random_moments_never_leaves_a_cache_that_is_not_complete() 
     std::fs::write(&old_config, "[data]\nstride_s = 2.0\n").unwrap();
     // The reference outputs: the previous cache (stride 2 s) and a complete new one (1 s).
     let reference = |out: &Path, config: Option<&Path>| {
-        let mut args = vec![
-            "prepare",
-            "--format",
-            "highd",
-            "--input",
-            s(&sample),
-            "--out",
-            s(out),
-        ];
-        if let Some(c) = config {
-            args.extend(["--config", s(c)]);
-        }
         let start = Instant::now();
-        let o = trajrisk(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        prepare_highd(&sample, out, config);
         start.elapsed()
     };
     let out = d.path().join("cache");
@@ -148,18 +131,7 @@ fn prepare_on_a_full_disk_fails_clearly_and_keeps_the_previous_cache() {
     let out = mnt.join("cache");
     let config = d.path().join("short.toml");
     std::fs::write(&config, "[data]\nhistory_s = 0.4\nfuture_s = 0.4\nstride_s = 0.2\n[data.split]\nkind = \"legacy\"\n").unwrap();
-    let o = trajrisk(&[
-        "prepare",
-        "--format",
-        "highd",
-        "--input",
-        s(&testdata("highd-tiny")),
-        "--out",
-        s(&out),
-        "--config",
-        s(&config),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    prepare_highd(&testdata("highd-tiny"), &out, Some(&config));
     let before = files_of(&out);
     let start = Instant::now();
     let o = trajrisk(&[

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crate::{json_of, testdata, trajrisk};
+use crate::{json_of, s, sample_cache, trajrisk};
 
 /// 4 history and 5 future steps (a 1 s horizon), t0 every 10 s, split by vehicle id so that
 /// every split has windows.
@@ -18,31 +18,13 @@ const MODEL: &str = "[model]\nembedding_size = 4\nencoder_size = 5\ndecoder_size
     [train]\nbatch_size = 16\nshard_size = 8\nrmse_epochs = 1\nnll_epochs = 1\n\
     max_train_samples = 32\nmax_val_samples = 16\n";
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// The embedded sample prepared once per test process (under cargo's per-target scratch
-/// directory; `prepare` replaces an earlier run's cache), with the model config beside it.
+/// directory), with the model config beside it.
 fn prepared() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("model-it");
-        std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join("data.toml"), DATA).unwrap();
+        let (dir, v) = sample_cache("model-it", DATA);
         std::fs::write(dir.join("model.toml"), MODEL).unwrap();
-        let v = json_of(&trajrisk(&[
-            "prepare",
-            "--format",
-            "highd",
-            "--input",
-            s(&testdata("highd-sample")),
-            "--out",
-            s(&dir.join("cache")),
-            "--config",
-            s(&dir.join("data.toml")),
-            "--json",
-        ]));
         for split in ["train", "val", "test"] {
             assert!(v["windows"][split].as_u64().unwrap() > 0, "{v}");
         }

@@ -4,15 +4,11 @@
 
 use std::path::PathBuf;
 
-use crate::{testdata, trajrisk};
+use crate::{prepare_highd, shipped, testdata, trajrisk};
 
 /// 0.24 s steps (6 frames at 25 Hz): 3.6 s of history = 16 points with t0, 6 s of future =
 /// 25 points, as the paper's 0.2 s protocol.
 const STEP_024: &str = "[data]\nstep_s = 0.24\nhistory_s = 3.6\nfuture_s = 6.0\nstride_s = 10.0\n";
-
-fn shipped() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/csp-gan-lstm-highd-sim")
-}
 
 fn names_both(out: &std::process::Output) {
     assert!(!out.status.success(), "must fail");
@@ -28,22 +24,7 @@ fn the_shipped_model_refuses_a_cache_and_a_scene_of_another_step() {
     let config = d.path().join("step-0.24.toml");
     std::fs::write(&config, STEP_024).unwrap();
     let cache = d.path().join("cache");
-    let out = trajrisk(&[
-        "prepare",
-        "--format",
-        "highd",
-        "--input",
-        testdata("highd-sample").to_str().unwrap(),
-        "--out",
-        cache.to_str().unwrap(),
-        "--config",
-        config.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    prepare_highd(&testdata("highd-sample"), &cache, Some(&config));
     let manifest = std::fs::read_to_string(cache.join("manifest.json")).unwrap();
     let manifest: serde_json::Value = serde_json::from_str(&manifest).unwrap();
     assert_eq!(
@@ -94,22 +75,7 @@ fn prepare(dir: &std::path::Path, name: &str, data: &str) -> PathBuf {
     let config = dir.join(format!("{name}.toml"));
     std::fs::write(&config, data).unwrap();
     let cache = dir.join(name);
-    let out = trajrisk(&[
-        "prepare",
-        "--format",
-        "highd",
-        "--input",
-        testdata("highd-sample").to_str().unwrap(),
-        "--out",
-        cache.to_str().unwrap(),
-        "--config",
-        config.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    prepare_highd(&testdata("highd-sample"), &cache, Some(&config));
     cache
 }
 

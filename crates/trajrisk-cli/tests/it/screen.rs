@@ -10,11 +10,7 @@ use std::path::Path;
 use arrow_array::{Array, Float64Array, Int16Array, Int64Array, RecordBatch, StringArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use crate::{testdata, trajrisk};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::{s, testdata, trajrisk};
 
 /// One raw row of a highD tracks file, as the file has it (upper-left corner, image axes).
 #[derive(Debug, Clone, Copy)]
