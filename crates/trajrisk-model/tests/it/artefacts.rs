@@ -7,43 +7,24 @@ use std::path::{Path, PathBuf};
 
 use trajrisk_model::artefact::{CHECKSUMS_FILE, record_files};
 use trajrisk_model::checkpoint::{Loaded, NamedBuffer, save};
-use trajrisk_model::config::{ModelConfig, RunConfig, TrainConfig};
+use trajrisk_model::config::{ModelConfig, RunConfig};
 use trajrisk_model::model::CspGanLstm;
 use trajrisk_model::predictor::Predictor;
-use trajrisk_model::synthetic::OwnedSamples;
-use trajrisk_model::train::{
-    Silent, TrainData, TrainOptions, files, read_checkpoint, read_weights, train,
-};
+use trajrisk_model::synthetic::{HIGHWAY_STEP_S, OwnedSamples};
+use trajrisk_model::train::{Silent, TrainOptions, files, read_checkpoint, read_weights, train};
 
+use crate::{f32_values, testdata, tiny_run_config, tiny_samples, tiny_train_data};
+
+/// [`tiny_run_config`] with a patience of 5 epochs.
 fn tiny_config() -> RunConfig {
-    RunConfig {
-        model: ModelConfig::tiny(),
-        train: TrainConfig {
-            batch_size: 8,
-            shard_size: 4,
-            rmse_epochs: 1,
-            nll_epochs: 1,
-            patience: 5,
-            ..TrainConfig::default()
-        },
-        data: None,
-    }
-}
-
-fn samples() -> OwnedSamples {
-    let m = ModelConfig::tiny();
-    OwnedSamples::highway(24, m.history_len, m.future_len, 3)
+    let mut config = tiny_run_config();
+    config.train.patience = 5;
+    config
 }
 
 fn train_into(dir: &Path, config: &RunConfig, options: &TrainOptions) -> Result<(), String> {
-    let s = samples();
-    let data = TrainData {
-        arrays: s.arrays(),
-        train: (0..16).collect(),
-        val: (16..24).collect(),
-        inputs: None,
-    };
-    train(dir, config, &data, options, &mut Silent)
+    let s = tiny_samples(HIGHWAY_STEP_S, 3);
+    train(dir, config, &tiny_train_data(&s), options, &mut Silent)
         .map(|_| ())
         .map_err(|e| e.to_string())
 }
@@ -90,14 +71,7 @@ fn rewrite_weights(run: &Path, edit: impl FnOnce(&mut BTreeMap<String, (Vec<usiz
     let mut tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)> = st
         .tensors()
         .into_iter()
-        .map(|(name, view)| {
-            let values = view
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect();
-            (name, (view.shape().to_vec(), values))
-        })
+        .map(|(name, view)| (name, (view.shape().to_vec(), f32_values(view.data()))))
         .collect();
     edit(&mut tensors);
     let specs: Vec<_> = {
@@ -374,7 +348,7 @@ fn the_same_inputs_give_the_same_bytes() {
 #[test]
 fn fuzz_findings_replay_without_panics() {
     const SEP: &[u8] = b"\n%%trajrisk-fuzz%%\n";
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../testdata/fuzz");
+    let root = testdata("fuzz");
     let mut replayed = 0;
     for (target, third) in [
         ("run_dir", files::WEIGHTS),

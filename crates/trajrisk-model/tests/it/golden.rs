@@ -5,36 +5,18 @@
 //! `max(1, |value|)`, the class probabilities to 1e-6, the losses with both cross-entropies to
 //! 1e-5 relative).
 
-use std::path::PathBuf;
-
 use safetensors::SafeTensors;
 use trajrisk_model::checkpoint::Loaded;
 use trajrisk_model::config::{ModelConfig, SV_SLOTS};
 use trajrisk_model::inputs::{Normalization, SampleArrays};
 use trajrisk_model::model::{CspGanLstm, LossKind};
 
-fn golden_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../testdata/golden")
-        .join(name)
-}
+use crate::{f32_values, testdata};
 
 fn f32s(st: &SafeTensors<'_>, name: &str) -> Vec<f32> {
     let t = st.tensor(name).unwrap();
     assert_eq!(t.dtype(), safetensors::Dtype::F32, "{name}");
-    t.data()
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
-}
-
-fn f64s(st: &SafeTensors<'_>, name: &str) -> Vec<f64> {
-    let t = st.tensor(name).unwrap();
-    assert_eq!(t.dtype(), safetensors::Dtype::F64, "{name}");
-    t.data()
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-        .collect()
+    f32_values(t.data())
 }
 
 /// A golden file's network, weights, batch and normalisation.
@@ -51,7 +33,7 @@ struct Golden {
 
 impl Golden {
     fn read(name: &str) -> Self {
-        let path = golden_path(name);
+        let path = testdata("golden").join(name);
         let bytes = std::fs::read(&path).unwrap();
         let st = SafeTensors::deserialize(&bytes).unwrap();
         let (_, meta) = SafeTensors::read_metadata(&bytes).unwrap();
@@ -110,8 +92,15 @@ impl Golden {
         arrays
     }
 
+    /// The `f64` tensor `name` of the golden file.
     fn f64s(&self, name: &str) -> Vec<f64> {
-        f64s(&SafeTensors::deserialize(&self.bytes).unwrap(), name)
+        let st = SafeTensors::deserialize(&self.bytes).unwrap();
+        let t = st.tensor(name).unwrap();
+        assert_eq!(t.dtype(), safetensors::Dtype::F64, "{name}");
+        t.data()
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect()
     }
 
     fn loss(&self, key: &str) -> f64 {

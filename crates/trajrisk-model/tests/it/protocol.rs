@@ -2,44 +2,10 @@
 //! step), whether it scores them, predicts them or resumes training on them; the error names
 //! both protocols.
 
-use trajrisk_core::TimeProtocol;
-use trajrisk_model::config::{ModelConfig, RunConfig, TrainConfig};
 use trajrisk_model::predictor::Predictor;
-use trajrisk_model::synthetic::OwnedSamples;
-use trajrisk_model::train::{Silent, TrainData, TrainOptions, train};
+use trajrisk_model::train::{Silent, TrainOptions, train};
 
-fn tiny() -> RunConfig {
-    RunConfig {
-        model: ModelConfig::tiny(),
-        train: TrainConfig {
-            batch_size: 8,
-            shard_size: 4,
-            rmse_epochs: 1,
-            nll_epochs: 1,
-            ..TrainConfig::default()
-        },
-        data: None,
-    }
-}
-
-fn samples(step_s: f64) -> OwnedSamples {
-    let m = ModelConfig::tiny();
-    let p = TimeProtocol {
-        step_s,
-        history_len: m.history_len,
-        future_len: m.future_len,
-    };
-    OwnedSamples::highway_with(24, p, 11)
-}
-
-fn data(s: &OwnedSamples) -> TrainData<'_> {
-    TrainData {
-        arrays: s.arrays(),
-        train: (0..16).collect(),
-        val: (16..24).collect(),
-        inputs: None,
-    }
-}
+use crate::{tiny_run_config, tiny_samples, tiny_train_data};
 
 fn names_both(err: &dyn std::error::Error) {
     let text = err.to_string();
@@ -49,16 +15,17 @@ fn names_both(err: &dyn std::error::Error) {
 
 #[test]
 fn scoring_predicting_and_resuming_refuse_another_step() {
-    let config = tiny();
-    let (ours, theirs) = (samples(0.2), samples(0.24));
+    let config = tiny_run_config();
+    let (ours, theirs) = (tiny_samples(0.2, 11), tiny_samples(0.24, 11));
     assert_eq!(ours.sv_hist.len(), theirs.sv_hist.len(), "same shapes");
+    let (our_data, their_data) = (tiny_train_data(&ours), tiny_train_data(&theirs));
 
     // Training itself refuses data that contradicts the configuration's protocol.
     let d = tempfile::tempdir().unwrap();
     let err = train(
         d.path(),
         &config,
-        &data(&theirs),
+        &their_data,
         &TrainOptions::default(),
         &mut Silent,
     )
@@ -72,7 +39,7 @@ fn scoring_predicting_and_resuming_refuse_another_step() {
         ..TrainOptions::default()
     };
     let run = tempfile::tempdir().unwrap();
-    assert!(train(run.path(), &config, &data(&ours), &aborted, &mut Silent).is_err());
+    assert!(train(run.path(), &config, &our_data, &aborted, &mut Silent).is_err());
     let resume = TrainOptions {
         resume: true,
         abort_after_steps: None,
@@ -81,9 +48,9 @@ fn scoring_predicting_and_resuming_refuse_another_step() {
     // Resuming with the cache's protocol adopted into the configuration still names both.
     let mut adopted = config.clone();
     adopted.model.set_protocol(theirs.protocol());
-    let err = train(run.path(), &adopted, &data(&theirs), &resume, &mut Silent).unwrap_err();
+    let err = train(run.path(), &adopted, &their_data, &resume, &mut Silent).unwrap_err();
     names_both(&err);
-    train(run.path(), &config, &data(&ours), &resume, &mut Silent).unwrap();
+    train(run.path(), &config, &our_data, &resume, &mut Silent).unwrap();
 
     let mut predictor = Predictor::load(run.path(), 8).unwrap();
     assert_eq!(predictor.config.model.protocol().step_s, 0.2);
