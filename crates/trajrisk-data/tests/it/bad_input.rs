@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
-use crate::testdata;
+use crate::{HIGHD_FILES, assert_names, testdata};
 
 /// A copy of the tiny highD fixture in a temporary directory, with `edit` applied to one file.
 fn broken_highd(file: &str, edit: impl FnOnce(String) -> String) -> (tempfile::TempDir, PathBuf) {
@@ -13,7 +13,7 @@ fn broken_highd(file: &str, edit: impl FnOnce(String) -> String) -> (tempfile::T
     let rec = dir.path().join("rec");
     std::fs::create_dir(&rec).unwrap();
     let mut edit = Some(edit);
-    for name in ["01_recordingMeta.csv", "01_tracksMeta.csv", "01_tracks.csv"] {
+    for name in HIGHD_FILES {
         let text = std::fs::read_to_string(testdata("highd-tiny").join(name)).unwrap();
         let text = match edit.take_if(|_| name == file) {
             Some(edit) => edit(text),
@@ -60,12 +60,6 @@ fn set_field(line: &str, k: usize, value: &str) -> String {
     let mut f: Vec<&str> = line.split(',').collect();
     f[k] = value;
     f.join(",")
-}
-
-fn assert_names(msg: &str, parts: &[&str]) {
-    for p in parts {
-        assert!(msg.contains(p), "`{msg}` should mention `{p}`");
-    }
 }
 
 #[test]

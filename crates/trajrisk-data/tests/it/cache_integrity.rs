@@ -6,31 +6,13 @@ use std::path::Path;
 
 use trajrisk_data::artefact::FileChecksum;
 use trajrisk_data::cache::{MANIFEST_FILE, SAMPLES_FILE, SampleCache};
-use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
-use crate::testdata;
-
-fn prepared(out: &Path) {
-    prepare(
-        Format::Highd,
-        &[testdata("highd-tiny")],
-        out,
-        &crate::short_protocol(),
-        &NoProgress,
-    )
-    .unwrap();
-}
+use crate::{assert_names, prepare_tiny};
 
 fn open_err(dir: &Path) -> String {
     match SampleCache::open(dir) {
         Ok(_) => panic!("a corrupt cache opened"),
         Err(e) => e.to_string(),
-    }
-}
-
-fn assert_names(err: &str, parts: &[&str]) {
-    for p in parts {
-        assert!(err.contains(p), "`{p}` missing from: {err}");
     }
 }
 
@@ -52,7 +34,7 @@ fn rerecord(dir: &Path) {
 fn a_samples_file_cut_short_or_bit_flipped_is_named() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepared(&out);
+    prepare_tiny(&out);
     SampleCache::open(&out).unwrap();
     let path = out.join(SAMPLES_FILE);
     let bytes = std::fs::read(&path).unwrap();
@@ -84,17 +66,17 @@ fn a_samples_file_cut_short_or_bit_flipped_is_named() {
 fn a_manifest_that_disagrees_with_the_files_is_named() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepared(&out);
+    prepare_tiny(&out);
     edit_manifest(&out, |m| {
         m["files"][0]["bytes"] = (m["files"][0]["bytes"].as_u64().unwrap() + 8).into();
     });
     assert_names(&open_err(&out), &[SAMPLES_FILE, "bytes", "recorded"]);
 
-    prepared(&out);
+    prepare_tiny(&out);
     edit_manifest(&out, |m| m["files"][0]["xxh3_128"] = "0".repeat(32).into());
     assert_names(&open_err(&out), &[SAMPLES_FILE, "content changed"]);
 
-    prepared(&out);
+    prepare_tiny(&out);
     edit_manifest(&out, |m| m["files"] = serde_json::json!([]));
     assert_names(
         &open_err(&out),
@@ -104,13 +86,13 @@ fn a_manifest_that_disagrees_with_the_files_is_named() {
         ],
     );
 
-    prepared(&out);
+    prepare_tiny(&out);
     edit_manifest(&out, |m| {
         m["samples"] = (m["samples"].as_u64().unwrap() + 1).into()
     });
     assert_names(&open_err(&out), &[SAMPLES_FILE, "expected"]);
 
-    prepared(&out);
+    prepare_tiny(&out);
     std::fs::write(
         out.join(MANIFEST_FILE),
         b"{\"format\": \"trajrisk-sample-cache\",",
@@ -126,7 +108,7 @@ fn a_manifest_that_disagrees_with_the_files_is_named() {
 fn a_cache_of_another_format_version_says_so() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepared(&out);
+    prepare_tiny(&out);
     // A version-1 manifest has no `files`: the version is named, not the missing field.
     edit_manifest(&out, |m| {
         m["version"] = 1.into();
@@ -144,7 +126,7 @@ fn a_cache_of_another_format_version_says_so() {
 fn impossible_values_are_refused_even_with_a_matching_checksum() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepared(&out);
+    prepare_tiny(&out);
     let path = out.join(SAMPLES_FILE);
     let mut bytes = std::fs::read(&path).unwrap();
     let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
@@ -155,7 +137,7 @@ fn impossible_values_are_refused_even_with_a_matching_checksum() {
     rerecord(&out);
     assert_names(&open_err(&out), &[SAMPLES_FILE, "`fut`", "not finite"]);
 
-    prepared(&out);
+    prepare_tiny(&out);
     let mut bytes = std::fs::read(&path).unwrap();
     let start = 8 + header_len + header["split"]["data_offsets"][0].as_u64().unwrap() as usize;
     bytes[start] = 7;
@@ -163,7 +145,7 @@ fn impossible_values_are_refused_even_with_a_matching_checksum() {
     rerecord(&out);
     assert_names(&open_err(&out), &[SAMPLES_FILE, "`split`", "not 0, 1 or 2"]);
 
-    prepared(&out);
+    prepare_tiny(&out);
     edit_manifest(&out, |m| m["future_len"] = (1u64 << 40).into());
     assert_names(&open_err(&out), &[MANIFEST_FILE, "`future_len`", "limit"]);
 }
@@ -174,13 +156,13 @@ fn the_same_inputs_give_the_same_bytes() {
     // which is what used to reorder the `__metadata__` of samples.safetensors.
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepared(&out);
+    prepare_tiny(&out);
     let first = (
         std::fs::read(out.join(SAMPLES_FILE)).unwrap(),
         std::fs::read(out.join(MANIFEST_FILE)).unwrap(),
     );
     for _ in 0..4 {
-        prepared(&out);
+        prepare_tiny(&out);
         assert!(std::fs::read(out.join(SAMPLES_FILE)).unwrap() == first.0);
         assert!(std::fs::read(out.join(MANIFEST_FILE)).unwrap() == first.1);
     }

@@ -1,32 +1,20 @@
 //! The cache written by `prepare` reads back bit for bit, and a second `prepare` replaces it.
 
 use trajrisk_data::cache::SampleCache;
-use trajrisk_data::highd::{self, HighdFiles};
-use trajrisk_data::prepare::{Format, NoProgress, cut_samples, prepare};
+use trajrisk_data::highd;
+use trajrisk_data::prepare::{NoProgress, cut_samples};
 
-use crate::testdata;
+use crate::{highd_files, prepare_tiny, testdata};
 
 #[test]
 fn safetensors_round_trip_is_exact() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
     let config = crate::short_protocol();
-    prepare(
-        Format::Highd,
-        &[testdata("highd-tiny")],
-        &out,
-        &config,
-        &NoProgress,
-    )
-    .unwrap();
+    prepare_tiny(&out);
     let cache = SampleCache::open(&out).unwrap();
 
-    let dir = testdata("highd-tiny");
-    let files = HighdFiles {
-        recording_meta: dir.join("01_recordingMeta.csv"),
-        tracks_meta: dir.join("01_tracksMeta.csv"),
-        tracks: dir.join("01_tracks.csv"),
-    };
+    let files = highd_files(&testdata("highd-tiny"));
     let (rec, _) =
         highd::read_recording(&files, None, trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES).unwrap();
     let built = cut_samples(&[&rec], &config, &NoProgress)
@@ -54,14 +42,7 @@ fn safetensors_round_trip_is_exact() {
     assert_eq!(m.config, config);
 
     // Preparing again into the same directory replaces the cache.
-    prepare(
-        Format::Highd,
-        &[testdata("highd-tiny")],
-        &out,
-        &config,
-        &NoProgress,
-    )
-    .unwrap();
+    prepare_tiny(&out);
     assert_eq!(SampleCache::open(&out).unwrap().len(), built.len());
 }
 
@@ -69,14 +50,7 @@ fn safetensors_round_trip_is_exact() {
 fn a_cache_with_a_wrong_shape_is_rejected() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("cache");
-    prepare(
-        Format::Highd,
-        &[testdata("highd-tiny")],
-        &out,
-        &crate::short_protocol(),
-        &NoProgress,
-    )
-    .unwrap();
+    prepare_tiny(&out);
     let manifest_path = out.join("manifest.json");
     let text = std::fs::read_to_string(&manifest_path).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();

@@ -163,12 +163,13 @@ fn fixture(name: &str) -> String {
     std::fs::read_to_string(testdata(&format!("commonroad/{name}"))).unwrap()
 }
 
-fn assert_names(err: &DataError, parts: &[&str]) {
+/// Asserts that `err` names the file `bad.xml` that [`read_text`] wrote and every one of
+/// `parts`.
+#[track_caller]
+fn assert_names_bad_xml(err: &DataError, parts: &[&str]) {
     let msg = err.to_string();
     assert!(msg.contains("bad.xml"), "{msg}");
-    for p in parts {
-        assert!(msg.contains(p), "`{p}` not in: {msg}");
-    }
+    crate::assert_names(&msg, parts);
 }
 
 #[test]
@@ -176,12 +177,12 @@ fn malformed_xml_names_file_and_position() {
     let text = fixture("straight_2018a.xml");
     let cut = &text[..text.len() / 2];
     let err = read_text(cut);
-    assert_names(&err, &["malformed XML"]);
+    assert_names_bad_xml(&err, &["malformed XML"]);
     // A mismatched closing tag is reported where it is.
     let at = text.find("</x>").unwrap();
     let line = text[..at].lines().count() as u64;
     let err = read_text(&text.replacen("</x>", "</y>", 1));
-    assert_names(&err, &["malformed XML"]);
+    assert_names_bad_xml(&err, &["malformed XML"]);
     assert!(
         matches!(err, DataError::Xml { line: l, .. } if l == line),
         "{err} (expected line {line})"
@@ -196,7 +197,7 @@ fn missing_state_field_names_the_element_and_line() {
     let end = text[start..].find("</velocity>").unwrap() + start + "</velocity>".len();
     let line = text[..start].lines().count() as u64;
     let err = read_text(&format!("{}{}", &text[..start], &text[end..]));
-    assert_names(&err, &["<state>", "missing `<velocity>`"]);
+    assert_names_bad_xml(&err, &["<state>", "missing `<velocity>`"]);
     assert!(
         matches!(err, DataError::Xml { line: l, .. } if l < line && l + 20 > line),
         "{err}"
@@ -208,7 +209,7 @@ fn time_going_backwards_is_an_error() {
     let text = fixture("straight_2018a.xml");
     let bad = text.replacen("<exact>0.3</exact>", "<exact>0.1</exact>", 1);
     let err = read_text(&bad);
-    assert_names(
+    assert_names_bad_xml(
         &err,
         &["<state>", "goes backwards or repeats", "obstacle 10"],
     );
@@ -223,7 +224,7 @@ fn interval_values_and_unknown_versions_are_errors() {
         1,
     );
     assert_ne!(bad, text);
-    assert_names(
+    assert_names_bad_xml(
         &read_text(&bad),
         &["<velocity>", "interval values are not supported"],
     );
@@ -232,23 +233,23 @@ fn interval_values_and_unknown_versions_are_errors() {
         "commonRoadVersion=\"1999z\"",
         1,
     );
-    assert_names(
+    assert_names_bad_xml(
         &read_text(&bad),
         &["<commonRoad>", "unknown commonRoadVersion `1999z`"],
     );
     let bad = text.replacen("<exact>3</exact>", "<exact>3.5</exact>", 1);
-    assert_names(&read_text(&bad), &["<time>", "not an integer time step"]);
+    assert_names_bad_xml(&read_text(&bad), &["<time>", "not an integer time step"]);
     let bad = text.replacen("<exact>3</exact>", "<exact>1e18</exact>", 1);
-    assert_names(&read_text(&bad), &["<time>", "outside 0..="]);
+    assert_names_bad_xml(&read_text(&bad), &["<time>", "outside 0..="]);
     let bad = text.replacen("timeStepSize=\"0.1\"", "timeStepSize=\"1e-300\"", 1);
-    assert_names(&read_text(&bad), &["<commonRoad>", "timeStepSize"]);
+    assert_names_bad_xml(&read_text(&bad), &["<commonRoad>", "timeStepSize"]);
 }
 
 #[test]
 fn a_file_without_lanelets_is_an_error() {
     let err =
         read_text("<commonRoad commonRoadVersion=\"2020a\" timeStepSize=\"0.1\"></commonRoad>");
-    assert_names(&err, &["<commonRoad>", "no `<lanelet>`"]);
+    assert_names_bad_xml(&err, &["<commonRoad>", "no `<lanelet>`"]);
     let _ = Path::new("");
 }
 

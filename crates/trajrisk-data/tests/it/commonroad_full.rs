@@ -10,18 +10,14 @@ use trajrisk_data::cache::SampleCache;
 use trajrisk_data::config::{DataConfig, SplitConfig, SplitKind};
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
-fn dir() -> Option<PathBuf> {
-    std::env::var_os("TRAJRISK_COMMONROAD_DIR").map(PathBuf::from)
-}
+use crate::env_path;
 
 /// Reads and prepares every scenario (the 2018a files; the 2020a twins are the same traffic),
 /// prints the time per MB of XML and the constant-velocity RMSE of all windows.
 #[test]
 #[ignore = "needs TRAJRISK_COMMONROAD_DIR"]
 fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
-    let Some(dir) = dir() else {
-        panic!("TRAJRISK_COMMONROAD_DIR is not set")
-    };
+    let dir = env_path("TRAJRISK_COMMONROAD_DIR");
     let mut inputs: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().path())

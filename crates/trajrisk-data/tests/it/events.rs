@@ -1,8 +1,10 @@
 //! The scene finder on hand-built traffic.
 
-use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize, VehicleState};
+use trajrisk_core::{RecordedTrack, Recording, VehicleSize, VehicleState};
 use trajrisk_data::DataConfig;
 use trajrisk_data::events::{EventConfig, EventKind, find_events};
+
+use crate::two_lane_recording;
 
 /// A 25 Hz track from frame 0 with x(f), lane(f), at constant speed `v`.
 fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -> RecordedTrack {
@@ -23,17 +25,9 @@ fn track(id: i64, frames: usize, v: f64, x0: f64, lane: impl Fn(usize) -> i16) -
     }
 }
 
+/// [`two_lane_recording`] 9 of `tracks`.
 fn recording(tracks: Vec<RecordedTrack>) -> Recording {
-    Recording {
-        recording_id: 9,
-        frame_rate_hz: 25.0,
-        carriageways: vec![Carriageway {
-            direction: 2,
-            lane_centres_y_m: vec![6.0, 2.0],
-            markings_y_m: vec![8.0, 4.0, 0.0],
-        }],
-        tracks,
-    }
+    two_lane_recording(9, tracks)
 }
 
 #[test]

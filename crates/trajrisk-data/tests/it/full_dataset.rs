@@ -3,25 +3,19 @@
 //!
 //! `TRAJRISK_HIGHD_DIR=../shared/data/highd-sim cargo test --release -p trajrisk-data --test it -- --ignored --nocapture`
 
-use std::path::PathBuf;
-
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::cache::SampleCache;
 use trajrisk_data::config::{DataConfig, SplitConfig, SplitKind};
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
-fn dir() -> Option<PathBuf> {
-    std::env::var_os("TRAJRISK_HIGHD_DIR").map(PathBuf::from)
-}
+use crate::env_path;
 
 /// The constant-velocity RMSE at 5 s over all windows of recording 01 with the paper's
 /// protocol, computed independently, is 3.11 m (recording 04: 3.08 m).
 #[test]
 #[ignore = "needs TRAJRISK_HIGHD_DIR"]
 fn constant_velocity_matches_the_independent_figure() {
-    let Some(dir) = dir() else {
-        panic!("TRAJRISK_HIGHD_DIR is not set")
-    };
+    let dir = env_path("TRAJRISK_HIGHD_DIR");
     let config = DataConfig {
         split: SplitConfig {
             kind: SplitKind::Legacy,
@@ -58,9 +52,7 @@ fn constant_velocity_matches_the_independent_figure() {
 #[test]
 #[ignore = "needs TRAJRISK_NGSIM_FILE"]
 fn ngsim_smoothing_matches_the_independent_figures() {
-    let Some(file) = std::env::var_os("TRAJRISK_NGSIM_FILE").map(PathBuf::from) else {
-        panic!("TRAJRISK_NGSIM_FILE is not set")
-    };
+    let file = env_path("TRAJRISK_NGSIM_FILE");
     for (smooth, expected_rmse5) in [(true, 3.48), (false, 8.21)] {
         let mut config = DataConfig {
             split: SplitConfig {

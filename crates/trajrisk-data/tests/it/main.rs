@@ -15,7 +15,11 @@ mod readers;
 mod robustness;
 mod split_leak;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use trajrisk_core::{Carriageway, RecordedTrack, Recording};
+use trajrisk_data::highd::HighdFiles;
+use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
 /// `testdata/<rel>` of the repository.
 pub fn testdata(rel: &str) -> PathBuf {
@@ -38,4 +42,62 @@ pub fn short_protocol() -> trajrisk_data::DataConfig {
         },
         ..DataConfig::default()
     }
+}
+
+/// The tiny highD fixture (`testdata/highd-tiny`) prepared into `out` with [`short_protocol`].
+pub fn prepare_tiny(out: &Path) {
+    prepare(
+        Format::Highd,
+        &[testdata("highd-tiny")],
+        out,
+        &short_protocol(),
+        &NoProgress,
+    )
+    .unwrap();
+}
+
+/// The names of a highD recording's three files (recording 01, as in the fixtures): its
+/// metadata, its tracks' metadata and its tracks.
+pub const HIGHD_FILES: [&str; 3] = ["01_recordingMeta.csv", "01_tracksMeta.csv", "01_tracks.csv"];
+
+/// The three files of highD recording 01 in `dir`.
+pub fn highd_files(dir: &Path) -> HighdFiles {
+    let [recording_meta, tracks_meta, tracks] = HIGHD_FILES.map(|name| dir.join(name));
+    HighdFiles {
+        recording_meta,
+        tracks_meta,
+        tracks,
+    }
+}
+
+/// A 25 Hz recording `id` of `tracks` on one carriageway (highD direction 2) of two lanes,
+/// the left one centred at y = 6 m and the right one at 2 m (markings at 8, 4 and 0 m).
+pub fn two_lane_recording(id: i64, tracks: Vec<RecordedTrack>) -> Recording {
+    Recording {
+        recording_id: id,
+        frame_rate_hz: 25.0,
+        carriageways: vec![Carriageway {
+            direction: 2,
+            lane_centres_y_m: vec![6.0, 2.0],
+            markings_y_m: vec![8.0, 4.0, 0.0],
+        }],
+        tracks,
+    }
+}
+
+/// Asserts that the message `msg` mentions every one of `parts`.
+#[track_caller]
+pub fn assert_names(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "`{p}` missing from: {msg}");
+    }
+}
+
+/// The path in the environment variable `var`, for the `#[ignore]`d checks on full data sets;
+/// panics saying that `var` is not set.
+#[track_caller]
+pub fn env_path(var: &str) -> PathBuf {
+    std::env::var_os(var)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("{var} is not set"))
 }

@@ -3,14 +3,13 @@
 //!
 //! `TRAJRISK_NGSIM_DIR=../shared/data/ngsim-sim cargo test --release -p trajrisk-data --test it ngsim_full -- --ignored --nocapture`
 
-use std::path::PathBuf;
-
 use trajrisk_data::baseline::{Baseline, score};
 use trajrisk_data::cache::SampleCache;
 use trajrisk_data::config::{DataConfig, SplitConfig, SplitKind};
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
 use crate::commonroad_full::estimator_variants;
+use crate::env_path;
 
 /// Prepares every recording of the directory with each estimator and prints constant
 /// velocity and acceleration from the state at t0 over all windows (legacy split: no window
@@ -18,9 +17,7 @@ use crate::commonroad_full::estimator_variants;
 #[test]
 #[ignore = "needs TRAJRISK_NGSIM_DIR"]
 fn every_estimator_on_ngsim_recordings() {
-    let Some(dir) = std::env::var_os("TRAJRISK_NGSIM_DIR").map(PathBuf::from) else {
-        panic!("TRAJRISK_NGSIM_DIR is not set");
-    };
+    let dir = env_path("TRAJRISK_NGSIM_DIR");
     for (name, set) in &estimator_variants() {
         let mut config = DataConfig {
             split: SplitConfig {

@@ -5,15 +5,11 @@ use trajrisk_data::highd::{self, HighdFiles};
 use trajrisk_data::neighbours::Slot;
 use trajrisk_data::ngsim::{self, M_PER_FT};
 
-use crate::testdata;
+use crate::{highd_files, testdata};
 
+/// The files of the tiny highD fixture.
 fn tiny_highd() -> HighdFiles {
-    let d = testdata("highd-tiny");
-    HighdFiles {
-        recording_meta: d.join("01_recordingMeta.csv"),
-        tracks_meta: d.join("01_tracksMeta.csv"),
-        tracks: d.join("01_tracks.csv"),
-    }
+    highd_files(&testdata("highd-tiny"))
 }
 
 #[test]

@@ -8,10 +8,10 @@ use std::path::Path;
 
 use trajrisk_data::DataError;
 use trajrisk_data::cache::{MANIFEST_FILE, SAMPLES_FILE, SampleCache};
-use trajrisk_data::highd::{HighdFiles, read_recording};
+use trajrisk_data::highd::read_recording;
 use trajrisk_data::ngsim::read_file;
 
-use crate::testdata;
+use crate::{HIGHD_FILES, highd_files, testdata};
 
 /// A small deterministic generator (xorshift64*), so every run mutates the same way.
 struct Rng(u64);
@@ -151,8 +151,7 @@ fn check_all(
 
 fn highd_with(which: usize, bytes: &[u8], dir: &Path) -> Result<(), DataError> {
     let tiny = testdata("highd-tiny");
-    let names = ["01_recordingMeta.csv", "01_tracksMeta.csv", "01_tracks.csv"];
-    for (k, name) in names.iter().enumerate() {
+    for (k, name) in HIGHD_FILES.iter().enumerate() {
         let content = if k == which {
             bytes.to_vec()
         } else {
@@ -160,11 +159,7 @@ fn highd_with(which: usize, bytes: &[u8], dir: &Path) -> Result<(), DataError> {
         };
         std::fs::write(dir.join(name), content).unwrap();
     }
-    let files = HighdFiles {
-        recording_meta: dir.join(names[0]),
-        tracks_meta: dir.join(names[1]),
-        tracks: dir.join(names[2]),
-    };
+    let files = highd_files(dir);
     for smoothing in [None, Some(1.0)] {
         read_recording(
             &files,
@@ -178,8 +173,7 @@ fn highd_with(which: usize, bytes: &[u8], dir: &Path) -> Result<(), DataError> {
 #[test]
 fn mutated_highd_files_give_results_or_errors_naming_file_and_line() {
     let d = tempfile::tempdir().unwrap();
-    let names = ["01_recordingMeta.csv", "01_tracksMeta.csv", "01_tracks.csv"];
-    for (which, name) in names.iter().enumerate() {
+    for (which, name) in HIGHD_FILES.iter().enumerate() {
         let original = std::fs::read(testdata("highd-tiny").join(name)).unwrap();
         let mutants = mutants(&original, 0x5eed + which as u64);
         // A mutant may make the files disagree: the error then names the other file of the

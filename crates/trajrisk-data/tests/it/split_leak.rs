@@ -2,21 +2,17 @@
 //! window of another split of the same recording.
 
 use proptest::prelude::*;
-use trajrisk_core::{Carriageway, RecordedTrack, Recording, VehicleSize, VehicleState};
+use trajrisk_core::{RecordedTrack, Recording, VehicleSize, VehicleState};
 use trajrisk_data::config::{DataConfig, SplitConfig};
 use trajrisk_data::prepare::{NoProgress, cut_samples};
 
+use crate::two_lane_recording;
+
 /// A recording of straight constant-speed tracks with the given (first frame, length) each.
 fn recording(id: i64, tracks: &[(i64, usize)]) -> Recording {
-    Recording {
-        recording_id: id,
-        frame_rate_hz: 25.0,
-        carriageways: vec![Carriageway {
-            direction: 2,
-            lane_centres_y_m: vec![6.0, 2.0],
-            markings_y_m: vec![8.0, 4.0, 0.0],
-        }],
-        tracks: tracks
+    two_lane_recording(
+        id,
+        tracks
             .iter()
             .enumerate()
             .map(|(k, &(first_frame, len))| RecordedTrack {
@@ -35,7 +31,7 @@ fn recording(id: i64, tracks: &[(i64, usize)]) -> Recording {
                 lane: vec![(k % 2) as i16; len],
             })
             .collect(),
-    }
+    )
 }
 
 proptest! {
