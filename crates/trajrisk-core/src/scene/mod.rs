@@ -243,11 +243,7 @@ impl SceneMode {
         } else {
             Vec::new()
         };
-        Some(Prediction {
-            step_s,
-            steps,
-            dof,
-        })
+        Some(Prediction { step_s, steps, dof })
     }
 }
 

@@ -1,7 +1,12 @@
-//! Checks on the real CommonRoad scenarios; `#[ignore]`d, reading the directory from
-//! `TRAJRISK_COMMONROAD_DIR` (e.g. `../shared/data/real-us101`).
+//! The history estimators compared on a whole data set: for every variant (the ranking of
+//! docs/data-estimators.md), the windows of the paper's protocol (legacy split, so no window is
+//! dropped at a time-block border) and the RMSE of constant velocity and constant acceleration
+//! from the estimated state at t0, at 1 / 2 / 3 / 4 / 5 s, one Markdown row each.
 //!
-//! `TRAJRISK_COMMONROAD_DIR=../shared/data/real-us101 cargo test --release -p trajrisk-data --test it commonroad_full -- --ignored --nocapture`
+//! `cargo run --release -p trajrisk-data --example estimators -- ngsim ../shared/data/ngsim-sim`
+//! `cargo run --release -p trajrisk-data --example estimators -- commonroad ../shared/data/real-us101`
+//!
+//! A CommonRoad directory is read without its 2020a files (the same traffic as the 2018a ones).
 
 use std::path::PathBuf;
 
@@ -10,33 +15,30 @@ use trajrisk_data::cache::SampleCache;
 use trajrisk_data::config::{DataConfig, SplitConfig, SplitKind};
 use trajrisk_data::prepare::{Format, NoProgress, prepare};
 
-use crate::env_path;
-
-/// Reads and prepares every scenario (the 2018a files; the 2020a twins are the same traffic),
-/// prints the time per MB of XML and the constant-velocity RMSE of all windows.
-#[test]
-#[ignore = "needs TRAJRISK_COMMONROAD_DIR"]
-fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
-    let dir = env_path("TRAJRISK_COMMONROAD_DIR");
-    let mut inputs: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| {
-            let n = p.to_string_lossy();
-            n.ends_with(".xml.gz") && !n.contains("2020a")
-        })
-        .collect();
-    inputs.sort();
-    let xml_bytes: u64 = inputs
-        .iter()
-        .map(|p| {
-            trajrisk_data::io::read_maybe_gz(p, trajrisk_data::io::DEFAULT_MAX_INPUT_BYTES)
-                .unwrap()
-                .len() as u64
-        })
-        .sum();
-    let variants = estimator_variants();
-    for (mode, set) in &variants {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [format, dir] = args.as_slice() else {
+        return Err("usage: estimators ngsim|commonroad DIR".into());
+    };
+    let dir = PathBuf::from(dir);
+    let (format, inputs) = match format.as_str() {
+        "ngsim" => (Format::Ngsim, vec![dir]),
+        "commonroad" => {
+            let mut inputs: Vec<PathBuf> = std::fs::read_dir(&dir)?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    let n = p.to_string_lossy();
+                    n.ends_with(".xml.gz") && !n.contains("2020a")
+                })
+                .collect();
+            inputs.sort();
+            (Format::Commonroad, inputs)
+        }
+        other => return Err(format!("unknown format `{other}` (ngsim or commonroad)").into()),
+    };
+    println!("| history estimate | windows | CV RMSE, m | CA RMSE, m |");
+    println!("|---|---|---|---|");
+    for (name, set) in &estimator_variants() {
         let mut config = DataConfig {
             split: SplitConfig {
                 kind: SplitKind::Legacy,
@@ -45,21 +47,12 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
             ..DataConfig::default()
         };
         set(&mut config);
-        let out = tempfile::tempdir().unwrap();
+        let out = tempfile::tempdir()?;
         let cache_dir = out.path().join("cache");
-        let t = std::time::Instant::now();
-        let summary = prepare(
-            Format::Commonroad,
-            &inputs,
-            &cache_dir,
-            &config,
-            &NoProgress,
-        )
-        .unwrap();
-        let elapsed = t.elapsed().as_secs_f64();
-        let cache = SampleCache::open(&cache_dir).unwrap();
-        let m = score(&cache, Baseline::Cv, None).unwrap();
-        let ca = score(&cache, Baseline::Ca, None).unwrap();
+        let summary = prepare(format, &inputs, &cache_dir, &config, &NoProgress)?;
+        let cache = SampleCache::open(&cache_dir)?;
+        let cv = score(&cache, Baseline::Cv, None)?;
+        let ca = score(&cache, Baseline::Ca, None)?;
         let f = |v: &[f64]| {
             v.iter()
                 .map(|x| format!("{x:.3}"))
@@ -67,30 +60,20 @@ fn real_scenarios_prepare_fast_and_cv_is_ngsim_like() {
                 .join(" / ")
         };
         println!(
-            "| {mode} | {} | {} | {} | {elapsed:.3} s ({:.3} s/MB) |",
+            "| {name} | {} | {} | {} |",
             summary.windows.total(),
-            f(&m.rmse_m),
-            f(&ca.rmse_m),
-            elapsed / (xml_bytes as f64 / 1e6),
+            f(&cv.rmse_m),
+            f(&ca.rmse_m)
         );
-        if *mode == "causal default" {
-            println!(
-                "{} files, {:.2} MB of XML, {} vehicles, skipped {:?}",
-                inputs.len(),
-                xml_bytes as f64 / 1e6,
-                summary.vehicles,
-                summary.skipped_tracks
-            );
-        }
-        assert!(summary.windows.total() > 400);
     }
+    Ok(())
 }
 
 /// A setting of the history estimator, by name.
-pub type Variant = (&'static str, Box<dyn Fn(&mut DataConfig)>);
+type Variant = (&'static str, Box<dyn Fn(&mut DataConfig)>);
 
 /// Every history estimator with the settings worth comparing (the ranking in the docs).
-pub fn estimator_variants() -> Vec<Variant> {
+fn estimator_variants() -> Vec<Variant> {
     use trajrisk_data::causal::CausalMethod;
     use trajrisk_data::config::SmoothingMode;
     use trajrisk_data::kalman::KalmanModel;
