@@ -77,11 +77,12 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
             file.display()
         ),
         CalibrationLaw::Gaussian => eprintln!(
-            "calibrated on {} validation windows (the scale nearest 1 within {} standard errors \
-             of the maximum-likelihood one, at least {}); wrote {}",
+            "calibrated a Gaussian on {} validation windows (the scale nearest 1 within {} \
+             standard errors of the maximum-likelihood one, at least {}; method {}); wrote {}",
             calibration.samples,
             calibration.confidence_z,
             calibration.min_variance_scale,
+            calibration.method,
             file.display()
         ),
     }

@@ -93,11 +93,12 @@ fn train_then_eval_json_and_learning_curve() {
         assert!((0.0..=1.0).contains(&c[0].as_f64().unwrap()), "{key}: {v}");
     }
     assert_eq!(v["calibrated"], true, "{v}");
-    // The default law: a Student t (fitted by maximum likelihood on this tiny validation split).
-    assert_eq!(v["law"], "student_t", "{v}");
+    // The default law falls back to the Gaussian's scale on this tiny validation split (a
+    // Student t needs 500 windows).
+    assert_eq!(v["law"], "gaussian", "{v}");
 
-    // The law is fitted on the validation split (a t by maximum likelihood on this small
-    // split), so there the calibrated NLL is not above the network's own; without
+    // The law is fitted on the validation split (the maximum-likelihood scale, which scale 1 is
+    // a candidate of), so there the calibrated NLL is not above the network's own; without
     // calibration.json the run still loads and says so.
     let nll_val = |run: &std::path::Path| {
         let v = json_of(&trajrisk(&[

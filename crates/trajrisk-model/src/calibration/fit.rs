@@ -53,6 +53,15 @@ impl CalibrationFit {
         if self.samples == 0 {
             return None;
         }
+        if rule.law == CalibrationLaw::StudentT && self.samples < MIN_COVERAGE_WINDOWS {
+            // Too few windows for a t's tail: the Gaussian's maximum-likelihood scale per step
+            // (the module documentation says why, and what it measured).
+            let mut gaussian = self.finish(split, step_s, ScaleRule::max_likelihood(0.0))?;
+            gaussian.method = format!(
+                "max_likelihood (fewer than {MIN_COVERAGE_WINDOWS} windows for the Student t's fit)"
+            );
+            return Some(gaussian);
+        }
         if rule.law.is_student_t() {
             return self.finish_student_t(split, step_s, rule.law);
         }
@@ -119,8 +128,7 @@ impl CalibrationFit {
         let (mut nll_before, mut nll_after) =
             (Vec::with_capacity(steps), Vec::with_capacity(steps));
         let mut axis_ratio = Vec::with_capacity(steps);
-        let max_likelihood =
-            law == CalibrationLaw::StudentTMaxLikelihood || self.samples < MIN_COVERAGE_WINDOWS;
+        let max_likelihood = law == CalibrationLaw::StudentTMaxLikelihood;
         for (k, z) in self.z.iter().enumerate() {
             let before = self.sum_nll[k] / n;
             // The Gaussian NLL is `log_norm + d²/2`, log_norm = ln 2π + ln sqrt|Σ|; the axis
@@ -154,14 +162,12 @@ impl CalibrationFit {
             nll_after.push(log_norm + nll);
         }
         Some(Calibration {
-            method: match law {
-                CalibrationLaw::StudentTMaxLikelihood => "student_t_max_likelihood".to_owned(),
-                _ if max_likelihood => format!(
-                    "student_t_max_likelihood (fewer than {MIN_COVERAGE_WINDOWS} windows for \
-                     the coverage fit)"
-                ),
-                _ => "student_t_coverage".to_owned(),
-            },
+            method: if max_likelihood {
+                "student_t_max_likelihood"
+            } else {
+                "student_t_coverage"
+            }
+            .to_owned(),
             law,
             min_variance_scale: 0.0,
             confidence_z: 0.0,

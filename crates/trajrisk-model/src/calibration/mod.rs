@@ -39,11 +39,19 @@
 //! Gaussian's 4; bisection on `ln ν` within `[1, 1000]`) and `c = q1 / r_ν(0.393)`. Where no
 //! `ν` in range matches both (a ratio above 31.4 or below that of `ν = 1000`), `ν` is the
 //! bound and `c` matches the 0.865 ellipse, the one the risk engine's draws lean on.
-//! The coverage fit needs windows: the 0.865 quantile of `n` values is uncertain by about
-//! `sqrt(0.865 * 0.135 / n)` in mass (0.038 for the real-US101 model's 81 validation windows,
-//! on which it raised the validation NLL at 1 s by 0.7 nats), so with fewer than
-//! [`MIN_COVERAGE_WINDOWS`] (500: 0.015) it falls back to maximum likelihood, and `method`
-//! says so. `"student_t_max_likelihood"` fits `c` and `ν` by maximum likelihood always: the t's NLL
+//! The t needs windows: the 0.865 quantile of `n` values is uncertain by about
+//! `sqrt(0.865 * 0.135 / n)` in mass (0.038 for the real-US101 model's 81 validation windows),
+//! and its degrees of freedom, a property of the tail, are less certain still. With fewer
+//! than [`MIN_COVERAGE_WINDOWS`] (500: 0.015) the default law falls back to the Gaussian's
+//! maximum-likelihood scale per step (`confidence_z` 0, no lower bound), and `method` says so.
+//! Measured on real US-101 by file group (each file scored by a model fine-tuned without it,
+//! validated on one other file of 20 or 81 windows; 557 windows): the t fitted by maximum
+//! likelihood on those few windows held 0.20-0.29 of the never-seen windows in its 1-σ
+//! ellipse at 1-5 s and 0.70-0.85 in its 2-σ one (too narrow in the core, too heavy in the
+//! tail: some fits had 1-3 degrees of freedom), NLL at 5 s 4.67; the Gaussian's scales held
+//! 0.35-0.42 and 0.69-0.87, NLL at 5 s 4.65 (0.1-0.2 nats worse at 1-2 s, as good or better
+//! from 3 s), and the decisions replayed on those files touched fewer vehicles (docs/replay.md).
+//! `"student_t_max_likelihood"` fits `c` and `ν` by maximum likelihood always: the t's NLL
 //! is `ln c + (ν/2 + 1) ln(1 + d²/(c ν))` plus terms free of both; for a fixed `ν` the best
 //! `ln c` is the root of the increasing `1 - (ν/2 + 1) mean(w / (1 + w))`, `w = d²/(c ν)`
 //! (bisection), `ν` is searched on `[1, 1000]` (a grid on `ln ν`, then golden section). On the
@@ -116,8 +124,9 @@ fn gaussian_law() -> CalibrationLaw {
 #[serde(deny_unknown_fields)]
 pub struct Calibration {
     /// How the scales were chosen: `"max_likelihood"` (`c_k = max(mean(d²)/2, min)`, within
-    /// `confidence_z`), `"student_t_coverage"` or `"student_t_max_likelihood"` (a t's scale
-    /// and degrees of freedom; see the module documentation).
+    /// `confidence_z`; with a note when the t had too few windows), `"student_t_coverage"` or
+    /// `"student_t_max_likelihood"` (a t's scale and degrees of freedom; see the module
+    /// documentation).
     pub method: String,
     /// The law of every step after calibration (files written before the field: Gaussian).
     #[serde(default = "gaussian_law")]
@@ -155,8 +164,8 @@ pub struct Calibration {
 /// cannot produce a zero or absurd covariance.
 const SCALE_RANGE: (f64, f64) = (1e-4, 1e4);
 
-/// Fewest windows the Student t's coverage fit rests on; with fewer it is fitted by maximum
-/// likelihood (see the module documentation).
+/// Fewest windows the Student t's fit rests on; with fewer the default law is the Gaussian's
+/// maximum-likelihood scale per step (see the module documentation).
 pub const MIN_COVERAGE_WINDOWS: usize = 500;
 
 /// The degrees of freedom a Student-t calibration searches: from a law with just a mean to

@@ -188,33 +188,46 @@ fn a_student_t_fit_corrects_mis_proportioned_axes() {
     }
 }
 
+/// Below 500 windows the default law is the Gaussian's maximum-likelihood scale: for errors
+/// drawn from a Gaussian of twice the predicted sigmas the scale is the mean squared
+/// Mahalanobis distance over two, near 4; the t fitted by maximum likelihood stays reachable.
 #[test]
-fn few_windows_fall_back_to_maximum_likelihood() {
+fn few_windows_fall_back_to_the_gaussian_scale() {
     let draws = normals(41, 2 * 200);
     let mut fit = CalibrationFit::new(1);
+    let mut sum_d2 = 0.0;
     for d in draws.chunks_exact(2) {
-        fit.add(&[unit(1.0)], &[[d[0].0, d[1].1]]);
+        let (ex, ey) = (2.0 * d[0].0, 2.0 * d[1].1);
+        sum_d2 += ex * ex + ey * ey;
+        fit.add(&[unit(1.0)], &[[ex, ey]]);
     }
     let few = fit
         .finish("val", 0.2, ScaleRule::student_t(CalibrationLaw::StudentT))
         .unwrap();
-    let ml = fit
+    assert!(
+        few.method.starts_with("max_likelihood (fewer than 500"),
+        "{}",
+        few.method
+    );
+    assert_eq!(few.law, CalibrationLaw::Gaussian);
+    assert!(few.dof.is_empty() && few.axis_ratio.is_empty());
+    let expected = sum_d2 / 200.0 / 2.0;
+    assert!((few.variance_scale[0] - expected).abs() < 1e-9 * expected);
+    assert!(
+        (few.variance_scale[0] - 4.0).abs() < 1.0,
+        "{:?}",
+        few.variance_scale
+    );
+    let t = fit
         .finish(
             "val",
             0.2,
             ScaleRule::student_t(CalibrationLaw::StudentTMaxLikelihood),
         )
         .unwrap();
-    assert!(
-        few.method.starts_with("student_t_max_likelihood ("),
-        "{}",
-        few.method
-    );
-    assert_eq!(few.law, CalibrationLaw::StudentT);
-    assert_eq!(
-        (few.variance_scale.clone(), few.dof.clone()),
-        (ml.variance_scale, ml.dof)
-    );
+    assert_eq!(t.method, "student_t_max_likelihood");
+    assert_eq!(t.law, CalibrationLaw::StudentTMaxLikelihood);
+    assert_eq!(t.dof.len(), 1);
 }
 
 #[test]
