@@ -34,22 +34,59 @@ pub struct Outcome {
     pub timing_ms: (f64, f64, f64),
 }
 
-/// Predicts and assesses the scene of `ego_id` at `frame` and writes its figure and JSON into
+/// The recorded instant to assess: a recording with its frame index and protocol, the ego's
+/// vehicle id and the frame of t0.
+#[derive(Debug, Clone, Copy)]
+pub struct RecordedInstant<'a> {
+    /// The recording.
+    pub rec: &'a trajrisk_core::Recording,
+    /// Its frame index.
+    pub index: &'a FrameIndex,
+    /// Its frame protocol (the model's time protocol in its frames).
+    pub proto: &'a trajrisk_data::config::FrameProtocol,
+    /// Vehicle id of the ego.
+    pub ego_id: i64,
+    /// Native frame of t0.
+    pub frame: i64,
+}
+
+/// What the scene is assessed with: the predictor and the label it is named by, the risk
+/// configuration, and the draws of the uncertainty-aware assessment (0: none) with their seed.
+#[derive(Debug)]
+pub struct Assessor<'a> {
+    /// The predictor of the other vehicles.
+    pub predictor: &'a mut Predictor,
+    /// The model's label in the figure and the JSON.
+    pub model_label: &'a str,
+    /// The risk configuration.
+    pub risk: &'a RiskConfig,
+    /// Draws per vehicle of the uncertainty-aware assessment (0: the mean mode only).
+    pub samples: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+}
+
+/// Predicts and assesses the scene of `at` with `with` and writes its figure and JSON into
 /// `out_dir`.
-#[allow(clippy::too_many_arguments)]
 pub fn assess_to_files(
-    rec: &trajrisk_core::Recording,
-    index: &FrameIndex,
-    proto: &trajrisk_data::config::FrameProtocol,
-    ego_id: i64,
-    frame: i64,
-    predictor: &mut Predictor,
-    model_label: &str,
-    risk_config: &RiskConfig,
-    samples: usize,
-    seed: u64,
+    at: RecordedInstant<'_>,
+    with: Assessor<'_>,
     out_dir: &Path,
 ) -> Result<Outcome> {
+    let RecordedInstant {
+        rec,
+        index,
+        proto,
+        ego_id,
+        frame,
+    } = at;
+    let Assessor {
+        predictor,
+        model_label,
+        risk: risk_config,
+        samples,
+        seed,
+    } = with;
     let t = Instant::now();
     let ps = predict_scene(
         rec,

@@ -201,7 +201,7 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{check, random_vec, rng, weighted_sum};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng, weighted_sum};
 
     #[test]
     fn gradients_match_finite_differences_with_a_partial_mask() {
@@ -238,10 +238,12 @@ mod tests {
             &mut params,
             &grads,
             |p| loss(p, &ho0, &hs0, &mut ws2),
-            1e-3,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
         let p0 = params.clone();
         check(
@@ -249,10 +251,12 @@ mod tests {
             &mut h_ov,
             &dho,
             |x| loss(&p0, x, &hs0, &mut ws2),
-            1e-3,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
         let ho0 = h_ov.clone();
         check(
@@ -260,10 +264,12 @@ mod tests {
             &mut h_sv,
             &dhs,
             |x| loss(&p0, &ho0, x, &mut ws2),
-            1e-3,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
         // Absent SVs receive no gradient.
         assert!(dhs[4 * h..5 * h].iter().all(|&v| v == 0.0));

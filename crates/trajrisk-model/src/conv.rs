@@ -233,7 +233,7 @@ impl MaxPoolRows {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{check, random_vec, rng, weighted_sum};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng, weighted_sum};
 
     #[test]
     fn conv_matches_direct_sum_and_gradients() {
@@ -291,10 +291,12 @@ mod tests {
             &mut params,
             &grads,
             |p| weighted_sum(&run(p, &x0).1, &w),
-            1e-2,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-2,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
         let p0 = params.clone();
         check(
@@ -302,10 +304,12 @@ mod tests {
             &mut x,
             &dx,
             |x| weighted_sum(&run(&p0, x).1, &w),
-            1e-2,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-2,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
     }
 

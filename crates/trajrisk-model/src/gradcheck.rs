@@ -20,20 +20,35 @@ pub fn weighted_sum(y: &[f32], w: &[f32]) -> f64 {
     y.iter().zip(w).map(|(&a, &b)| a as f64 * b as f64).sum()
 }
 
-/// Compares `analytic` with central differences of `loss` at up to `max_checks` coordinates of
-/// `x` (spread evenly), perturbing by `eps`. Fails when
-/// `|a - n| > tol * max(|a|, |n|) + abs_tol` for any of them.
-#[allow(clippy::too_many_arguments)]
+/// How a gradient check perturbs and what it forgives.
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerance {
+    /// Perturbation of each coordinate checked.
+    pub eps: f32,
+    /// Relative tolerance: `|a - n| <= rel * max(|a|, |n|) + abs`.
+    pub rel: f64,
+    /// Absolute tolerance added to it.
+    pub abs: f64,
+    /// Most coordinates checked (spread evenly).
+    pub max_checks: usize,
+}
+
+/// Compares `analytic` with central differences of `loss` at up to `tol.max_checks`
+/// coordinates of `x` (spread evenly), perturbing by `tol.eps`. Fails when
+/// `|a - n| > tol.rel * max(|a|, |n|) + tol.abs` for any of them.
 pub fn check(
     label: &str,
     x: &mut [f32],
     analytic: &[f32],
     mut loss: impl FnMut(&[f32]) -> f64,
-    eps: f32,
-    tol: f64,
-    abs_tol: f64,
-    max_checks: usize,
+    tol: Tolerance,
 ) {
+    let Tolerance {
+        eps,
+        rel: tol_rel,
+        abs: abs_tol,
+        max_checks,
+    } = tol;
     assert_eq!(x.len(), analytic.len(), "{label}: gradient length");
     let stride = (x.len() / max_checks.max(1)).max(1);
     let mut i = 0;
@@ -48,7 +63,7 @@ pub fn check(
         let a = analytic[i] as f64;
         let err = (a - numeric).abs();
         assert!(
-            err <= tol * a.abs().max(numeric.abs()) + abs_tol,
+            err <= tol_rel * a.abs().max(numeric.abs()) + abs_tol,
             "{label}[{i}]: analytic {a:.6e} vs numeric {numeric:.6e}"
         );
         i += stride;

@@ -151,7 +151,7 @@ fn log_sigma(ln_scale: f32, s: f32, min_sigma_m: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{check, random_vec, rng, weighted_sum};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng, weighted_sum};
 
     #[test]
     fn head_gradients_match_finite_differences() {
@@ -198,10 +198,12 @@ mod tests {
             &mut params,
             &grads,
             |p| weighted_sum(&run(p, &x0).1, &w),
-            1e-3,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
         let p0 = params.clone();
         check(
@@ -209,10 +211,12 @@ mod tests {
             &mut x,
             &dh,
             |x| weighted_sum(&run(&p0, x).1, &w),
-            1e-3,
-            1e-2,
-            1e-4,
-            200,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 200,
+            },
         );
     }
 }

@@ -96,7 +96,7 @@ impl Linear {
 mod tests {
     use super::*;
     use crate::activation::{leaky_relu_backward_inplace, leaky_relu_inplace};
-    use crate::gradcheck::{check, random_vec, rng, weighted_sum};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng, weighted_sum};
 
     #[test]
     fn linear_leaky_gradients_match_finite_differences() {
@@ -125,10 +125,12 @@ mod tests {
             &mut params,
             &grads,
             |p| weighted_sum(&forward(p, &x0), &w),
-            1e-3,
-            1e-2,
-            1e-4,
-            100,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 100,
+            },
         );
         let p0 = params.clone();
         check(
@@ -136,10 +138,12 @@ mod tests {
             &mut x,
             &dx,
             |x| weighted_sum(&forward(&p0, x), &w),
-            1e-3,
-            1e-2,
-            1e-4,
-            100,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 100,
+            },
         );
     }
 }

@@ -93,7 +93,7 @@ pub fn nll(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{check, random_vec, rng};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng};
 
     fn sample(rows: usize, steps: usize) -> (Vec<f32>, Vec<f32>) {
         let mut r = rng(21);
@@ -134,10 +134,12 @@ mod tests {
             &mut out,
             &d,
             |o| nll(o, &truth, steps, rows, rows, &mut scratch),
-            1e-3,
-            1e-2,
-            1e-4,
-            100,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-4,
+                max_checks: 100,
+            },
         );
     }
 
@@ -153,10 +155,12 @@ mod tests {
             &mut out,
             &d,
             |o| rmse(o, &truth, steps, rows, rows, &mut scratch),
-            1e-3,
-            1e-2,
-            1e-5,
-            100,
+            Tolerance {
+                eps: 1e-3,
+                rel: 1e-2,
+                abs: 1e-5,
+                max_checks: 100,
+            },
         );
         // A perfect prediction: loss sqrt(eps), gradient zero, nothing NaN.
         for k in 0..steps {

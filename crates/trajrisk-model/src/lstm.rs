@@ -451,7 +451,7 @@ fn cell_backward_generic(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{check, random_vec, rng, weighted_sum};
+    use crate::gradcheck::{Tolerance, check, random_vec, rng, weighted_sum};
 
     fn run_check(repeated: bool, all_hidden: bool) {
         let mut r = rng(7);
@@ -508,10 +508,12 @@ mod tests {
             &mut params,
             &grads,
             |p| loss(p, &x0, &mut ws2),
-            1e-2,
-            2e-2,
-            2e-4,
-            400,
+            Tolerance {
+                eps: 1e-2,
+                rel: 2e-2,
+                abs: 2e-4,
+                max_checks: 400,
+            },
         );
         let p0 = params.clone();
         check(
@@ -519,10 +521,12 @@ mod tests {
             &mut x,
             &dx,
             |x| loss(&p0, x, &mut ws2),
-            1e-2,
-            2e-2,
-            2e-4,
-            400,
+            Tolerance {
+                eps: 1e-2,
+                rel: 2e-2,
+                abs: 2e-4,
+                max_checks: 400,
+            },
         );
     }
 

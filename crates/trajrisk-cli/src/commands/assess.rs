@@ -7,7 +7,7 @@ use std::io::Write;
 use anyhow::{Context, Result, bail};
 use trajrisk::config::RunFile;
 use trajrisk::runs::{ModelSource, data_for_model};
-use trajrisk_cli::assessment::assess_to_files;
+use trajrisk_cli::assessment::{Assessor, RecordedInstant, assess_to_files};
 use trajrisk_data::prepare::{NoProgress, read_recordings};
 use trajrisk_data::read::{RecordingChoice, choose_recording};
 use trajrisk_data::samples::FrameIndex;
@@ -55,19 +55,22 @@ pub fn run(args: &AssessArgs) -> Result<()> {
     let rec = &unit.recording;
     let proto = unit.protocol(data)?;
     let index = FrameIndex::new(rec);
-    let outcome = assess_to_files(
+    let label = model.label();
+    let at = RecordedInstant {
         rec,
-        &index,
-        &proto,
-        args.ego,
-        args.frame,
-        &mut predictor,
-        &model.label(),
-        risk_config,
-        args.samples,
-        args.seed,
-        &args.out,
-    )?;
+        index: &index,
+        proto: &proto,
+        ego_id: args.ego,
+        frame: args.frame,
+    };
+    let assessor = Assessor {
+        predictor: &mut predictor,
+        model_label: &label,
+        risk: risk_config,
+        samples: args.samples,
+        seed: args.seed,
+    };
+    let outcome = assess_to_files(at, assessor, &args.out)?;
     let (result, stem) = (&outcome.result, &outcome.stem);
     let ps = &outcome.scene;
     let recommended = &outcome.recommended;

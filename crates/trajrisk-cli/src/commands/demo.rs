@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use trajrisk::progress::Bar;
 use trajrisk::replay::{ReplayOptions, replay};
 use trajrisk::runs::{ModelSource, evaluate_run, open_cache, train_on_cache};
-use trajrisk_cli::assessment::assess_to_files;
+use trajrisk_cli::assessment::{Assessor, RecordedInstant, assess_to_files};
 use trajrisk_cli::figures::write_reliability_diagram;
 use trajrisk_cli::report::{MetricsRow, html, metrics_markdown, prepare_table, replay_report};
 use trajrisk_data::DataConfig;
@@ -278,19 +278,21 @@ fn scenes(rec: &trajrisk_core::Recording, with: &mut Shipped<'_>, md: &mut Strin
             md.push_str(&format!("No {name} scene in the sample.\n\n"));
             continue;
         };
-        let o = assess_to_files(
+        let at = RecordedInstant {
             rec,
-            &index,
-            &proto,
-            scene.ego_id,
-            scene.frame,
-            &mut with.predictor,
-            &with.label,
-            &with.risk,
-            100,
-            7,
-            with.out,
-        )?;
+            index: &index,
+            proto: &proto,
+            ego_id: scene.ego_id,
+            frame: scene.frame,
+        };
+        let assessor = Assessor {
+            predictor: &mut with.predictor,
+            model_label: &with.label,
+            risk: &with.risk,
+            samples: 100,
+            seed: 7,
+        };
+        let o = assess_to_files(at, assessor, with.out)?;
         let png = o.stem.with_extension("png");
         let file = png
             .file_name()
