@@ -11,12 +11,14 @@ touch a vehicle ahead has none and is left out of the behind rows).
     scripts/decision_study.py replay_cv.jsonl
 
 Defaults as in `RiskConfig`: max_collision_probability 0.01, risk criterion "rise" within
-admissible_rise 0.03, fallback_probability_margin 0.2, fallback_ranking "lane", ties within
-1e-3. The fallback variants: `margin` is fallback_probability_margin (the pool within it of the
-lowest P(contact)); `answerable` is fallback_ranking: the pool ranked by P(contact ahead)
-("ahead") or, for a lane change, by P(contact) with every vehicle ("lane": the followers in the
-target lane are the lane changer's to yield to); `lam` adds that weight of the other contacts'
-probability to the ranking (not a configuration key: a variant studied).
+admissible_rise 0.03, fallback_probability_margin 0.2, fallback_ranking "lane",
+fallback_answerable_tolerance 0.02, other ties within 1e-3. The fallback variants: `margin` is
+fallback_probability_margin (the pool within it of the lowest P(contact)); `answerable` is
+fallback_ranking: the pool ranked by P(contact ahead) ("ahead") or, for a lane change, by
+P(contact) with every vehicle ("lane": the followers in the target lane are the lane changer's
+to yield to); `tied` is fallback_answerable_tolerance (0: the other ties' 1e-3); `lam` adds that
+weight of the other contacts' probability to the ranking (not a configuration key: a variant
+studied).
 """
 
 import json
@@ -57,7 +59,7 @@ def first_contact(c):
     return math.inf if t is None else t
 
 
-def decide(cs, a_now, margin=0.2, answerable="lane", lam=0.0):
+def decide(cs, a_now, margin=0.2, answerable="lane", lam=0.0, tied=0.02):
     """The recommended candidate and whether it is admissible."""
     eligible = [c for c in cs if c["first_contact_s"] is None
                 and c["collision_probability"] <= 0.01 + 1e-9]
@@ -76,7 +78,7 @@ def decide(cs, a_now, margin=0.2, answerable="lane", lam=0.0):
 
     pool = list(cs)
     for value, slack in [(lambda c: c["collision_probability"], max(margin, TIE)),
-                         (key, TIE), (lambda c: c["collision_probability"], TIE)]:
+                         (key, max(tied, TIE)), (lambda c: c["collision_probability"], TIE)]:
         low = min(value(c) for c in pool)
         pool = [c for c in pool if value(c) <= low + slack]
     latest = max(first_contact(c) for c in pool)
@@ -103,15 +105,15 @@ def row(scenes, **rule):
 def chosen_by_file(scenes):
     """Each file decided with the variant best on the other files (the lowest of ahead / 1 %
     and behind / 2 %): what choosing the variant would give on traffic it was not chosen on."""
-    variants = [(a, m, lam) for a in ["ahead", "lane"] for m in [0.0, 0.1, 0.2, 0.3]
-                for lam in [0.0, 0.2, 1.0]]
+    variants = [(a, m, lam, tied) for a in ["ahead", "lane"] for m in [0.0, 0.1, 0.2, 0.3]
+                for lam in [0.0, 0.2, 1.0] for tied in [0.0, 0.02]]
     files = sorted({s["file"] for s in scenes})
     counts = {}
     for f in files:
         mine = [s for s in scenes if s["file"] == f]
         for v in variants:
             picks = [decide(s["candidates"], s["accel_now_mps2"], answerable=v[0], margin=v[1],
-                            lam=v[2])[0] for s in mine]
+                            lam=v[2], tied=v[3])[0] for s in mine]
             counts[f, v] = (sum(c["touches_ahead"] for c in picks),
                             sum(c["touches_behind"] for c in picks))
     ahead = behind = 0
@@ -142,14 +144,15 @@ def main(path):
                                                     s["predicted"]["accel_mps2"])
     print(f"{len(scenes)} scenes; the default rule reproduces {same} of the replay's "
           "recommendations\n")
-    print("| fallback ranking | margin | lam | touches ahead | touches behind | "
+    print("| fallback ranking | margin | tied | lam | touches ahead | touches behind | "
           "nothing admissible | median abs(a_x change) |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for answerable in ["ahead", "lane"]:
         for margin in [0.0, 0.1, 0.2, 0.3]:
-            for lam in [0.0, 0.2, 1.0]:
-                r = row(scenes, margin=margin, answerable=answerable, lam=lam)
-                print(f"| {answerable} | {margin} | {lam} | {r} |")
+            for tied in [0.0, 0.02]:
+                for lam in [0.0, 0.2, 1.0]:
+                    r = row(scenes, margin=margin, answerable=answerable, lam=lam, tied=tied)
+                    print(f"| {answerable} | {margin} | {tied} | {lam} | {r} |")
     chosen_by_file(scenes)
     print("\n| contact | candidates | predicted P | candidates | mean predicted | observed |")
     print("|---|---|---|---|---|---|")

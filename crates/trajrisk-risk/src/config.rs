@@ -83,6 +83,13 @@ pub struct RiskConfig {
     /// them, since the followers in the target lane are the lane changer's to yield to) or
     /// `"ahead"` (the vehicles ahead, whatever the candidate).
     pub fallback_ranking: FallbackRanking,
+    /// In the fallback's pool, the candidates whose probability of the contacts they answer for
+    /// is within this of the lowest are tied, and the lowest probability of contact decides
+    /// between them (in [0, 1]; 0: `tie_tolerance`). Draws resolve a probability to about one
+    /// draw's weight per vehicle (0.01 at K = 100): closer values are not told apart, and
+    /// ranking by them alone picks the harder braking a follower then runs into. The default,
+    /// 0.02, is two such draws.
+    pub fallback_answerable_tolerance: f64,
 }
 
 /// Which contacts rank the fallback's pool (see [`RiskConfig::fallback_ranking`]).
@@ -95,6 +102,9 @@ pub enum FallbackRanking {
     /// Every candidate answers for the vehicles ahead of the ego.
     Ahead,
 }
+
+/// Default of [`RiskConfig::fallback_answerable_tolerance`].
+pub const DEFAULT_FALLBACK_ANSWERABLE_TOLERANCE: f64 = 0.02;
 
 /// Default of [`RiskConfig::fallback_probability_margin`].
 pub const DEFAULT_FALLBACK_PROBABILITY_MARGIN: f64 = 0.2;
@@ -179,6 +189,7 @@ impl Default for RiskConfig {
             risk_criterion: RiskCriterion::default(),
             fallback_probability_margin: DEFAULT_FALLBACK_PROBABILITY_MARGIN,
             fallback_ranking: FallbackRanking::default(),
+            fallback_answerable_tolerance: DEFAULT_FALLBACK_ANSWERABLE_TOLERANCE,
         }
     }
 }
@@ -303,6 +314,10 @@ impl RiskConfig {
             (
                 "fallback_probability_margin",
                 self.fallback_probability_margin,
+            ),
+            (
+                "fallback_answerable_tolerance",
+                self.fallback_answerable_tolerance,
             ),
         ] {
             if !(value.is_finite() && (0.0..=1.0).contains(&value)) {

@@ -23,7 +23,8 @@
 //!   probability of contact, those with the lowest probability of the contacts they are
 //!   answerable for (`fallback_ranking = "lane"`: keeping the lane, a vehicle ahead of the ego,
 //!   since from behind the follower is; changing lanes, any vehicle, since the followers in the
-//!   target lane are the lane changer's to yield to; `"ahead"`: a vehicle ahead), then the lowest
+//!   target lane are the lane changer's to yield to; `"ahead"`: a vehicle ahead; within
+//!   `fallback_answerable_tolerance`, which the draws cannot tell apart), then the lowest
 //!   probability of contact (within `tie_tolerance`), then the latest first contact under the
 //!   most probable prediction (a contact-free candidate counts as
 //!   latest; contacts within `ttc_tolerance_s` tie), then the lowest criterion value (within
@@ -182,7 +183,10 @@ pub fn recommend(
         let margin = config.fallback_probability_margin.max(config.tie_tolerance);
         pool.retain(|(_, c)| c.collision_probability <= low + margin);
         let low = lowest(&pool, answerable);
-        pool.retain(|(_, c)| answerable(c) <= low + config.tie_tolerance);
+        let tied = config
+            .fallback_answerable_tolerance
+            .max(config.tie_tolerance);
+        pool.retain(|(_, c)| answerable(c) <= low + tied);
         let low = lowest(&pool, total);
         pool.retain(|(_, c)| c.collision_probability <= low + config.tie_tolerance);
     }

@@ -130,6 +130,37 @@ fn a_lane_change_answers_in_the_fallback_for_the_followers_it_cuts_in_front_of()
 }
 
 #[test]
+fn the_fallback_does_not_brake_harder_for_a_difference_the_draws_cannot_tell() {
+    let with = |accel, p: f64, p_ahead: f64| CandidateRisk {
+        collision_probability: p,
+        collision_probability_ahead: p_ahead,
+        ..cand(Lateral::Keep, accel, false, None)
+    };
+    // Nothing admissible, all in the lane. Braking hard never meets the leader in the draws but
+    // its follower makes P 0.30; braking mildly meets the leader in one draw of 100 (P ahead
+    // 0.01) and has P 0.12; keeping speed is outside the pool (P 0.5 > 0.12 + 0.2).
+    let list = [
+        with(-4.0, 0.30, 0.0),
+        with(-1.0, 0.12, 0.01),
+        with(0.0, 0.50, 0.30),
+    ];
+    // One draw's difference ahead is within what the draws resolve: the lower P decides.
+    let r = recommend(&list, 0.0, &RiskConfig::default());
+    assert_eq!((r.index, r.admissible), (1, false));
+    // Ranked by P(contact ahead) alone, the hard braking wins by that one draw.
+    let exact = RiskConfig {
+        fallback_answerable_tolerance: 0.0,
+        ..RiskConfig::default()
+    };
+    assert_eq!(recommend(&list, 0.0, &exact).index, 0);
+    // Two draws' difference (0.02) is still a tie; a clear one (0.05) is not.
+    let list = [with(-4.0, 0.30, 0.0), with(-1.0, 0.12, 0.02)];
+    assert_eq!(recommend(&list, 0.0, &RiskConfig::default()).index, 1);
+    let list = [with(-4.0, 0.30, 0.0), with(-1.0, 0.12, 0.05)];
+    assert_eq!(recommend(&list, 0.0, &RiskConfig::default()).index, 0);
+}
+
+#[test]
 fn without_an_admissible_candidate_the_latest_contact_is_recommended_and_flagged() {
     let config = RiskConfig::default();
     let list = [
