@@ -12,12 +12,9 @@ const STEPS: usize = 25;
 fn ego() -> SceneEgo {
     SceneEgo {
         state: VehicleState {
-            x_m: 0.0,
             y_m: 6.0,
             vx_mps: 30.0,
-            vy_mps: 0.0,
-            ax_mps2: 0.0,
-            ay_mps2: 0.0,
+            ..VehicleState::default()
         },
         length_m: Some(5.21),
         width_m: Some(2.04),
