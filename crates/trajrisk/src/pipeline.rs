@@ -169,14 +169,7 @@ pub fn scene_vehicle(
 ) -> SceneVehicle {
     SceneVehicle {
         id: track.track_id.max(0) as u64,
-        state: VehicleState {
-            x_m: state.x_m,
-            y_m: state.y_m,
-            vx_mps: state.vx_mps,
-            vy_mps: state.vy_mps,
-            ax_mps2: state.ax_mps2,
-            ay_mps2: state.ay_mps2,
-        },
+        state: *state,
         length_m: Some(track.size.length_m),
         width_m: Some(track.size.width_m),
         slot: slot.map(str::to_owned),
@@ -207,14 +200,7 @@ pub fn scene_around(
         step_s,
         lanes_y_m: lanes,
         ego: SceneEgo {
-            state: VehicleState {
-                x_m: e.x_m,
-                y_m: e.y_m,
-                vx_mps: e.vx_mps,
-                vy_mps: e.vy_mps,
-                ax_mps2: e.ax_mps2,
-                ay_mps2: e.ay_mps2,
-            },
+            state: e,
             length_m: Some(ego_track.size.length_m),
             width_m: Some(ego_track.size.width_m),
         },

@@ -477,9 +477,10 @@ fn replay_instant(
         .map(|(c, t)| (c.collision_probability, t.first_contact_s.is_some()))
         .collect();
     let candidates = if options.candidates {
-        (0..mean.candidates.len())
-            .map(|i| {
-                let c = &mean.candidates[i];
+        mean.candidates
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
                 let d = check(&ps.scene, &mean, i, &truth);
                 ReplayCandidate {
                     lateral: c.lateral,
