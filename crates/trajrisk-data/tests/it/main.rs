@@ -58,14 +58,11 @@ pub fn prepare_tiny(out: &Path) {
 /// metadata, its tracks' metadata and its tracks.
 pub const HIGHD_FILES: [&str; 3] = ["01_recordingMeta.csv", "01_tracksMeta.csv", "01_tracks.csv"];
 
-/// The three files of highD recording 01 in `dir`.
+/// The three files of the one highD recording in `dir`, as the reader finds them.
 pub fn highd_files(dir: &Path) -> HighdFiles {
-    let [recording_meta, tracks_meta, tracks] = HIGHD_FILES.map(|name| dir.join(name));
-    HighdFiles {
-        recording_meta,
-        tracks_meta,
-        tracks,
-    }
+    let mut found = trajrisk_data::highd::discover(dir).unwrap();
+    assert_eq!(found.len(), 1, "one recording in {}", dir.display());
+    found.remove(0)
 }
 
 /// A 25 Hz recording `id` of `tracks` on one carriageway (highD direction 2) of two lanes,
