@@ -454,6 +454,17 @@ mod tests {
             let err = c.validate().unwrap_err().to_string();
             assert!(err.starts_with("admissible_rise must be"), "{err}");
         }
+        for tied in [f64::NAN, -0.01, 1.5] {
+            let c = RiskConfig {
+                fallback_answerable_tolerance: tied,
+                ..RiskConfig::default()
+            };
+            let err = c.validate().unwrap_err().to_string();
+            assert!(
+                err.starts_with("fallback_answerable_tolerance must be"),
+                "{err}"
+            );
+        }
     }
 
     #[test]
