@@ -277,8 +277,8 @@ impl Scene {
 
     /// Checks every number and count; the first problem found is returned, naming its field.
     pub fn validate(&self) -> Result<(), SceneError> {
-        positive("horizon_s", self.horizon_s)?;
-        positive("step_s", self.step_s)?;
+        positive(|| "horizon_s".to_owned(), self.horizon_s)?;
+        positive(|| "step_s".to_owned(), self.step_s)?;
         let too_large = |field: &str, value: f64, limit: f64| {
             if value > limit {
                 Err(SceneError::TooLarge {
@@ -309,7 +309,7 @@ impl Scene {
                 return Err(SceneError::NoLanes);
             }
             for (k, &y) in lanes.iter().enumerate() {
-                finite(&format!("lanes_y_m[{k}]"), y)?;
+                finite(|| format!("lanes_y_m[{k}]"), y)?;
             }
         }
         let ego = &self.ego;
@@ -337,7 +337,7 @@ impl Scene {
             check_state(&prefix, &other.state)?;
             check_size(&prefix, other.length_m, other.width_m)?;
             if let Some(points) = &other.predicted {
-                check_path(&format!("{prefix}.predicted"), points, n_steps)?;
+                check_path(|| format!("{prefix}.predicted"), points, n_steps)?;
             }
             if let Some(modes) = &other.modes {
                 check_modes(&prefix, other.predicted.is_some(), modes, n_steps)?;
@@ -347,19 +347,22 @@ impl Scene {
     }
 }
 
-fn check_path(field: &str, points: &[[f64; 2]], n_steps: usize) -> Result<(), SceneError> {
+/// Validation runs on every assessment: a field's name (`field`) is only built for an error.
+fn check_path(
+    field: impl Fn() -> String,
+    points: &[[f64; 2]],
+    n_steps: usize,
+) -> Result<(), SceneError> {
     if points.len() != n_steps {
         return Err(SceneError::PredictedCount {
-            field: field.to_owned(),
+            field: field(),
             expected: n_steps,
             got: points.len(),
         });
     }
     for (k, p) in points.iter().enumerate() {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            finite(&format!("{field}[{k}][0]"), p[0])?;
-            finite(&format!("{field}[{k}][1]"), p[1])?;
-        }
+        finite(|| format!("{}[{k}][0]", field()), p[0])?;
+        finite(|| format!("{}[{k}][1]", field()), p[1])?;
     }
     Ok(())
 }
@@ -385,41 +388,45 @@ fn check_modes(
     }
     let mut sum = 0.0;
     for (m, mode) in modes.iter().enumerate() {
-        let field = format!("{prefix}.modes[{m}]");
+        let field = || format!("{prefix}.modes[{m}]");
         let p = mode.probability;
         if !(p.is_finite() && p > 0.0 && p <= 1.0 + MODE_PROBABILITY_TOLERANCE) {
             return error(
-                format!("{field}.probability"),
+                format!("{}.probability", field()),
                 format!("must be in (0, 1], got {p}"),
             );
         }
         sum += p;
-        check_path(&format!("{field}.predicted"), &mode.predicted, n_steps)?;
+        check_path(
+            || format!("{}.predicted", field()),
+            &mode.predicted,
+            n_steps,
+        )?;
         if let Some(cov) = &mode.covariance {
             if cov.len() != n_steps {
                 return Err(SceneError::PredictedCount {
-                    field: format!("{field}.covariance"),
+                    field: format!("{}.covariance", field()),
                     expected: n_steps,
                     got: cov.len(),
                 });
             }
             for (k, c) in cov.iter().enumerate() {
-                let f = format!("{field}.covariance[{k}]");
+                let f = || format!("{}.covariance[{k}]", field());
                 if !(c.len() == 3 || c.len() == 4) {
                     return error(
-                        f,
+                        f(),
                         format!(
                             "has {} values, expected [sigma_x_m, sigma_y_m, rho] or with a fourth, dof",
                             c.len()
                         ),
                     );
                 }
-                positive(&format!("{f}[0]"), c[0])?;
-                positive(&format!("{f}[1]"), c[1])?;
-                finite(&format!("{f}[2]"), c[2])?;
+                positive(|| format!("{}[0]", f()), c[0])?;
+                positive(|| format!("{}[1]", f()), c[1])?;
+                finite(|| format!("{}[2]", f()), c[2])?;
                 if c[2].abs() >= 1.0 {
                     return error(
-                        format!("{f}[2]"),
+                        format!("{}[2]", f()),
                         format!("rho must be in (-1, 1), got {}", c[2]),
                     );
                 }
@@ -427,7 +434,7 @@ fn check_modes(
                     && (dof.is_nan() || dof < 1.0)
                 {
                     return error(
-                        format!("{f}[3]"),
+                        format!("{}[3]", f()),
                         format!("dof must be at least 1 (inf for a Gaussian), got {dof}"),
                     );
                 }
@@ -443,24 +450,24 @@ fn check_modes(
     Ok(())
 }
 
-fn finite(field: &str, value: f64) -> Result<(), SceneError> {
+fn finite(field: impl FnOnce() -> String, value: f64) -> Result<(), SceneError> {
     if value.is_finite() {
         Ok(())
     } else {
         Err(SceneError::NotFinite {
-            field: field.to_owned(),
+            field: field(),
             value,
         })
     }
 }
 
-fn positive(field: &str, value: f64) -> Result<(), SceneError> {
-    finite(field, value)?;
+fn positive(field: impl Fn() -> String, value: f64) -> Result<(), SceneError> {
+    finite(&field, value)?;
     if value > 0.0 {
         Ok(())
     } else {
         Err(SceneError::NotPositive {
-            field: field.to_owned(),
+            field: field(),
             value,
         })
     }
@@ -469,20 +476,17 @@ fn positive(field: &str, value: f64) -> Result<(), SceneError> {
 fn check_state(prefix: &str, state: &VehicleState) -> Result<(), SceneError> {
     const NAMES: [&str; 6] = ["x_m", "y_m", "vx_mps", "vy_mps", "ax_mps2", "ay_mps2"];
     for (name, value) in NAMES.iter().zip(state.to_array()) {
-        // The field name is only built for an error: validation runs on every assessment.
-        if !value.is_finite() {
-            finite(&format!("{prefix}.{name}"), value)?;
-        }
+        finite(|| format!("{prefix}.{name}"), value)?;
     }
     Ok(())
 }
 
 fn check_size(prefix: &str, length_m: Option<f64>, width_m: Option<f64>) -> Result<(), SceneError> {
     if let Some(l) = length_m {
-        positive(&format!("{prefix}.length_m"), l)?;
+        positive(|| format!("{prefix}.length_m"), l)?;
     }
     if let Some(w) = width_m {
-        positive(&format!("{prefix}.width_m"), w)?;
+        positive(|| format!("{prefix}.width_m"), w)?;
     }
     Ok(())
 }
