@@ -130,6 +130,15 @@ impl Engine {
         sum / indices.len().max(1) as f64
     }
 
+    /// Makes the inference passes decode only each sample's modes at least `min_probability`
+    /// probable and its most probable one (see [`Workspace::decode_modes_above`]; 0, the
+    /// default: every mode).
+    pub fn decode_modes_above(&mut self, min_probability: f64) {
+        for shard in &mut self.shards {
+            shard.ws.decode_modes_above(min_probability);
+        }
+    }
+
     /// Runs the inference forward pass ([`CspGanLstm::forward_inference`]) over `indices` (at
     /// most [`Self::max_batch`]) and calls `visit` with each shard's workspace and its sample
     /// indices, in order.

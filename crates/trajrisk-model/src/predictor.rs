@@ -14,10 +14,10 @@ use crate::train::{self, files};
 
 /// One target's manoeuvre modes, in the network's order (see [`Predictor::mode_names`]):
 /// each mode's probability and its law; one mode of probability 1 for a network without the
-/// manoeuvre head.
+/// manoeuvre head. [`Predictor::predict_probable_modes`] leaves the improbable modes out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModePrediction {
-    /// Probability of each mode (they sum to 1).
+    /// Probability of each mode (they sum to 1 over every mode).
     pub probability: Vec<f64>,
     /// Each mode's prediction, in the target's frame at t0 like [`Predictor::predict`]'s.
     pub modes: Vec<Prediction>,
@@ -153,7 +153,8 @@ impl Predictor {
         inputs: &SampleArrays<'_>,
         indices: &[usize],
     ) -> Result<Vec<Prediction>, ModelError> {
-        let mut out = self.each_target(inputs, indices, |model, ws, row| {
+        // The most probable mode alone is decoded.
+        let mut out = self.each_target(inputs, indices, f64::INFINITY, |model, ws, row| {
             model.mode_prediction(ws, row, model.most_probable_mode(ws, row))
         })?;
         for (p, &sample) in out.iter_mut().zip(indices) {
@@ -164,11 +165,14 @@ impl Predictor {
 
     /// Runs the inference pass over the samples `indices` of `inputs` (their `fut` ignored;
     /// shapes, protocol and indices checked first) and reads each target's result with
-    /// `read(model, workspace, row)`, in order.
+    /// `read(model, workspace, row)`, in order; the pass decodes the modes at least
+    /// `min_probability` probable and each target's most probable one (see
+    /// [`crate::model::Workspace::decode_modes_above`]).
     fn each_target<T>(
         &mut self,
         inputs: &SampleArrays<'_>,
         indices: &[usize],
+        min_probability: f64,
         mut read: impl FnMut(&CspGanLstm, &crate::model::Workspace, usize) -> T,
     ) -> Result<Vec<T>, ModelError> {
         let arrays = SampleArrays {
@@ -181,6 +185,7 @@ impl Predictor {
             return Err(InputError::Index { index, n: arrays.n }.into());
         }
         let mut out = Vec::with_capacity(indices.len());
+        self.engine.decode_modes_above(min_probability);
         for batch in indices.chunks(self.engine.max_batch()) {
             self.engine.forward_visit(
                 &self.params,
@@ -192,6 +197,8 @@ impl Predictor {
                 },
             );
         }
+        // Evaluation shares the engine and scores every mode.
+        self.engine.decode_modes_above(0.0);
         Ok(out)
     }
 
@@ -233,15 +240,31 @@ impl Predictor {
         &mut self,
         inputs: &SampleArrays<'_>,
     ) -> Result<Vec<ModePrediction>, ModelError> {
+        self.predict_probable_modes(inputs, 0.0)
+    }
+
+    /// [`Self::predict_modes`] with only each target's modes at least `min_probability`
+    /// probable, and its most probable one whatever its probability, in the network's order:
+    /// the decoder runs over those alone (a scene's risk leaves out its improbable modes).
+    /// The probabilities are the network's, so they sum to 1 less the modes left out.
+    pub fn predict_probable_modes(
+        &mut self,
+        inputs: &SampleArrays<'_>,
+        min_probability: f64,
+    ) -> Result<Vec<ModePrediction>, ModelError> {
         let all: Vec<usize> = (0..inputs.n).collect();
-        let mut out = self.each_target(inputs, &all, |model, ws, row| {
-            let m = CspGanLstm::decoded_modes(ws);
+        let mut out = self.each_target(inputs, &all, min_probability, |model, ws, row| {
+            let decoded: Vec<usize> = (0..CspGanLstm::decoded_modes(ws))
+                .filter(|&mode| CspGanLstm::is_decoded(ws, row, mode))
+                .collect();
             ModePrediction {
-                probability: (0..m)
-                    .map(|mode| model.mode_probability(ws, row, mode))
+                probability: decoded
+                    .iter()
+                    .map(|&mode| model.mode_probability(ws, row, mode))
                     .collect(),
-                modes: (0..m)
-                    .map(|mode| model.mode_prediction(ws, row, mode))
+                modes: decoded
+                    .iter()
+                    .map(|&mode| model.mode_prediction(ws, row, mode))
                     .collect(),
             }
         })?;

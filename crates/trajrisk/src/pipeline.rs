@@ -63,8 +63,9 @@ pub struct PredictedScene {
     /// Per other vehicle: its prediction in the road frame, or `None` (no full history:
     /// constant velocity).
     pub predictions: Vec<Option<Prediction>>,
-    /// Per other vehicle, with a predictor of manoeuvre modes: every mode in the road frame
-    /// with its probability (`None` without a prediction; empty without modes).
+    /// Per other vehicle, with a predictor of manoeuvre modes: its modes at least
+    /// [`MIN_SCENE_MODE_PROBABILITY`] probable and its most probable one, in the road frame
+    /// with their probabilities (`None` without a prediction; empty without modes).
     pub modes: Vec<Option<ModePrediction>>,
     /// The risk scene (predicted means of the predicted vehicles; with modes, their modes).
     pub scene: Scene,
@@ -100,7 +101,11 @@ pub fn predict_scene(
     let (predicted, modal) = if buffers.is_empty() {
         (Vec::new(), Vec::new())
     } else if predictor.modes() > 1 {
-        let modal = predictor.predict_modes(&SampleArrays::from_buffers(&buffers, step_s))?;
+        // The scene keeps only the probable modes: the decoder runs over those alone.
+        let modal = predictor.predict_probable_modes(
+            &SampleArrays::from_buffers(&buffers, step_s),
+            MIN_SCENE_MODE_PROBABILITY,
+        )?;
         let best = modal
             .iter()
             .map(|m| m.modes[m.most_probable()].clone())

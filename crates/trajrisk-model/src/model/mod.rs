@@ -75,6 +75,9 @@ pub enum LossKind {
 /// one-hot longitudinal.
 const CODE: usize = LATERAL.len() + LONGITUDINAL.len();
 
+/// [`Workspace::decoded`]'s entry for a mode the last pass did not decode.
+const NOT_DECODED: usize = usize::MAX;
+
 /// The manoeuvre classifiers on the context.
 #[derive(Debug, Clone)]
 struct ManoeuvreHead {
@@ -113,9 +116,17 @@ pub struct CspGanLstm {
 pub struct Workspace {
     max_rows: usize,
     rows: usize,
-    /// Modes decoded by the last forward pass: 1 (no head, or the true manoeuvre in training)
-    /// or all of them; the decoder and head rows are `modes * rows`, mode-major.
+    /// Modes of the last forward pass: 1 (no head, or the true manoeuvre in training) or all
+    /// of them.
     modes: usize,
+    /// Per `(mode, row)`, mode-major, the decoder and head row that holds it, or
+    /// [`NOT_DECODED`]: the rows decoded, in that order.
+    decoded: Vec<usize>,
+    /// Rows the decoder and head ran over in the last forward pass.
+    decoded_rows: usize,
+    /// Inference decodes a sample's modes at least this probable, and its most probable
+    /// one whatever its probability (0: every mode; see [`Workspace::decode_modes_above`]).
+    min_decoded_probability: f64,
     /// Manoeuvre labels `[rows, 2]` of the batch ([`UNKNOWN`] when not given).
     labels: Vec<u8>,
     /// Class probabilities `[rows, 3]` and `[rows, 2]`; their loss gradients alike.
@@ -133,6 +144,9 @@ pub struct Workspace {
     mask: Vec<f32>,
     /// Inference only: the `(row * SV_SLOTS + slot)` of the present SV slots, in order.
     present: Vec<usize>,
+    /// The samples' base paths `[rows, F, 2]` (see [`target_base`]), and the base of every
+    /// decoded row.
+    sample_base: Vec<f32>,
     base: Vec<f32>,
     scale: Vec<f32>,
     truth: Vec<f32>,
@@ -168,7 +182,46 @@ pub struct Workspace {
     dcols: Vec<f32>,
 }
 
+impl Workspace {
+    /// Makes the inference passes over this workspace decode, of each sample's modes, those
+    /// at least `min_probability` probable and the most probable one whatever its
+    /// probability (0, the default: every mode; infinity: the most probable alone). The
+    /// decoder's cost is that of the rows it runs over; the modes' probabilities are those of
+    /// every mode either way.
+    pub fn decode_modes_above(&mut self, min_probability: f64) {
+        self.min_decoded_probability = min_probability;
+    }
+
+    /// The decoder and head row of mode `mode` of sample `row` in the last pass, if decoded.
+    fn decoded_row(&self, mode: usize, row: usize) -> Option<usize> {
+        let j = self.decoded[mode * self.rows + row];
+        (j != NOT_DECODED).then_some(j)
+    }
+}
+
 impl CspGanLstm {
+    /// Which of the last pass's `(mode, row)` pairs the decoder runs over (see
+    /// [`Workspace::decode_modes_above`]), in [`Workspace::decoded`]; `ws.modes` and the
+    /// class probabilities must be those of the pass.
+    fn plan_decoding(&self, ws: &mut Workspace) {
+        let (modes, b) = (ws.modes, ws.rows);
+        ws.decoded.clear();
+        ws.decoded.resize(modes * b, NOT_DECODED);
+        let mut next = 0;
+        for m in 0..modes {
+            for r in 0..b {
+                if modes == 1
+                    || self.mode_probability(ws, r, m) >= ws.min_decoded_probability
+                    || m == self.most_probable_mode(ws, r)
+                {
+                    ws.decoded[m * b + r] = next;
+                    next += 1;
+                }
+            }
+        }
+        ws.decoded_rows = next;
+    }
+
     /// Builds the layers and their parameter layout from a configuration.
     pub fn new(config: &ModelConfig) -> Self {
         let c = config;
@@ -298,6 +351,9 @@ impl CspGanLstm {
             max_rows,
             rows: 0,
             modes: 1,
+            decoded: Vec::with_capacity(m * b),
+            decoded_rows: 0,
+            min_decoded_probability: 0.0,
             labels: vec![UNKNOWN; b * 2],
             lat_p: vec![0.0; b * LATERAL.len()],
             lon_p: vec![0.0; b * LONGITUDINAL.len()],
@@ -317,6 +373,7 @@ impl CspGanLstm {
             x_sv: vec![0.0; t * sv_rows * f_sv],
             mask: vec![0.0; b * s],
             present: Vec::with_capacity(b * s),
+            sample_base: vec![0.0; b * f * 2],
             base: vec![0.0; m * b * f * 2],
             scale: vec![1.0; f * 2],
             truth: vec![0.0; b * f * 2],
@@ -401,7 +458,7 @@ impl CspGanLstm {
                 arrays,
                 i,
                 c.step_s,
-                &mut ws.base[r * f * 2..(r + 1) * f * 2],
+                &mut ws.sample_base[r * f * 2..(r + 1) * f * 2],
             );
             if let Some(fut) = arrays.fut {
                 ws.truth[r * f * 2..(r + 1) * f * 2]
@@ -578,9 +635,14 @@ impl CspGanLstm {
                 softmax_rows(&mut ws.lat_p[..b * nl], nl);
                 softmax_rows(&mut ws.lon_p[..b * ng], ng);
                 let modes = if inference { self.modes() } else { 1 };
+                ws.modes = modes;
+                self.plan_decoding(ws);
                 let w = self.dec.input_size;
                 for m in 0..modes {
                     for r in 0..b {
+                        let Some(j) = ws.decoded_row(m, r) else {
+                            continue;
+                        };
                         let (lat, lon) = if inference {
                             (m % nl, m / nl)
                         } else {
@@ -591,7 +653,7 @@ impl CspGanLstm {
                             );
                             (usize::from(lat), usize::from(lon))
                         };
-                        let row = &mut ws.dec_in[(m * b + r) * w..(m * b + r + 1) * w];
+                        let row = &mut ws.dec_in[j * w..(j + 1) * w];
                         row[..ctx].copy_from_slice(&ws.ctx[r * ctx..(r + 1) * ctx]);
                         row[ctx..].fill(0.0);
                         row[ctx + lat] = 1.0;
@@ -600,10 +662,13 @@ impl CspGanLstm {
                 }
                 modes
             }
-            None => 1,
+            None => {
+                ws.modes = 1;
+                self.plan_decoding(ws);
+                1
+            }
         };
-        ws.modes = modes;
-        let rows = modes * b;
+        let rows = ws.decoded_rows;
         // Decoder and head (eqs. 11-13).
         let dec_input = if self.manoeuvre.is_some() {
             &ws.dec_in[..rows * self.dec.input_size]
@@ -616,8 +681,14 @@ impl CspGanLstm {
             rows,
             &mut ws.dec_lstm,
         );
-        for m in 1..modes {
-            ws.base.copy_within(0..b * f * 2, m * b * f * 2);
+        // Every decoded row of a sample adds the sample's base.
+        for m in 0..modes {
+            for r in 0..b {
+                if let Some(j) = ws.decoded_row(m, r) {
+                    ws.base[j * f * 2..(j + 1) * f * 2]
+                        .copy_from_slice(&ws.sample_base[r * f * 2..(r + 1) * f * 2]);
+                }
+            }
         }
         for (d, v) in ws
             .scale

@@ -21,7 +21,8 @@ impl CspGanLstm {
         )
     }
 
-    /// Modes decoded by the last forward pass (1 for a training pass or without the head).
+    /// Modes of the last forward pass (1 for a training pass or without the head); unless the
+    /// workspace decodes only the probable ones, each of them decoded (see [`Self::is_decoded`]).
     pub fn decoded_modes(ws: &Workspace) -> usize {
         ws.modes
     }
@@ -68,8 +69,19 @@ impl CspGanLstm {
     }
 
     /// Mode `mode`'s Gaussian of sample `row` at future step `step`.
+    ///
+    /// Panics when the pass did not decode that mode (see [`Workspace::decode_modes_above`]
+    /// and [`Self::is_decoded`]).
     pub fn mode_gaussian(&self, ws: &Workspace, row: usize, mode: usize, step: usize) -> Gaussian2 {
-        let rows = ws.modes * ws.rows;
-        gaussian_at(&ws.out, step * rows + mode * ws.rows + row)
+        let Some(j) = ws.decoded_row(mode, row) else {
+            panic!("mode {mode} of sample {row} was not decoded by the last pass");
+        };
+        gaussian_at(&ws.out, step * ws.decoded_rows + j)
+    }
+
+    /// Whether the last pass decoded mode `mode` of sample `row` (every mode unless the
+    /// workspace decodes only the probable ones, [`Workspace::decode_modes_above`]).
+    pub fn is_decoded(ws: &Workspace, row: usize, mode: usize) -> bool {
+        ws.decoded_row(mode, row).is_some()
     }
 }

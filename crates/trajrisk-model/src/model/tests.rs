@@ -227,6 +227,59 @@ fn each_mode_decodes_as_a_unimodal_network_whose_decoder_bias_holds_the_code() {
 }
 
 #[test]
+fn decoding_only_the_probable_modes_gives_those_modes_as_decoding_all_does() {
+    // Oracle: the pass that decodes every mode. A threshold between the rows' mode
+    // probabilities decodes the modes above it and each row's most probable one, with the
+    // same Gaussians (the decoder's rows are independent); infinity decodes the most probable
+    // alone.
+    let (model, samples, norm) = setup_with(with_modes());
+    let params = model.init_params(5);
+    let mut all = model.workspace(3);
+    model.forward_inference(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut all);
+    let mut p: Vec<f64> = (0..3)
+        .flat_map(|r| (0..6).map(move |m| (r, m)))
+        .map(|(r, m)| model.mode_probability(&all, r, m))
+        .collect();
+    p.sort_by(f64::total_cmp);
+    for threshold in [p[9], p[14], f64::INFINITY] {
+        let mut some = model.workspace(3);
+        some.decode_modes_above(threshold);
+        model.forward_inference(&params, &norm, &samples.arrays(), &[0, 1, 2], &mut some);
+        let mut decoded = 0;
+        for row in 0..3 {
+            let best = model.most_probable_mode(&all, row);
+            assert_eq!(model.most_probable_mode(&some, row), best);
+            for mode in 0..6 {
+                let probability = model.mode_probability(&all, row, mode);
+                assert_eq!(model.mode_probability(&some, row, mode), probability);
+                let expected = probability >= threshold || mode == best;
+                assert_eq!(CspGanLstm::is_decoded(&some, row, mode), expected);
+                if !expected {
+                    continue;
+                }
+                decoded += 1;
+                for k in 0..model.config.future_len {
+                    let (a, b) = (
+                        model.mode_gaussian(&some, row, mode, k),
+                        model.mode_gaussian(&all, row, mode, k),
+                    );
+                    for (x, y) in [
+                        (a.mu_x_m, b.mu_x_m),
+                        (a.mu_y_m, b.mu_y_m),
+                        (a.sigma_x_m, b.sigma_x_m),
+                        (a.sigma_y_m, b.sigma_y_m),
+                        (a.rho, b.rho),
+                    ] {
+                        assert!((x - y).abs() <= 1e-6 * x.abs().max(1.0), "{x} vs {y}");
+                    }
+                }
+            }
+        }
+        assert!((3..18).contains(&decoded), "{decoded}");
+    }
+}
+
+#[test]
 fn inference_over_present_slots_only_gives_the_training_forward_outputs() {
     // The oracle is the training forward, which encodes all eleven slots. Sample 0 keeps
     // its neighbours, sample 1 loses every other slot, sample 2 has none.
