@@ -163,30 +163,13 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
     config.validate()?;
     scene.validate()?;
     let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
-    let others = PreparedOthers::new(scene, config, &grid);
     let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
     let targets = lateral_targets(scene.ego.state.y_m, lanes, config.max_lane_change_m);
     let accels = config.accel_grid_mps2();
-    let ego_size = scene.ego.size_or(config.default_size);
-    let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
-    let envelope = ego_envelope(scene, config, &laterals, &grid);
-    let (relevant, left_out) = relevant_vehicles(&envelope, &[&others], &grid, config);
-    let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
-    let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
-    let ctx = Context::new(grid, config, &others, relevant);
-    let ego = &scene.ego;
     let n_times = grid.len();
-    let ahead_ids: Vec<u64> = scene
-        .others
-        .iter()
-        .filter(|v| v.state.x_m > ego.state.x_m)
-        .map(|v| v.id)
-        .collect();
-    let evaluate = |(slot, buffers): &mut (EgoSlot, Scratch),
-                    (&(m, accel), row): (&(usize, f64), &mut [f64])| {
-        let target: crate::candidate::LateralTarget = targets[m];
-        let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
-        let vehicles = ctx.evaluate(track, buffers, row);
+    let candidate = |i: usize, row: &[f64], vehicles: Vec<VehicleRisk>, p: (f64, f64)| {
+        let target: crate::candidate::LateralTarget = targets[i / accels.len()];
+        let accel = accels[i % accels.len()];
         let (max_risk, risk_rise, mean_risk, first_contact_s, first_contact_id) =
             summarise(row, &vehicles);
         CandidateRisk {
@@ -199,69 +182,98 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             mean_risk,
             first_contact_s,
             first_contact_id,
-            collision_probability: if first_contact_s.is_some() { 1.0 } else { 0.0 },
-            collision_probability_ahead: if vehicles
-                .iter()
-                .any(|v| v.collides && ahead_ids.contains(&v.id))
-            {
-                1.0
-            } else {
-                0.0
-            },
+            collision_probability: p.0,
+            collision_probability_ahead: p.1,
             admissible: false,
             vehicles,
         }
     };
-    let init = || (EgoSlot::default(), Scratch::default());
-    // Every candidate's row goes straight into one buffer: the maps' rows, map by map (the
-    // jobs' order).
-    let mut rows = vec![0.0f64; jobs.len() * n_times];
-    // With one thread the candidates run on the calling thread: handing them to the pool's
-    // only worker and waiting for it costs two thread wake-ups and nothing runs alongside.
-    let mut candidates: Vec<CandidateRisk> = if rayon::current_num_threads() <= 1 {
-        let mut state = init();
-        jobs.iter()
-            .zip(rows.chunks_exact_mut(n_times))
-            .map(|job| evaluate(&mut state, job))
-            .collect()
-    } else {
-        jobs.par_iter()
-            .zip(rows.par_chunks_exact_mut(n_times))
-            .with_min_len(8)
-            .map_init(init, evaluate)
-            .collect()
-    };
-    let per_map = accels.len() * n_times;
-    let mut maps: Vec<RiskMap> = targets
-        .iter()
-        .zip(rows.chunks(per_map))
-        .map(|(t, risk)| RiskMap {
-            lateral: t.lateral,
-            target_y_m: t.target_y_m,
-            risk: risk.to_vec(),
-            n_times,
-        })
-        .collect();
-    let mut in_union: Vec<u64> = in_union;
-    let mut out_of_reach: Vec<u64> = out_of_reach;
-    if scene.others.iter().any(SceneVehicle::is_multimodal) {
-        // A vehicle's risk is the probability-weighted risk of its modes, and so is its
-        // probability of contact: the modes' paths as weighted draws.
-        let draws = crate::uncertain::mode_draws(scene, &[], 0, 0);
-        let e = assess_draws(scene, &draws, config)?;
-        for (c, (i, p)) in candidates
-            .iter_mut()
-            .zip(e.collision_probability.iter().enumerate())
-        {
-            c.collision_probability = *p;
-            c.collision_probability_ahead = e.collision_probability_ahead[i];
-            let (m, a) = (i / accels.len(), i % accels.len());
-            let row = &e.maps[m].risk[a * n_times..(a + 1) * n_times];
-            (c.max_risk, c.risk_rise, c.mean_risk) = row_summary(row);
-        }
-        maps = e.maps;
-        (in_union, out_of_reach) = (e.in_union, e.out_of_reach);
-    }
+    let (maps, candidates, in_union, out_of_reach) =
+        if scene.others.iter().any(SceneVehicle::is_multimodal) {
+            // A vehicle's risk is the probability-weighted risk of its modes, and so is its
+            // probability of contact: the modes' paths as weighted draws. What each candidate
+            // meets under the most probable paths comes from the same passes.
+            let draws = crate::uncertain::mode_draws(scene, &[], 0, 0);
+            let (e, vehicles) = draws_impl(scene, &draws, config, Outputs::MapsAndVehicles)?;
+            let per_map = accels.len() * n_times;
+            let candidates = vehicles
+                .into_iter()
+                .enumerate()
+                .map(|(i, vehicles)| {
+                    let (m, a) = (i / accels.len(), i % accels.len());
+                    let row = &e.maps[m].risk[a * n_times..(a + 1) * n_times];
+                    debug_assert_eq!(e.maps[m].risk.len(), per_map);
+                    let p = (e.collision_probability[i], e.collision_probability_ahead[i]);
+                    candidate(i, row, vehicles, p)
+                })
+                .collect();
+            (e.maps, candidates, e.in_union, e.out_of_reach)
+        } else {
+            let others = PreparedOthers::new(scene, config, &grid);
+            let ego_size = scene.ego.size_or(config.default_size);
+            let (laterals, jobs) = candidate_grid(scene, &targets, &accels, &grid);
+            let envelope = ego_envelope(scene, config, &laterals, &grid);
+            let (relevant, left_out) = relevant_vehicles(&envelope, &[&others], &grid, config);
+            let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
+            let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
+            let ctx = Context::new(grid, config, &others, relevant);
+            let ego = &scene.ego;
+            let ahead_ids: Vec<u64> = scene
+                .others
+                .iter()
+                .filter(|v| v.state.x_m > ego.state.x_m)
+                .map(|v| v.id)
+                .collect();
+            let evaluate =
+                |(slot, buffers): &mut (EgoSlot, Scratch),
+                 (i, (&(m, accel), row)): (usize, (&(usize, f64), &mut [f64]))| {
+                    let track = ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config);
+                    let vehicles = ctx.evaluate(track, buffers, row);
+                    // Under the mean prediction a contact is certain or excluded.
+                    let contact = |ahead_only: bool| {
+                        let touches = vehicles
+                            .iter()
+                            .any(|v| v.collides && (!ahead_only || ahead_ids.contains(&v.id)));
+                        if touches { 1.0 } else { 0.0 }
+                    };
+                    let p = (contact(false), contact(true));
+                    candidate(i, row, vehicles, p)
+                };
+            let init = || (EgoSlot::default(), Scratch::default());
+            // Every candidate's row goes straight into one buffer: the maps' rows, map by map
+            // (the jobs' order).
+            let mut rows = vec![0.0f64; jobs.len() * n_times];
+            // With one thread the candidates run on the calling thread: handing them to the
+            // pool's only worker and waiting for it costs two thread wake-ups and nothing runs
+            // alongside.
+            let candidates: Vec<CandidateRisk> = if rayon::current_num_threads() <= 1 {
+                let mut state = init();
+                jobs.iter()
+                    .zip(rows.chunks_exact_mut(n_times))
+                    .enumerate()
+                    .map(|job| evaluate(&mut state, job))
+                    .collect()
+            } else {
+                jobs.par_iter()
+                    .zip(rows.par_chunks_exact_mut(n_times))
+                    .enumerate()
+                    .with_min_len(8)
+                    .map_init(init, evaluate)
+                    .collect()
+            };
+            let per_map = accels.len() * n_times;
+            let maps: Vec<RiskMap> = targets
+                .iter()
+                .zip(rows.chunks(per_map))
+                .map(|(t, risk)| RiskMap {
+                    lateral: t.lateral,
+                    target_y_m: t.target_y_m,
+                    risk: risk.to_vec(),
+                    n_times,
+                })
+                .collect();
+            (maps, candidates, in_union, out_of_reach)
+        };
     let mut assessment = Assessment {
         time_s: grid.times_s(),
         accel_mps2: accels,
@@ -383,7 +395,7 @@ pub fn assess_draws(
     draws: &Draws,
     config: &RiskConfig,
 ) -> Result<ExpectedAssessment, RiskError> {
-    draws_impl(scene, draws, config, true)
+    Ok(draws_impl(scene, draws, config, Outputs::Maps)?.0)
 }
 
 /// The collision probabilities of [`assess_draws`] alone (per candidate: P(contact),
@@ -394,18 +406,34 @@ pub(crate) fn draw_probabilities(
     draws: &Draws,
     config: &RiskConfig,
 ) -> Result<(Vec<f64>, Vec<f64>), RiskError> {
-    let e = draws_impl(scene, draws, config, false)?;
+    let (e, _) = draws_impl(scene, draws, config, Outputs::Probabilities)?;
     Ok((e.collision_probability, e.collision_probability_ahead))
 }
 
-/// [`assess_draws`]; without `maps` only its collision probabilities are meant (the maps and
-/// risk peaks it returns are then not computed).
+/// What [`draws_impl`] computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outputs {
+    /// The collision probabilities alone (the maps and risk peaks it returns are then not
+    /// computed).
+    Probabilities,
+    /// Everything of [`assess_draws`].
+    Maps,
+    /// [`Self::Maps`] and, per candidate, what [`Context::evaluate`] says of each vehicle in
+    /// the union of the scene's own motion (its most probable paths): from the draw whose
+    /// path is that vehicle's most probable one, or the scene's own motion evaluated once.
+    MapsAndVehicles,
+}
+
+/// [`assess_draws`] with the outputs `outputs`; the per-candidate vehicles are empty unless
+/// [`Outputs::MapsAndVehicles`].
 fn draws_impl(
     scene: &Scene,
     draws: &Draws,
     config: &RiskConfig,
-    maps_wanted: bool,
-) -> Result<ExpectedAssessment, RiskError> {
+    outputs: Outputs,
+) -> Result<(ExpectedAssessment, Vec<Vec<VehicleRisk>>), RiskError> {
+    let maps_wanted = outputs != Outputs::Probabilities;
+    let vehicles_wanted = outputs == Outputs::MapsAndVehicles;
     let samples = draws.scenes.as_slice();
     config.validate()?;
     scene.validate()?;
@@ -448,12 +476,16 @@ fn draws_impl(
     let (relevant, left_out) = relevant_vehicles(&envelope, &motions, &grid, config);
     let in_union = relevant.iter().map(|&i| scene.others[i].id).collect();
     let out_of_reach = left_out.iter().map(|&i| scene.others[i].id).collect();
+    // The vehicles reported per candidate: those in the union of the scene's own motion.
+    let reported = if vehicles_wanted {
+        relevant_vehicles(&envelope, &[&base], &grid, config).0
+    } else {
+        Vec::new()
+    };
     // Per vehicle in the union: its draws with their runs of weights, or the scene's own
     // motion once.
     let once = [(1usize, 1.0f64)];
     let n_scenes = samples.len().max(1);
-    // (draw tracks, runs, offset, ahead of the ego at t0)
-    type VehicleDraws<'d> = (Vec<&'d Track<OtherMotion>>, &'d [(usize, f64)], usize, bool);
     let per_vehicle: Vec<VehicleDraws> = relevant
         .iter()
         .map(|&i| {
@@ -461,13 +493,40 @@ fn draws_impl(
             let n: usize = groups.iter().map(|&(n, _)| n).sum();
             let offset = draws.offsets.get(i).copied().unwrap_or(0) % n_scenes;
             let ahead = scene.others[i].state.x_m > scene.ego.state.x_m;
+            let (id, report) = (scene.others[i].id, reported.contains(&i));
             if n > 0 {
                 let tracks = (0..n)
                     .map(|d| &drawn[(d + offset) % n_scenes].tracks[i])
                     .collect();
-                (tracks, groups, offset, ahead)
+                // The draw on the most probable path, whose pass tells what the scene's own
+                // motion does (the same path makes the same track).
+                let path = scene.others[i].most_probable_path();
+                let own = (0..n).find(|&d| {
+                    samples[(d + offset) % n_scenes].others[i]
+                        .predicted
+                        .as_deref()
+                        == path
+                });
+                let report = report.then_some((own, &base.tracks[i]));
+                VehicleDraws {
+                    tracks,
+                    runs: groups,
+                    offset,
+                    ahead,
+                    id,
+                    report,
+                }
             } else {
-                (vec![&base.tracks[i]], &once[..], 0, ahead)
+                let report = report.then_some((Some(0), &base.tracks[i]));
+                let tracks = vec![&base.tracks[i]];
+                VehicleDraws {
+                    tracks,
+                    runs: &once[..],
+                    offset: 0,
+                    ahead,
+                    id,
+                    report,
+                }
             }
         })
         .collect();
@@ -483,181 +542,229 @@ fn draws_impl(
     let init = || {
         (
             Vec::<EgoSlot>::new(),
-            [vec![0f32; len], vec![0f32; len], vec![0f32; len]],
+            [
+                vec![0f32; len],
+                vec![0f32; len],
+                vec![0f32; len],
+                vec![0f32; len],
+            ],
             vec![0f32; len],
+            Vec::new(),
             Vec::new(),
         )
     };
-    type BlockState = (Vec<EgoSlot>, [Vec<f32>; 3], Vec<f32>, Vec<f32>);
-    let run_block =
-        |(slots, [keep_one, sum_before, scene_before], spatial, temporal): &mut BlockState,
-         block: &[(usize, f64)]| {
-            let nb = block.len();
-            slots.resize_with(nb.max(slots.len()), EgoSlot::default);
-            let tracks: Vec<&Track<EgoCandidate>> = slots
-                .iter_mut()
-                .zip(block)
-                .map(|(slot, &(m, accel))| {
-                    ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
-                })
-                .collect();
-            let rows = if maps_wanted { nb } else { 0 };
-            let mut keep_all = vec![1.0f64; rows * n];
-            let mut no_collision = vec![1.0f64; nb];
-            let mut no_collision_ahead = vec![1.0f64; nb];
-            // Per candidate and scene, and per candidate for the sum over a vehicle's
-            // draws: rows of the padded length, so that the accumulation runs whole
-            // chunks of eight (the lanes past the last sample are never read).
-            let mut scene_keep = vec![1f32; rows * len * n_scenes];
-            let mut mean_keep = vec![0f32; rows * len];
-            let mut vehicle_keep = vec![0f64; rows * n];
-            let mut hits = vec![0usize; nb];
-            let mut vehicle_hits = vec![0f64; nb];
-            // Per candidate: whether every draw of the vehicle touched it so far, and whether
-            // the vehicle is left out (below).
-            let mut every_draw_hit = vec![true; nb];
-            let mut settled = vec![false; nb];
-            let terms = (
-                ctx.step_s.as_slice(),
-                ctx.ttc.contact_tolerance_m as f32,
-                ctx.temporal_no_contact.as_slice(),
-            );
-            for (draws, groups, offset, ahead) in &per_vehicle {
-                vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
-                vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
-                every_draw_hit.iter_mut().for_each(|h| *h = true);
-                // For the probabilities alone, a candidate whose P(contact) and P(contact
-                // ahead) this vehicle can no longer change is left out: both already 1 (a
-                // vehicle ahead touched it in every draw), or P already 1 and the vehicle not
-                // ahead. Its factor would multiply an exact 0.
-                for b in 0..nb {
-                    settled[b] = !maps_wanted
-                        && (no_collision_ahead[b] == 0.0 || (!*ahead && no_collision[b] == 0.0));
-                }
-                // One run of equally weighted draws at a time: the kernel sums its factors,
-                // the run's weight scales the sum.
-                let mut first = 0;
-                for &(count, weight) in groups.iter() {
-                    hits.iter_mut().for_each(|h| *h = 0);
-                    mean_keep.iter_mut().for_each(|v| *v = 0.0);
-                    for (k, other) in draws.iter().enumerate().skip(first).take(count) {
-                        for (b, track) in tracks.iter().enumerate() {
-                            if settled[b] {
-                                continue;
-                            }
-                            let pairs = (&ctx.weights, *track, *other);
-                            let hit = if !maps_wanted {
-                                let pass = pair_pass_contact(pairs.0, pairs.1, pairs.2, terms);
-                                ctx.first_contact(track, other, pass)
-                            } else if draws.len() == 1 {
-                                // Drawn once: its factors 1 - risk_i(t) go into every scene.
-                                let pass = pair_pass_draw(
-                                    pairs.0, pairs.1, pairs.2, terms, keep_one, spatial,
-                                );
-                                let hit = ctx.first_contact(track, other, pass);
-                                if let Some(t) = hit {
-                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                    rescale_pair(temporal, spatial, &ones, keep_one);
-                                }
-                                let mean = &mut mean_keep[b * len..(b + 1) * len];
-                                let scenes =
-                                    &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
-                                accumulate_draw(keep_one, mean, scenes);
-                                hit
-                            } else {
-                                // Scene k holds draw k of every vehicle.
-                                let row = (b * n_scenes + (k + offset) % n_scenes) * len;
-                                let mut sink = DrawSink {
-                                    sum: &mut mean_keep[b * len..(b + 1) * len],
-                                    scene: &mut scene_keep[row..row + len],
-                                    sum_before,
-                                    scene_before,
-                                };
-                                let pass = pair_pass_draw_into(
-                                    pairs.0,
-                                    pairs.1,
-                                    pairs.2,
-                                    terms,
-                                    spatial,
-                                    sink.reborrow(),
-                                );
-                                let hit = ctx.first_contact(track, other, pass);
-                                if let Some(t) = hit {
-                                    temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
-                                    redo_draw(temporal, spatial, sink);
-                                }
-                                hit
-                            };
-                            hits[b] += usize::from(hit.is_some());
-                        }
-                    }
-                    for b in 0..nb {
-                        every_draw_hit[b] &= hits[b] == count;
-                        vehicle_hits[b] += weight * (hits[b] as f64 / count as f64);
-                        if !maps_wanted {
+    type BlockState = (Vec<EgoSlot>, [Vec<f32>; 4], Vec<f32>, Vec<f32>, Vec<usize>);
+    let run_block = |(
+        slots,
+        [keep_one, sum_before, scene_before, lb_sq],
+        spatial,
+        temporal,
+        near,
+    ): &mut BlockState,
+                     block: &[(usize, f64)]| {
+        let nb = block.len();
+        slots.resize_with(nb.max(slots.len()), EgoSlot::default);
+        let tracks: Vec<&Track<EgoCandidate>> = slots
+            .iter_mut()
+            .zip(block)
+            .map(|(slot, &(m, accel))| {
+                ego_track(slot, ego, accel, &laterals[m], ego_size, &grid, config)
+            })
+            .collect();
+        let rows = if maps_wanted { nb } else { 0 };
+        let mut keep_all = vec![1.0f64; rows * n];
+        let mut no_collision = vec![1.0f64; nb];
+        let mut no_collision_ahead = vec![1.0f64; nb];
+        // Per candidate and scene, and per candidate for the sum over a vehicle's
+        // draws: rows of the padded length, so that the accumulation runs whole
+        // chunks of eight (the lanes past the last sample are never read).
+        let mut scene_keep = vec![1f32; rows * len * n_scenes];
+        let mut mean_keep = vec![0f32; rows * len];
+        let mut vehicle_keep = vec![0f64; rows * n];
+        let mut hits = vec![0usize; nb];
+        let mut vehicle_hits = vec![0f64; nb];
+        // Per candidate: whether every draw of the vehicle touched it so far, and whether
+        // the vehicle is left out (below).
+        let mut every_draw_hit = vec![true; nb];
+        let mut settled = vec![false; nb];
+        let mut vehicles: Vec<Vec<VehicleRisk>> = vec![Vec::new(); nb];
+        let terms = (
+            ctx.step_s.as_slice(),
+            ctx.ttc.contact_tolerance_m as f32,
+            ctx.temporal_no_contact.as_slice(),
+        );
+        for v in &per_vehicle {
+            let (draws, groups, offset, ahead) = (&v.tracks, v.runs, v.offset, &v.ahead);
+            let own = v.report.and_then(|(own, _)| own);
+            vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
+            vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
+            every_draw_hit.iter_mut().for_each(|h| *h = true);
+            // For the probabilities alone, a candidate whose P(contact) and P(contact
+            // ahead) this vehicle can no longer change is left out: both already 1 (a
+            // vehicle ahead touched it in every draw), or P already 1 and the vehicle not
+            // ahead. Its factor would multiply an exact 0.
+            for b in 0..nb {
+                settled[b] = !maps_wanted
+                    && (no_collision_ahead[b] == 0.0 || (!*ahead && no_collision[b] == 0.0));
+            }
+            // One run of equally weighted draws at a time: the kernel sums its factors,
+            // the run's weight scales the sum.
+            let mut first = 0;
+            for &(count, weight) in groups.iter() {
+                hits.iter_mut().for_each(|h| *h = 0);
+                mean_keep.iter_mut().for_each(|v| *v = 0.0);
+                for (k, other) in draws.iter().enumerate().skip(first).take(count) {
+                    for (b, track) in tracks.iter().enumerate() {
+                        if settled[b] {
                             continue;
                         }
-                        let (keep, mean) = (
-                            &mut vehicle_keep[b * n..(b + 1) * n],
-                            &mean_keep[b * len..b * len + n],
-                        );
-                        let count = count as f64;
-                        for (a, &s) in keep.iter_mut().zip(mean) {
-                            *a += weight * (f64::from(s) / count);
+                        let pairs = (&ctx.weights, *track, *other);
+                        let report = own == Some(k);
+                        let lb = report.then_some(lb_sq.as_mut_slice());
+                        let (hit, pass) = if !maps_wanted {
+                            let pass = pair_pass_contact(pairs.0, pairs.1, pairs.2, terms);
+                            (ctx.first_contact(track, other, pass), pass)
+                        } else if draws.len() == 1 {
+                            // Drawn once: its factors 1 - risk_i(t) go into every scene.
+                            let pass = pair_pass_draw(
+                                pairs.0, pairs.1, pairs.2, terms, keep_one, spatial, lb,
+                            );
+                            let hit = ctx.first_contact(track, other, pass);
+                            if let Some(t) = hit {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                rescale_pair(temporal, spatial, &ones, keep_one);
+                            }
+                            let mean = &mut mean_keep[b * len..(b + 1) * len];
+                            let scenes =
+                                &mut scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes];
+                            accumulate_draw(keep_one, mean, scenes);
+                            (hit, pass)
+                        } else {
+                            // Scene k holds draw k of every vehicle.
+                            let row = (b * n_scenes + (k + offset) % n_scenes) * len;
+                            let mut sink = DrawSink {
+                                sum: &mut mean_keep[b * len..(b + 1) * len],
+                                scene: &mut scene_keep[row..row + len],
+                                sum_before,
+                                scene_before,
+                            };
+                            let pass = pair_pass_draw_into(
+                                pairs.0,
+                                pairs.1,
+                                pairs.2,
+                                terms,
+                                spatial,
+                                sink.reborrow(),
+                                lb,
+                            );
+                            let hit = ctx.first_contact(track, other, pass);
+                            if let Some(t) = hit {
+                                temporal_terms(&ctx.weights, t, &ctx.times_s, len, temporal);
+                                redo_draw(temporal, spatial, sink);
+                            }
+                            (hit, pass)
+                        };
+                        hits[b] += usize::from(hit.is_some());
+                        if report {
+                            vehicles[b].push(ctx.vehicle_risk(
+                                track,
+                                (other, v.id),
+                                hit,
+                                pass,
+                                lb_sq,
+                                near,
+                            ));
                         }
                     }
-                    first += count;
                 }
                 for b in 0..nb {
-                    if maps_wanted {
-                        let (keep, vehicle) = (
-                            &mut keep_all[b * n..(b + 1) * n],
-                            &vehicle_keep[b * n..(b + 1) * n],
-                        );
-                        for (a, &s) in keep.iter_mut().zip(vehicle) {
-                            *a *= s;
-                        }
-                    }
-                    if settled[b] {
+                    every_draw_hit[b] &= hits[b] == count;
+                    vehicle_hits[b] += weight * (hits[b] as f64 / count as f64);
+                    if !maps_wanted {
                         continue;
                     }
-                    // Every draw of every run touched: P_i is 1 exactly, whatever the rounding
-                    // of the runs' weights.
-                    let miss = if every_draw_hit[b] {
-                        0.0
-                    } else {
-                        (1.0 - vehicle_hits[b]).max(0.0)
-                    };
-                    no_collision[b] *= miss;
-                    if *ahead {
-                        no_collision_ahead[b] *= miss;
+                    let (keep, mean) = (
+                        &mut vehicle_keep[b * n..(b + 1) * n],
+                        &mean_keep[b * len..b * len + n],
+                    );
+                    let count = count as f64;
+                    for (a, &s) in keep.iter_mut().zip(mean) {
+                        *a += weight * (f64::from(s) / count);
                     }
                 }
+                first += count;
             }
-            (0..nb)
-                .map(|b| {
-                    let (p, p_ahead) = (1.0 - no_collision[b], 1.0 - no_collision_ahead[b]);
-                    if !maps_wanted {
-                        return (vec![0.0; n], 0.0, p, p_ahead);
+            // A reported vehicle none of whose draws is on its most probable path: that
+            // path's own pass, for the report alone.
+            if let Some((None, own_track)) = v.report {
+                for (b, track) in tracks.iter().enumerate() {
+                    let w = &ctx.weights;
+                    let lb = Some(lb_sq.as_mut_slice());
+                    let pass = pair_pass_draw(w, track, own_track, terms, keep_one, spatial, lb);
+                    let hit = ctx.first_contact(track, own_track, pass);
+                    vehicles[b].push(ctx.vehicle_risk(
+                        track,
+                        (own_track, v.id),
+                        hit,
+                        pass,
+                        lb_sq,
+                        near,
+                    ));
+                }
+            }
+            for b in 0..nb {
+                if maps_wanted {
+                    let (keep, vehicle) = (
+                        &mut keep_all[b * n..(b + 1) * n],
+                        &vehicle_keep[b * n..(b + 1) * n],
+                    );
+                    for (a, &s) in keep.iter_mut().zip(vehicle) {
+                        *a *= s;
                     }
-                    let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
-                        .iter()
-                        .map(|&k| (1.0 - k).clamp(0.0, 1.0))
-                        .collect();
-                    // max_t (1 - keep) is 1 - min_t keep (both monotone, so the same
-                    // value as clamping every sample).
-                    let expected_max = scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes]
-                        .chunks_exact(len)
-                        .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
-                        .sum::<f64>()
-                        / n_scenes as f64;
-                    (row, expected_max, p, p_ahead)
-                })
-                .collect()
-        };
+                }
+                if settled[b] {
+                    continue;
+                }
+                // Every draw of every run touched: P_i is 1 exactly, whatever the rounding
+                // of the runs' weights.
+                let miss = if every_draw_hit[b] {
+                    0.0
+                } else {
+                    (1.0 - vehicle_hits[b]).max(0.0)
+                };
+                no_collision[b] *= miss;
+                if *ahead {
+                    no_collision_ahead[b] *= miss;
+                }
+            }
+        }
+        vehicles
+            .into_iter()
+            .enumerate()
+            .map(|(b, vehicles)| {
+                let (p, p_ahead) = (1.0 - no_collision[b], 1.0 - no_collision_ahead[b]);
+                if !maps_wanted {
+                    return (vec![0.0; n], 0.0, p, p_ahead, vehicles);
+                }
+                let row: Vec<f64> = keep_all[b * n..(b + 1) * n]
+                    .iter()
+                    .map(|&k| (1.0 - k).clamp(0.0, 1.0))
+                    .collect();
+                // max_t (1 - keep) is 1 - min_t keep (both monotone, so the same
+                // value as clamping every sample).
+                let expected_max = scene_keep[b * len * n_scenes..(b + 1) * len * n_scenes]
+                    .chunks_exact(len)
+                    .map(|keep| (1.0 - f64::from(min_of(&keep[..n]))).clamp(0.0, 1.0))
+                    .sum::<f64>()
+                    / n_scenes as f64;
+                (row, expected_max, p, p_ahead, vehicles)
+            })
+            .collect()
+    };
     // With one thread the blocks run on the calling thread (see `assess`).
-    // Per candidate: E[Risk(t)] row, E[max_t Risk(t)], P(contact), P(contact ahead).
-    type CandidateResult = (Vec<f64>, f64, f64, f64);
+    // Per candidate: E[Risk(t)] row, E[max_t Risk(t)], P(contact), P(contact ahead), the
+    // reported vehicles.
+    type CandidateResult = (Vec<f64>, f64, f64, f64, Vec<VehicleRisk>);
     let blocks: Vec<Vec<CandidateResult>> = if rayon::current_num_threads() <= 1 {
         let mut state = init();
         jobs.chunks(BLOCK)
@@ -680,14 +787,18 @@ fn draws_impl(
     let mut expected_max_risk = Vec::with_capacity(jobs.len());
     let mut collision_probability = Vec::with_capacity(jobs.len());
     let mut collision_probability_ahead = Vec::with_capacity(jobs.len());
-    for ((m, _), (row, expected_max, p, p_ahead)) in jobs.iter().zip(results) {
+    let mut vehicles = Vec::with_capacity(if vehicles_wanted { jobs.len() } else { 0 });
+    for ((m, _), (row, expected_max, p, p_ahead, v)) in jobs.iter().zip(results) {
         collision_probability_ahead.push(p_ahead);
         max_expected_risk.push(row.iter().fold(0.0, |m, &r| if r > m { r } else { m }));
         expected_max_risk.push(expected_max);
         maps[*m].risk.extend_from_slice(&row);
         collision_probability.push(p);
+        if vehicles_wanted {
+            vehicles.push(v);
+        }
     }
-    Ok(ExpectedAssessment {
+    let e = ExpectedAssessment {
         samples: samples.len(),
         maps,
         max_expected_risk,
@@ -696,5 +807,23 @@ fn draws_impl(
         collision_probability_ahead,
         in_union,
         out_of_reach,
-    })
+    };
+    Ok((e, vehicles))
+}
+
+/// One vehicle of [`draws_impl`]'s union.
+struct VehicleDraws<'d> {
+    /// Its draws' tracks, in order (the scene's own motion once for a vehicle not drawn).
+    tracks: Vec<&'d Track<OtherMotion>>,
+    /// Its runs of equally weighted draws, `(count, weight)`.
+    runs: &'d [(usize, f64)],
+    /// The scene its draw 0 is in (see [`Draws::offsets`]).
+    offset: usize,
+    /// Whether it is ahead of the ego at t0.
+    ahead: bool,
+    /// Its scene id.
+    id: u64,
+    /// With the reported vehicles: the draw on its most probable path (none: no draw is)
+    /// and the track of that path.
+    report: Option<(Option<usize>, &'d Track<OtherMotion>)>,
 }

@@ -115,6 +115,37 @@ impl<'a> Context<'a> {
             .and_then(|j| time_to_collision_from(&self.grid, ego, other, &self.ttc, j).0)
     }
 
+    /// What one pair's pass (with the margin norms, `lb_sq_m2`) and first contact `hit` say
+    /// of the vehicle `(other, id)`: its TTC, contact and minimum distance to the candidate.
+    pub(crate) fn vehicle_risk(
+        &self,
+        ego: &Track<EgoCandidate>,
+        (other, id): (&Track<OtherMotion>, u64),
+        hit: Option<f64>,
+        pass: PairPass,
+        lb_sq_m2: &[f32],
+        candidates: &mut Vec<usize>,
+    ) -> VehicleRisk {
+        let min_distance_m = if hit.is_some() {
+            0.0
+        } else {
+            min_distance(
+                ego,
+                other,
+                lb_sq_m2,
+                self.grid.len(),
+                (pass.min_lb_sq_m2, pass.min_lb_at),
+                candidates,
+            )
+        };
+        VehicleRisk {
+            id,
+            ttc_s: hit.unwrap_or(self.grid.horizon_s()),
+            collides: hit.is_some(),
+            min_distance_m,
+        }
+    }
+
     /// Union risk over the time grid (into `row`, one value per sample) and the per-vehicle
     /// summaries (the vehicles in the union, in scene order) of one candidate.
     pub(crate) fn evaluate(
@@ -165,24 +196,7 @@ impl<'a> Context<'a> {
                 rescale_pair(temporal, spatial, keep, keep_out);
             }
             std::mem::swap(keep, keep_out);
-            let min_distance_m = if hit.is_some() {
-                0.0
-            } else {
-                min_distance(
-                    ego,
-                    other,
-                    lb_sq_m2,
-                    n,
-                    (pass.min_lb_sq_m2, pass.min_lb_at),
-                    candidates,
-                )
-            };
-            vehicles.push(VehicleRisk {
-                id,
-                ttc_s: hit.unwrap_or(grid.horizon_s()),
-                collides: hit.is_some(),
-                min_distance_m,
-            });
+            vehicles.push(self.vehicle_risk(ego, (other, id), hit, pass, lb_sq_m2, candidates));
         }
         for (r, &k) in row.iter_mut().zip(&keep[..n]) {
             *r = 1.0 - f64::from(k);

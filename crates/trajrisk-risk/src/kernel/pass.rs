@@ -95,9 +95,9 @@ pub(crate) fn pair_pass(
     )
 }
 
-/// [`pair_pass`] for the draws of the uncertainty-aware mode, which need no minimum distance
-/// ([`PairPass::min_lb_sq_m2`] is infinite): the factors `1 - risk_i(t_j)` of a pair that
-/// does not touch go to `keep_out`.
+/// [`pair_pass`] for the draws of the uncertainty-aware mode: the factors `1 - risk_i(t_j)`
+/// of a pair that does not touch go to `keep_out`. The margin norms of the minimum distance
+/// go to `lb_sq_m2` when given (else [`PairPass::min_lb_sq_m2`] is infinite).
 #[multiversion::multiversion(targets(
     "x86_64+avx512f+avx512vl+avx2+fma",
     "x86_64+avx2+fma",
@@ -110,17 +110,16 @@ pub(crate) fn pair_pass_draw(
     (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
     keep_out: &mut [f32],
     spatial: &mut [f32],
+    lb_sq_m2: Option<&mut [f32]>,
 ) -> PairPass {
+    const FMA: bool = multiversion::target::target_cfg_f!(target_feature = "fma");
     let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..n_chunks(ego, other)];
-    pair_pass_impl::<false, true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
-        w,
-        ego,
-        other,
-        (step_s, tolerance_m, temporal),
-        spatial,
-        &mut [],
-        |c, f| keep_out[c] = *f,
-    )
+    let terms = (step_s, tolerance_m, temporal);
+    let factors = |c: usize, f: &[f32; 8]| keep_out[c] = *f;
+    match lb_sq_m2 {
+        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, factors),
+        None => pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], factors),
+    }
 }
 
 /// Where one draw of a vehicle goes in the uncertainty-aware mode: the sum over the vehicle's
@@ -148,7 +147,8 @@ impl DrawSink<'_> {
 
 /// [`pair_pass_draw`] with the factors of a pair that does not touch accumulated at once into
 /// `sink` (`sum += f`, `scene *= f`, the same arithmetic as [`accumulate_draws`], draw by
-/// draw), for a vehicle whose draws each belong to one scene.
+/// draw), for a vehicle whose draws each belong to one scene; the margin norms to `lb_sq_m2`
+/// when given.
 #[multiversion::multiversion(targets(
     "x86_64+avx512f+avx512vl+avx2+fma",
     "x86_64+avx2+fma",
@@ -161,27 +161,26 @@ pub(crate) fn pair_pass_draw_into(
     (step_s, tolerance_m, temporal): (&[f32], f32, &[f32]),
     spatial: &mut [f32],
     sink: DrawSink<'_>,
+    lb_sq_m2: Option<&mut [f32]>,
 ) -> PairPass {
+    const FMA: bool = multiversion::target::target_cfg_f!(target_feature = "fma");
     let nc = n_chunks(ego, other);
     let sum = &mut sink.sum.as_chunks_mut::<8>().0[..nc];
     let scene = &mut sink.scene.as_chunks_mut::<8>().0[..nc];
     let sum_before = &mut sink.sum_before.as_chunks_mut::<8>().0[..nc];
     let scene_before = &mut sink.scene_before.as_chunks_mut::<8>().0[..nc];
-    pair_pass_impl::<false, true, { multiversion::target::target_cfg_f!(target_feature = "fma") }>(
-        w,
-        ego,
-        other,
-        (step_s, tolerance_m, temporal),
-        spatial,
-        &mut [],
-        // Whole chunks by value: no aliasing for the compiler to fear, so each is one vector.
-        |c, f| {
-            let (s, r) = (sum[c], scene[c]);
-            (sum_before[c], scene_before[c]) = (s, r);
-            sum[c] = std::array::from_fn(|l| s[l] + f[l]);
-            scene[c] = std::array::from_fn(|l| r[l] * f[l]);
-        },
-    )
+    let terms = (step_s, tolerance_m, temporal);
+    // Whole chunks by value: no aliasing for the compiler to fear, so each is one vector.
+    let factors = |c: usize, f: &[f32; 8]| {
+        let (s, r) = (sum[c], scene[c]);
+        (sum_before[c], scene_before[c]) = (s, r);
+        sum[c] = std::array::from_fn(|l| s[l] + f[l]);
+        scene[c] = std::array::from_fn(|l| r[l] * f[l]);
+    };
+    match lb_sq_m2 {
+        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, factors),
+        None => pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], factors),
+    }
 }
 
 /// The certificate of [`pair_pass_draw`] alone, for draws that only count contacts

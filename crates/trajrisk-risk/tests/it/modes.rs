@@ -210,3 +210,49 @@ fn a_vehicle_risk_is_the_probability_weighted_risk_of_its_modes() {
         }
     }
 }
+
+#[test]
+fn what_a_candidate_meets_under_the_most_probable_paths_is_that_of_those_paths_alone() {
+    // Oracle: the unimodal scene whose vehicles follow their most probable paths. Each
+    // candidate's vehicles (TTC, contact, minimum distance) and first contact in the mixture
+    // must be those, whether the most probable mode comes first or last; a vehicle with one
+    // path and one out of every slot take part too.
+    let config = RiskConfig::default();
+    let mut s = cut_in(0.7);
+    let leader = vehicle(4, "ef", 30.0, 6.0, 28.0);
+    let mut braking = leader.clone();
+    braking.modes = Some(vec![
+        mode(0.25, path(|t| [30.0 + 28.0 * t - 2.0 * t * t, 6.0])),
+        mode(0.6, path(|t| [30.0 + 28.0 * t, 6.0])),
+        mode(0.15, path(|t| [30.0 + 28.0 * t, 6.0 + 0.5 * t])),
+    ]);
+    let mut far = vehicle(5, "rff", 120.0, 2.0, 25.0);
+    far.slot = None;
+    far.predicted = Some(path(|t| [120.0 + 25.0 * t, 2.0]));
+    s.others.extend([braking, far]);
+    s.validate().unwrap();
+    let mut paths = s.clone();
+    for v in &mut paths.others {
+        v.predicted = v.most_probable_path().map(<[_]>::to_vec);
+        v.modes = None;
+    }
+    let (mixture, alone) = (
+        assess(&s, &config).unwrap(),
+        assess(&paths, &config).unwrap(),
+    );
+    assert_eq!(mixture.candidates.len(), alone.candidates.len());
+    let mut contacts = 0;
+    for (a, b) in mixture.candidates.iter().zip(&alone.candidates) {
+        assert_eq!(a.vehicles, b.vehicles, "{:?} {}", a.lateral, a.accel_mps2);
+        assert_eq!(
+            (a.first_contact_s, a.first_contact_id),
+            (b.first_contact_s, b.first_contact_id)
+        );
+        contacts += usize::from(a.first_contact_s.is_some());
+    }
+    // Both kinds of candidate are there: some touch the car cutting in, some do not.
+    assert!(
+        contacts > 0 && contacts < mixture.candidates.len(),
+        "{contacts}"
+    );
+}
