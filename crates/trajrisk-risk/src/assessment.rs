@@ -458,12 +458,13 @@ fn draws_impl(
     }
     let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
     let base = PreparedOthers::new(scene, config, &grid);
-    // The draws' splines and tracks (a tenth of the work at K = 100) on every thread too.
+    // The draws' splines and tracks (a tenth of the work at K = 100) on every thread too, one
+    // scene a job (a scene of modes has only a few).
     let prepare = |s: &Scene| PreparedOthers::new(s, config, &grid);
     let drawn: Vec<PreparedOthers> = if rayon::current_num_threads() <= 1 {
         samples.iter().map(prepare).collect()
     } else {
-        samples.par_iter().with_min_len(4).map(prepare).collect()
+        samples.par_iter().map(prepare).collect()
     };
     let lanes = scene.lanes_y_m.as_deref().unwrap_or(&config.lanes_y_m);
     let targets = lateral_targets(scene.ego.state.y_m, lanes, config.max_lane_change_m);

@@ -32,15 +32,22 @@ struct Mode<'a> {
     law: Option<Prediction>,
 }
 
-/// The modes of `v`: the scene's, or `predicted` with `law` as one mode of probability 1.
-fn modes_of<'a>(v: &'a SceneVehicle, law: Option<&Prediction>, step_s: f64) -> Vec<Mode<'a>> {
+/// The modes of `v`: the scene's, or `predicted` with `law` as one mode of probability 1;
+/// the scene's modes' laws only `with_laws` (draws around the paths; else the paths alone are
+/// drawn).
+fn modes_of<'a>(
+    v: &'a SceneVehicle,
+    law: Option<&Prediction>,
+    step_s: f64,
+    with_laws: bool,
+) -> Vec<Mode<'a>> {
     match (&v.modes, &v.predicted) {
         (Some(modes), _) => modes
             .iter()
             .map(|m| Mode {
                 probability: m.probability,
                 path: &m.predicted,
-                law: m.law(step_s),
+                law: if with_laws { m.law(step_s) } else { None },
             })
             .collect(),
         (None, Some(path)) => vec![Mode {
@@ -93,7 +100,7 @@ pub fn mode_draws(scene: &Scene, laws: &[Option<Prediction>], k: usize, seed: u6
         .others
         .iter()
         .enumerate()
-        .map(|(i, v)| modes_of(v, laws.get(i).and_then(Option::as_ref), scene.step_s))
+        .map(|(i, v)| modes_of(v, laws.get(i).and_then(Option::as_ref), scene.step_s, k > 0))
         .collect();
     // Per vehicle: its draws, one entry per draw (the mode it comes from), and its runs.
     let mut plan: Vec<Vec<usize>> = Vec::with_capacity(modes.len());
