@@ -115,10 +115,16 @@ pub(crate) fn pair_pass_draw(
     const FMA: bool = multiversion::target::target_cfg_f!(target_feature = "fma");
     let keep_out = &mut keep_out.as_chunks_mut::<8>().0[..n_chunks(ego, other)];
     let terms = (step_s, tolerance_m, temporal);
-    let factors = |c: usize, f: &[f32; 8]| keep_out[c] = *f;
+    // One closure per instantiation, so that each is inlined into its pass.
     match lb_sq_m2 {
-        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, factors),
-        None => pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], factors),
+        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, |c, f| {
+            keep_out[c] = *f;
+        }),
+        None => {
+            pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], |c, f| {
+                keep_out[c] = *f;
+            })
+        }
     }
 }
 
@@ -171,15 +177,28 @@ pub(crate) fn pair_pass_draw_into(
     let scene_before = &mut sink.scene_before.as_chunks_mut::<8>().0[..nc];
     let terms = (step_s, tolerance_m, temporal);
     // Whole chunks by value: no aliasing for the compiler to fear, so each is one vector.
-    let factors = |c: usize, f: &[f32; 8]| {
+    #[inline(always)]
+    fn add(
+        c: usize,
+        f: &[f32; 8],
+        [sum, scene, sum_before, scene_before]: &mut [&mut [[f32; 8]]; 4],
+    ) {
         let (s, r) = (sum[c], scene[c]);
         (sum_before[c], scene_before[c]) = (s, r);
         sum[c] = std::array::from_fn(|l| s[l] + f[l]);
         scene[c] = std::array::from_fn(|l| r[l] * f[l]);
-    };
+    }
+    let mut rows = [sum, scene, sum_before, scene_before];
+    // One closure per instantiation, so that each is inlined into its pass.
     match lb_sq_m2 {
-        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, factors),
-        None => pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], factors),
+        Some(lb) => pair_pass_impl::<true, true, FMA>(w, ego, other, terms, spatial, lb, |c, f| {
+            add(c, f, &mut rows);
+        }),
+        None => {
+            pair_pass_impl::<false, true, FMA>(w, ego, other, terms, spatial, &mut [], |c, f| {
+                add(c, f, &mut rows);
+            })
+        }
     }
 }
 
