@@ -195,14 +195,12 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             // meets under the most probable paths comes from the same passes.
             let draws = crate::uncertain::mode_draws(scene, &[], 0, 0);
             let (e, vehicles) = draws_impl(scene, &draws, config, Outputs::MapsAndVehicles)?;
-            let per_map = accels.len() * n_times;
             let candidates = vehicles
                 .into_iter()
                 .enumerate()
                 .map(|(i, vehicles)| {
                     let (m, a) = (i / accels.len(), i % accels.len());
                     let row = &e.maps[m].risk[a * n_times..(a + 1) * n_times];
-                    debug_assert_eq!(e.maps[m].risk.len(), per_map);
                     let p = (e.collision_probability[i], e.collision_probability_ahead[i]);
                     candidate(i, row, vehicles, p)
                 })
@@ -420,7 +418,8 @@ enum Outputs {
     Maps,
     /// [`Self::Maps`] and, per candidate, what [`Context::evaluate`] says of each vehicle in
     /// the union of the scene's own motion (its most probable paths): from the draw whose
-    /// path is that vehicle's most probable one, or the scene's own motion evaluated once.
+    /// path is that vehicle's most probable one (the draws must hold it, as the modes' own
+    /// paths do; else [`RiskError::Samples`]), or the scene's own motion evaluated once.
     MapsAndVehicles,
 }
 
@@ -487,7 +486,7 @@ fn draws_impl(
     // motion once.
     let once = [(1usize, 1.0f64)];
     let n_scenes = samples.len().max(1);
-    let per_vehicle: Vec<VehicleDraws> = relevant
+    let per_vehicle = relevant
         .iter()
         .map(|&i| {
             let groups = draws.groups[i].as_slice();
@@ -501,36 +500,38 @@ fn draws_impl(
                     .collect();
                 // The draw on the most probable path, whose pass tells what the scene's own
                 // motion does (the same path makes the same track).
-                let path = scene.others[i].most_probable_path();
-                let own = (0..n).find(|&d| {
-                    samples[(d + offset) % n_scenes].others[i]
-                        .predicted
-                        .as_deref()
-                        == path
-                });
-                let report = report.then_some((own, &base.tracks[i]));
-                VehicleDraws {
+                let report = if report {
+                    let path = scene.others[i].most_probable_path();
+                    let own = (0..n).find(|&d| {
+                        samples[(d + offset) % n_scenes].others[i]
+                            .predicted
+                            .as_deref()
+                            == path
+                    });
+                    Some(own.ok_or(RiskError::Samples)?)
+                } else {
+                    None
+                };
+                Ok(VehicleDraws {
                     tracks,
                     runs: groups,
                     offset,
                     ahead,
                     id,
                     report,
-                }
+                })
             } else {
-                let report = report.then_some((Some(0), &base.tracks[i]));
-                let tracks = vec![&base.tracks[i]];
-                VehicleDraws {
-                    tracks,
+                Ok(VehicleDraws {
+                    tracks: vec![&base.tracks[i]],
                     runs: &once[..],
                     offset: 0,
                     ahead,
                     id,
-                    report,
-                }
+                    report: report.then_some(0),
+                })
             }
         })
-        .collect();
+        .collect::<Result<Vec<VehicleDraws>, RiskError>>()?;
     let ctx = Context::new(grid, config, &base, relevant);
     let ego = &scene.ego;
     let n = grid.len();
@@ -596,7 +597,6 @@ fn draws_impl(
         );
         for v in &per_vehicle {
             let (draws, groups, offset, ahead) = (&v.tracks, v.runs, v.offset, &v.ahead);
-            let own = v.report.and_then(|(own, _)| own);
             vehicle_keep.iter_mut().for_each(|v| *v = 0.0);
             vehicle_hits.iter_mut().for_each(|h| *h = 0.0);
             every_draw_hit.iter_mut().for_each(|h| *h = true);
@@ -620,7 +620,7 @@ fn draws_impl(
                             continue;
                         }
                         let pairs = (&ctx.weights, *track, *other);
-                        let report = own == Some(k);
+                        let report = v.report == Some(k);
                         let lb = report.then_some(lb_sq.as_mut_slice());
                         let (hit, pass) = if !maps_wanted {
                             let pass = pair_pass_contact(pairs.0, pairs.1, pairs.2, terms);
@@ -694,24 +694,6 @@ fn draws_impl(
                     }
                 }
                 first += count;
-            }
-            // A reported vehicle none of whose draws is on its most probable path: that
-            // path's own pass, for the report alone.
-            if let Some((None, own_track)) = v.report {
-                for (b, track) in tracks.iter().enumerate() {
-                    let w = &ctx.weights;
-                    let lb = Some(lb_sq.as_mut_slice());
-                    let pass = pair_pass_draw(w, track, own_track, terms, keep_one, spatial, lb);
-                    let hit = ctx.first_contact(track, own_track, pass);
-                    vehicles[b].push(ctx.vehicle_risk(
-                        track,
-                        (own_track, v.id),
-                        hit,
-                        pass,
-                        lb_sq,
-                        near,
-                    ));
-                }
             }
             for b in 0..nb {
                 if maps_wanted {
@@ -824,7 +806,6 @@ struct VehicleDraws<'d> {
     ahead: bool,
     /// Its scene id.
     id: u64,
-    /// With the reported vehicles: the draw on its most probable path (none: no draw is)
-    /// and the track of that path.
-    report: Option<(Option<usize>, &'d Track<OtherMotion>)>,
+    /// With the reported vehicles: the draw on its most probable path.
+    report: Option<usize>,
 }
