@@ -42,7 +42,7 @@ fn model_benches(c: &mut Criterion) {
         let idx: Vec<usize> = (0..n).collect();
         c.bench_function(&format!("infer_batch{n}"), |b| {
             b.iter(|| {
-                engine.forward_visit(&params, &norm, &arrays, &idx, |_, ws, _| {
+                engine.forward_visit(&params, &norm, &arrays, &idx, 0.0, |_, ws, _| {
                     black_box(ws);
                 })
             })

@@ -60,10 +60,10 @@ fn main() {
     );
     let mut inf = Engine::new(&config, 12, 6);
     let idx12: Vec<usize> = (0..12).collect();
-    inf.forward_visit(&params, &norm, &s.arrays(), &idx12, |_, _, _| {});
+    inf.forward_visit(&params, &norm, &s.arrays(), &idx12, 0.0, |_, _, _| {});
     let before = ALLOCS.load(Ordering::Relaxed);
     for _ in 0..5 {
-        inf.forward_visit(&params, &norm, &s.arrays(), &idx12, |_, _, _| {});
+        inf.forward_visit(&params, &norm, &s.arrays(), &idx12, 0.0, |_, _, _| {});
     }
     println!(
         "allocations per scene-12 inference: {}",

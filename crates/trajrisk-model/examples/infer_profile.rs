@@ -26,7 +26,7 @@ fn main() {
         let params = engine.model.init_params(0);
         let start = std::time::Instant::now();
         for _ in 0..iters {
-            engine.forward_visit(&params, &norm, &s.arrays(), &idx, |_, _, _| {});
+            engine.forward_visit(&params, &norm, &s.arrays(), &idx, 0.0, |_, _, _| {});
         }
         println!(
             "{:.3} ms per batch of {n}",

@@ -91,7 +91,7 @@ pub fn run(config: &ModelConfig, train: &TrainConfig, opts: BenchOptions) -> Ben
         let mut engine = Engine::new(config, n, shard);
         let idx: Vec<usize> = (0..n).collect();
         median_s(
-            || engine.forward_visit(&params, &norm, &arrays, &idx, |_, _, _| {}),
+            || engine.forward_visit(&params, &norm, &arrays, &idx, 0.0, |_, _, _| {}),
             BenchOptions {
                 warmup: opts.warmup,
                 steps: opts.steps * 2,

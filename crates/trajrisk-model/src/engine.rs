@@ -130,24 +130,18 @@ impl Engine {
         sum / indices.len().max(1) as f64
     }
 
-    /// Makes the inference passes decode only each sample's modes at least `min_probability`
-    /// probable and its most probable one (see [`Workspace::decode_modes_above`]; 0, the
-    /// default: every mode).
-    pub fn decode_modes_above(&mut self, min_probability: f64) {
-        for shard in &mut self.shards {
-            shard.ws.decode_modes_above(min_probability);
-        }
-    }
-
     /// Runs the inference forward pass ([`CspGanLstm::forward_inference`]) over `indices` (at
     /// most [`Self::max_batch`]) and calls `visit` with each shard's workspace and its sample
-    /// indices, in order.
+    /// indices, in order. The pass decodes each sample's modes at least `min_probability`
+    /// probable and its most probable one (0: every mode; see
+    /// [`Workspace::decode_modes_above`]).
     pub fn forward_visit(
         &mut self,
         params: &[f32],
         norm: &Normalization,
         arrays: &SampleArrays<'_>,
         indices: &[usize],
+        min_probability: f64,
         mut visit: impl FnMut(&CspGanLstm, &Workspace, &[usize]),
     ) {
         let model = &self.model;
@@ -166,6 +160,7 @@ impl Engine {
             .par_iter_mut()
             .zip(indices.par_chunks(chunk))
             .for_each(|(shard, idx)| {
+                shard.ws.decode_modes_above(min_probability);
                 model.forward_inference(params, norm, arrays, idx, &mut shard.ws);
             });
         for (shard, idx) in self.shards.iter().zip(indices.chunks(chunk)) {

@@ -185,20 +185,18 @@ impl Predictor {
             return Err(InputError::Index { index, n: arrays.n }.into());
         }
         let mut out = Vec::with_capacity(indices.len());
-        self.engine.decode_modes_above(min_probability);
         for batch in indices.chunks(self.engine.max_batch()) {
             self.engine.forward_visit(
                 &self.params,
                 &self.norm,
                 &arrays,
                 batch,
+                min_probability,
                 |model, ws, idx| {
                     out.extend((0..idx.len()).map(|row| read(model, ws, row)));
                 },
             );
         }
-        // Evaluation shares the engine and scores every mode.
-        self.engine.decode_modes_above(0.0);
         Ok(out)
     }
 

@@ -74,7 +74,7 @@ pub fn evaluate(
     });
     let mut failure = None;
     for batch in indices.chunks(engine.max_batch()) {
-        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
+        engine.forward_visit(params, norm, arrays, batch, 0.0, |model, ws, idx| {
             for (row, &i) in idx.iter().enumerate() {
                 gaussians.clear();
                 for (k, t) in truth.iter_mut().enumerate() {
@@ -232,7 +232,7 @@ pub fn fit_calibration(
     let mut truth = vec![[0.0f64; 2]; f];
     let mut gaussians = Vec::with_capacity(f);
     for batch in indices.chunks(engine.max_batch()) {
-        engine.forward_visit(params, norm, arrays, batch, |model, ws, idx| {
+        engine.forward_visit(params, norm, arrays, batch, 0.0, |model, ws, idx| {
             for (row, &i) in idx.iter().enumerate() {
                 gaussians.clear();
                 // With modes, the law of the window's own manoeuvre (shared by the modes),
