@@ -4,13 +4,42 @@
 //!
 //! Sequences are time-major: row `t * rows + r` is batch row `r` at step `t`. The forward pass is
 //! one GEMM for the input projections of all steps (or one for a repeated input), then per
-//! step one GEMM for the recurrence and one pass of the gate nonlinearities. The backward pass
-//! is one GEMM per step for the recurrent gradient, then one GEMM per weight matrix over all
-//! steps. All buffers live in [`LstmWorkspace`], allocated once for a maximum row count.
+//! step one GEMM for the recurrence (over the recurrent weights transposed, which the
+//! workspace keeps while the parameters stay the same) and one pass of the gate
+//! nonlinearities. The backward pass is one GEMM per step for the recurrent gradient, then one
+//! GEMM per weight matrix over all steps. All buffers live in [`LstmWorkspace`], allocated once
+//! for a maximum row count (the transposed weights at the first call).
 
 use crate::activation::{sigmoid, tanh};
 use crate::gemm::{MatMut, MatRef, matmul};
 use crate::params::{Init, ParamLayout, TensorId};
+
+/// Rows per product of the recurrence: `gemm` (0.19) packs its left operand, here the
+/// transposed weights, once a product has more than 8 microkernel columns (32 rows with
+/// AVX2's kernels, 48 with AVX-512's), and packed and in-place products round differently.
+const RECURRENT_BLOCK_ROWS: usize = 32;
+
+/// `gates += h_prev w_hh_t` over `h_prev.len() / hidden` rows, in blocks of at most
+/// [`RECURRENT_BLOCK_ROWS`] rows, as even as can be (so that a row's gates do not depend on
+/// how many rows share the call, but for a call of one row, which `gemm` multiplies by
+/// another route).
+fn recurrent_product(gates: &mut [f32], h_prev: &[f32], w_hh_t: &[f32], hidden: usize) {
+    let g = 4 * hidden;
+    let rows = h_prev.len() / hidden;
+    let blocks = rows.div_ceil(RECURRENT_BLOCK_ROWS);
+    let (base, longer) = (rows / blocks, rows % blocks);
+    let mut start = 0;
+    for b in 0..blocks {
+        let n = base + usize::from(b < longer);
+        matmul(
+            MatMut::new(&mut gates[start * g..(start + n) * g], n, g),
+            MatRef::new(&h_prev[start * hidden..(start + n) * hidden], n, hidden),
+            MatRef::new(w_hh_t, hidden, g),
+            true,
+        );
+        start += n;
+    }
+}
 
 /// An LSTM layer; parameters live in the model's flat buffer.
 #[derive(Debug, Clone)]
@@ -61,6 +90,10 @@ pub struct LstmWorkspace {
     dc: Vec<f32>,
     /// Gradient w.r.t. the input (`[steps * rows, I]` for a sequence, `[rows, I]` repeated).
     pub dx: Vec<f32>,
+    /// The recurrent weights `[H, 4H]` (transposed from the parameters' `[4H, H]`), and the
+    /// parameters they were transposed from: see `LstmWorkspace::refresh_recurrent_weights`.
+    w_hh_t: Vec<f32>,
+    w_hh_from: Vec<f32>,
 }
 
 impl LstmWorkspace {
@@ -68,6 +101,35 @@ impl LstmWorkspace {
     pub fn last_hidden(&self, rows: usize, hidden_size: usize) -> &[f32] {
         let n = rows * hidden_size;
         &self.hidden[(self.steps - 1) * n..self.steps * n]
+    }
+
+    /// The recurrent weights `w_hh` (`[4H, H]`, PyTorch's layout) transposed to `[H, 4H]`, kept
+    /// while the parameters stay the same (compared element by element at each call, which
+    /// costs a small fraction of one step's product).
+    ///
+    /// Why: with the gates' dimension contiguous, `gemm` reads the weights in place, where
+    /// PyTorch's layout makes it pack all of them again at every step of the recurrence. On
+    /// the shapes of a scene's inference, a step of the decoder (22 rows, 128 hidden) takes
+    /// about half the time (docs/model.md).
+    fn refresh_recurrent_weights(&mut self, w_hh: &[f32], hidden: usize) {
+        let g = 4 * hidden;
+        debug_assert_eq!(w_hh.len(), g * hidden);
+        if self.w_hh_from.as_slice() != w_hh {
+            self.w_hh_from.clear();
+            self.w_hh_from.extend_from_slice(w_hh);
+            self.w_hh_t.resize(g * hidden, 0.0);
+            // In tiles, so that neither side strides through the whole matrix at once.
+            const TILE: usize = 16;
+            for r0 in (0..g).step_by(TILE) {
+                for c0 in (0..hidden).step_by(TILE) {
+                    for r in r0..(r0 + TILE).min(g) {
+                        for c in c0..(c0 + TILE).min(hidden) {
+                            self.w_hh_t[c * g + r] = w_hh[r * hidden + c];
+                        }
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -109,6 +171,8 @@ impl Lstm {
             dh: vec![0.0; max_rows * h],
             dc: vec![0.0; max_rows * h],
             dx: vec![0.0; if repeated_input { max_rows * i } else { n * i }],
+            w_hh_t: Vec::new(),
+            w_hh_from: Vec::new(),
         }
     }
 
@@ -138,7 +202,9 @@ impl Lstm {
         let (h, i, steps) = (self.hidden_size, self.input_size, ws.steps);
         let g = 4 * h;
         let w_ih = MatRef::new(self.w_ih.of(params), g, i).t();
-        let w_hh = MatRef::new(self.w_hh.of(params), g, h).t();
+        if steps > 1 {
+            ws.refresh_recurrent_weights(self.w_hh.of(params), h);
+        }
         let gates = &mut ws.gates[..steps * rows * g];
         match input {
             LstmInput::Sequence(x) => {
@@ -169,13 +235,8 @@ impl Lstm {
             let (h_prev, h_rest) = ws.hidden.split_at_mut(t * rows * h);
             let (c_prev, c_rest) = ws.cell.split_at_mut(t * rows * h);
             if t > 0 {
-                let h_prev = &h_prev[(t - 1) * rows * h..];
-                matmul(
-                    MatMut::new(gates_t, rows, g),
-                    MatRef::new(h_prev, rows, h),
-                    w_hh,
-                    true,
-                );
+                let h_prev = &h_prev[(t - 1) * rows * h..t * rows * h];
+                recurrent_product(gates_t, h_prev, &ws.w_hh_t, h);
             }
             let c_prev = (t > 0).then(|| &c_prev[(t - 1) * rows * h..]);
             cell_forward(
@@ -547,48 +608,63 @@ mod tests {
 
     #[test]
     #[allow(clippy::needless_range_loop)]
-    fn matches_a_naive_scalar_lstm() {
+    fn matches_a_naive_scalar_lstm_when_its_parameters_change_between_calls() {
         let mut r = rng(3);
-        let (steps, rows, i, h) = (3, 2, 4, 3);
+        // More rows than one product of the recurrence takes, in uneven blocks.
+        let (steps, rows, i, h) = (3, RECURRENT_BLOCK_ROWS + 5, 4, 3);
         let mut layout = ParamLayout::default();
         let lstm = Lstm::new(&mut layout, "enc", i, h);
-        let params = layout.init(&mut r);
+        let mut params = layout.init(&mut r);
         let x = random_vec(&mut r, steps * rows * i, 1.0);
+        // One workspace for every call, as training reuses it while the optimiser updates the
+        // parameters in place.
         let mut ws = lstm.workspace(steps, rows, false);
-        lstm.forward(&params, LstmInput::Sequence(&x), rows, &mut ws);
-        let (w_ih, w_hh) = (lstm.w_ih.of(&params), lstm.w_hh.of(&params));
-        let (b_ih, b_hh) = (lstm.b_ih.of(&params), lstm.b_hh.of(&params));
-        let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
-        for row in 0..rows {
-            let (mut hs, mut cs) = (vec![0.0f64; h], vec![0.0f64; h]);
-            for t in 0..steps {
-                let xt = &x[(t * rows + row) * i..(t * rows + row + 1) * i];
-                let pre: Vec<f64> = (0..4 * h)
-                    .map(|k| {
-                        (b_ih[k] + b_hh[k]) as f64
-                            + (0..i)
-                                .map(|q| w_ih[k * i + q] as f64 * xt[q] as f64)
-                                .sum::<f64>()
-                            + (0..h).map(|q| w_hh[k * h + q] as f64 * hs[q]).sum::<f64>()
-                    })
-                    .collect();
-                for j in 0..h {
-                    let (ig, fg, gg, og) = (
-                        sig(pre[j]),
-                        sig(pre[h + j]),
-                        pre[2 * h + j].tanh(),
-                        sig(pre[3 * h + j]),
-                    );
-                    cs[j] = fg * cs[j] + ig * gg;
-                    hs[j] = og * cs[j].tanh();
+        for call in 0..3 {
+            if call == 2 {
+                // An update of the recurrent weights alone.
+                for w in lstm.w_hh.of_mut(&mut params) {
+                    *w = -0.5 * *w + 0.05;
                 }
-                for j in 0..h {
-                    let got = ws.hidden[(t * rows + row) * h + j] as f64;
-                    assert!(
-                        (got - hs[j]).abs() < 1e-5,
-                        "t {t} row {row} j {j}: {got} vs {}",
-                        hs[j]
-                    );
+            } else if call == 1 {
+                for w in params.iter_mut() {
+                    *w *= 1.3;
+                }
+            }
+            lstm.forward(&params, LstmInput::Sequence(&x), rows, &mut ws);
+            let (w_ih, w_hh) = (lstm.w_ih.of(&params), lstm.w_hh.of(&params));
+            let (b_ih, b_hh) = (lstm.b_ih.of(&params), lstm.b_hh.of(&params));
+            let sig = |v: f64| 1.0 / (1.0 + (-v).exp());
+            for row in 0..rows {
+                let (mut hs, mut cs) = (vec![0.0f64; h], vec![0.0f64; h]);
+                for t in 0..steps {
+                    let xt = &x[(t * rows + row) * i..(t * rows + row + 1) * i];
+                    let pre: Vec<f64> = (0..4 * h)
+                        .map(|k| {
+                            (b_ih[k] + b_hh[k]) as f64
+                                + (0..i)
+                                    .map(|q| w_ih[k * i + q] as f64 * xt[q] as f64)
+                                    .sum::<f64>()
+                                + (0..h).map(|q| w_hh[k * h + q] as f64 * hs[q]).sum::<f64>()
+                        })
+                        .collect();
+                    for j in 0..h {
+                        let (ig, fg, gg, og) = (
+                            sig(pre[j]),
+                            sig(pre[h + j]),
+                            pre[2 * h + j].tanh(),
+                            sig(pre[3 * h + j]),
+                        );
+                        cs[j] = fg * cs[j] + ig * gg;
+                        hs[j] = og * cs[j].tanh();
+                    }
+                    for j in 0..h {
+                        let got = ws.hidden[(t * rows + row) * h + j] as f64;
+                        assert!(
+                            (got - hs[j]).abs() < 1e-5,
+                            "call {call} t {t} row {row} j {j}: {got} vs {}",
+                            hs[j]
+                        );
+                    }
                 }
             }
         }

@@ -296,9 +296,21 @@ fn a_run_with_modes_drops_unlabelled_windows_and_scores_its_modes() {
         assert_eq!((m.probability.len(), m.modes.len()), (6, 6));
         assert!((m.probability.iter().sum::<f64>() - 1.0).abs() < 1e-6);
     }
-    // `predict` is the most probable mode.
+    // `predict` is the most probable mode. Decoded alone it shares its products with fewer
+    // rows, which `gemm` may round differently at this network's tiny sizes: equal to f32
+    // precision, where another mode differs by far more.
     let single = p.predict(&d.arrays).unwrap();
-    assert_eq!(single[7], modes[7].modes[modes[7].most_probable()]);
+    let best = &modes[7].modes[modes[7].most_probable()];
+    assert_eq!(single[7].steps.len(), best.steps.len());
+    for (a, b) in single[7].steps.iter().zip(&best.steps) {
+        let (a, b) = (
+            [a.mu_x_m, a.mu_y_m, a.sigma_x_m, a.sigma_y_m, a.rho],
+            [b.mu_x_m, b.mu_y_m, b.sigma_x_m, b.sigma_y_m, b.rho],
+        );
+        for (u, v) in a.iter().zip(&b) {
+            assert!((u - v).abs() <= 1e-5 * u.abs().max(1.0), "{a:?} vs {b:?}");
+        }
+    }
     let metrics = p.evaluate(&d.arrays, &d.val).unwrap();
     let mm = metrics.modes.clone().unwrap();
     assert_eq!(mm.modes, 6);
