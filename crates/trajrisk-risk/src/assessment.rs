@@ -688,9 +688,10 @@ fn draws_impl(
                         &mut vehicle_keep[b * n..(b + 1) * n],
                         &mean_keep[b * len..b * len + n],
                     );
-                    let count = count as f64;
+                    // One weight per draw: a product per sample instead of a division.
+                    let per_draw = weight / count as f64;
                     for (a, &s) in keep.iter_mut().zip(mean) {
-                        *a += weight * (f64::from(s) / count);
+                        *a += per_draw * f64::from(s);
                     }
                 }
                 first += count;
