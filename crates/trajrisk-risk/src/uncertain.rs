@@ -33,8 +33,7 @@ struct Mode<'a> {
 }
 
 /// The modes of `v`: the scene's, or `predicted` with `law` as one mode of probability 1;
-/// the scene's modes' laws only `with_laws` (draws around the paths; else the paths alone are
-/// drawn).
+/// their laws only `with_laws` (draws around the paths; else the paths alone are drawn).
 fn modes_of<'a>(
     v: &'a SceneVehicle,
     law: Option<&Prediction>,
@@ -53,7 +52,7 @@ fn modes_of<'a>(
         (None, Some(path)) => vec![Mode {
             probability: 1.0,
             path,
-            law: law.cloned(),
+            law: if with_laws { law.cloned() } else { None },
         }],
         (None, None) => Vec::new(),
     }
@@ -106,7 +105,8 @@ pub fn mode_draws(scene: &Scene, laws: &[Option<Prediction>], k: usize, seed: u6
     let mut plan: Vec<Vec<usize>> = Vec::with_capacity(modes.len());
     let mut groups: Vec<Vec<(usize, f64)>> = Vec::with_capacity(modes.len());
     for m in &modes {
-        let drawn = m.len() > 1 || (k > 0 && m.iter().any(|mode| mode.law.is_some()));
+        // Laws are only kept with draws (k > 0).
+        let drawn = m.len() > 1 || m.iter().any(|mode| mode.law.is_some());
         if !drawn {
             plan.push(Vec::new());
             groups.push(Vec::new());
@@ -154,12 +154,12 @@ pub fn mode_draws(scene: &Scene, laws: &[Option<Prediction>], k: usize, seed: u6
         for (i, p) in plan.iter().enumerate() {
             let Some(&mode) = p.get(d) else { continue };
             let mode = &modes[i][mode];
-            let path = match (&mode.law, k) {
-                (Some(law), 1..) => {
+            let path = match &mode.law {
+                Some(law) => {
                     let (survival, angle_rad) = draw(&mut rng);
                     law.sample(survival, angle_rad)
                 }
-                _ => mode.path.to_vec(),
+                None => mode.path.to_vec(),
             };
             paths[i].push(path);
         }
