@@ -194,6 +194,8 @@ pub fn assess(scene: &Scene, config: &RiskConfig) -> Result<Assessment, RiskErro
             // probability of contact: the modes' paths as weighted draws. What each candidate
             // meets under the most probable paths comes from the same passes.
             let draws = crate::uncertain::mode_draws(scene, &[], 0, 0);
+            // Checked above, and the modes' paths are the scene's own.
+            debug_assert!(check_draws(scene, &draws, config).is_ok());
             let (e, vehicles) = draws_impl(scene, &draws, config, Outputs::MapsAndVehicles)?;
             let candidates = vehicles
                 .into_iter()
@@ -393,6 +395,7 @@ pub fn assess_draws(
     draws: &Draws,
     config: &RiskConfig,
 ) -> Result<ExpectedAssessment, RiskError> {
+    check_draws(scene, draws, config)?;
     Ok(draws_impl(scene, draws, config, Outputs::Maps)?.0)
 }
 
@@ -404,6 +407,7 @@ pub(crate) fn draw_probabilities(
     draws: &Draws,
     config: &RiskConfig,
 ) -> Result<(Vec<f64>, Vec<f64>), RiskError> {
+    check_draws(scene, draws, config)?;
     let (e, _) = draws_impl(scene, draws, config, Outputs::Probabilities)?;
     Ok((e.collision_probability, e.collision_probability_ahead))
 }
@@ -423,16 +427,9 @@ enum Outputs {
     MapsAndVehicles,
 }
 
-/// [`assess_draws`] with the outputs `outputs`; the per-candidate vehicles are empty unless
-/// [`Outputs::MapsAndVehicles`].
-fn draws_impl(
-    scene: &Scene,
-    draws: &Draws,
-    config: &RiskConfig,
-    outputs: Outputs,
-) -> Result<(ExpectedAssessment, Vec<Vec<VehicleRisk>>), RiskError> {
-    let maps_wanted = outputs != Outputs::Probabilities;
-    let vehicles_wanted = outputs == Outputs::MapsAndVehicles;
+/// Checks the configuration, the scene and its draws: every scene valid, the draws' scenes
+/// the scene's vehicles and ego, their runs within the draws with finite weights.
+fn check_draws(scene: &Scene, draws: &Draws, config: &RiskConfig) -> Result<(), RiskError> {
     let samples = draws.scenes.as_slice();
     config.validate()?;
     scene.validate()?;
@@ -455,6 +452,21 @@ fn draws_impl(
             return Err(RiskError::Samples);
         }
     }
+    Ok(())
+}
+
+/// [`assess_draws`] with the outputs `outputs`; the per-candidate vehicles are empty unless
+/// [`Outputs::MapsAndVehicles`]. The inputs must pass [`check_draws`]: the callers check
+/// them (`assess` built its draws from a scene it checked).
+fn draws_impl(
+    scene: &Scene,
+    draws: &Draws,
+    config: &RiskConfig,
+    outputs: Outputs,
+) -> Result<(ExpectedAssessment, Vec<Vec<VehicleRisk>>), RiskError> {
+    let maps_wanted = outputs != Outputs::Probabilities;
+    let vehicles_wanted = outputs == Outputs::MapsAndVehicles;
+    let samples = draws.scenes.as_slice();
     let grid = TimeGrid::new(config.time_step_s, scene.horizon_s);
     let base = PreparedOthers::new(scene, config, &grid);
     // The draws' splines and tracks (a tenth of the work at K = 100) on every thread too, one
